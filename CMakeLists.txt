@@ -1,0 +1,54 @@
+# adpilot: data-driven lane-change and car-following controller daemon for a scaled car.
+# Builds on Debian 12 (CMake 3.25, GCC 12) and natively on the Jetson (Ubuntu 20.04, CMake 3.16,
+# GCC 9): keep to CMake 3.16 features (see ../shared/design/PLATFORMS.md in the design notes).
+cmake_minimum_required(VERSION 3.16)
+project(adpilot VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(ADPILOT_WERROR "Treat compiler warnings as errors (on in CI)" OFF)
+set(ADPILOT_SANITIZE "" CACHE STRING
+    "Comma-separated sanitizers for every target, e.g. address,undefined")
+option(ADPILOT_BUILD_TESTS "Build the Catch2 test suite" ON)
+option(ADPILOT_BUILD_BENCH "Build the benchmark program" ON)
+
+# Warning flags shared by every adpilot target; -Werror when ADPILOT_WERROR is on (CI).
+function(adpilot_set_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow)
+  if(ADPILOT_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+endfunction()
+
+# Dependencies, all from the distribution's packages.
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(spdlog REQUIRED)
+find_package(yaml-cpp REQUIRED)
+
+if(ADPILOT_SANITIZE)
+  add_compile_options(-fsanitize=${ADPILOT_SANITIZE} -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${ADPILOT_SANITIZE})
+endif()
+
+# The one core library: every layer of include/adpilot/<layer> and src/<layer>.
+add_library(adpilot_core STATIC)
+add_library(adpilot::core ALIAS adpilot_core)
+target_include_directories(adpilot_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(adpilot_core PUBLIC Eigen3::Eigen spdlog::spdlog yaml-cpp)
+adpilot_set_warnings(adpilot_core)
+add_subdirectory(src)
+
+add_subdirectory(apps)
+
+if(ADPILOT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

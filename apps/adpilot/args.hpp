@@ -1,0 +1,54 @@
+// A small command-line parser shared by the adpilot subcommands: --flag, --option VALUE or
+// --option=VALUE, positionals, generated --help, and number parsing with one-line errors.
+#pragma once
+
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace adpilot::cli {
+
+// A usage error: main prints "adpilot <command>: error: <what>" and exits with status 2.
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class ArgParser {
+ public:
+  ArgParser(std::string command, std::string synopsis, std::string description);
+
+  void add_flag(const std::string& name, const std::string& help);
+  void add_option(const std::string& name, const std::string& metavar, const std::string& help);
+
+  // Parses args; returns false when --help/-h was given (the help text has been printed).
+  // Throws UsageError for unknown options, missing values or repeated options.
+  bool parse(const std::vector<std::string>& args);
+
+  bool has(const std::string& name) const;
+  std::optional<std::string> value(const std::string& name) const;
+  const std::vector<std::string>& positionals() const { return positionals_; }
+  std::string help() const;
+
+ private:
+  struct Spec {
+    std::string name;
+    std::string metavar;  // empty for flags
+    std::string help;
+  };
+  const Spec* find(const std::string& name) const;
+
+  std::string command_, synopsis_, description_;
+  std::vector<Spec> specs_;
+  std::vector<std::pair<std::string, std::string>> given_;
+  std::vector<std::string> positionals_;
+};
+
+// Strict number parsing: the whole text must be a finite number. `what` names the flag.
+double parse_double(const std::string& what, const std::string& text);
+long parse_long(const std::string& what, const std::string& text);
+// Comma-separated finite numbers, e.g. "0.0047,-0.0447,2.0002,0.0002".
+std::vector<double> parse_double_list(const std::string& what, const std::string& text);
+
+}  // namespace adpilot::cli

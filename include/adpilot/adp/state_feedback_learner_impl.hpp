@@ -1,0 +1,231 @@
+// Definitions of StateFeedbackLearner's heavy members. Included by the one translation unit
+// that instantiates the learner (src/adp/state_feedback_learner.cpp) and by code that needs a
+// dimension not instantiated there; everyone else includes state_feedback_learner.hpp only.
+#pragma once
+
+#include "adpilot/adp/state_feedback_learner.hpp"
+
+namespace adpilot::adp {
+namespace detail {
+
+// vecs(½(S + Sᵀ)) for any square S: the coefficients c with xᵀSx = vecv(x)ᵀc.
+template <int K>
+Eigen::Matrix<double, math::tri(K), 1> quadratic_coefficients(
+    const Eigen::Matrix<double, K, K>& s) {
+  const Eigen::Matrix<double, K, K> sym = 0.5 * (s + s.transpose());
+  return math::vecs<K>(sym);
+}
+
+}  // namespace detail
+
+template <int N, int M>
+StateFeedbackLearner<N, M>::StateFeedbackLearner(const StateMatrix& q, const InputMatrix& r,
+                                                 const LearnerOptions& options)
+    : q_(q), r_(r), options_(options) {
+  if (!q.allFinite() || !(q - q.transpose()).isZero(0.0) ||
+      q.ldlt().vectorD().minCoeff() < -1e-12 * (1.0 + q.norm())) {
+    throw std::invalid_argument("Q must be finite, symmetric and positive semidefinite");
+  }
+  Eigen::LLT<InputMatrix> llt(r);
+  if (!r.allFinite() || !(r - r.transpose()).isZero(0.0) || llt.info() != Eigen::Success) {
+    throw std::invalid_argument("R must be finite, symmetric and positive definite");
+  }
+  if (!(options.epsilon > 0.0) || !std::isfinite(options.epsilon)) {
+    throw std::invalid_argument("epsilon must be finite and > 0");
+  }
+  if (options.max_iterations < 1 || options.max_iterations > kMaxIterations) {
+    throw std::invalid_argument("max_iterations must be in [1, " + std::to_string(kMaxIterations) +
+                                "]");
+  }
+  if (!(options.rank_tolerance > 0.0) || !(options.rank_tolerance < 1.0)) {
+    throw std::invalid_argument("rank_tolerance must be in (0, 1)");
+  }
+  reset();
+}
+
+template <int N, int M>
+bool StateFeedbackLearner<N, M>::add_sample(const State& x, const Input& u,
+                                            const State& x_next) noexcept {
+  if (!x.allFinite() || !u.allFinite() || !x_next.allFinite()) {
+    ++rejected_;
+    return false;
+  }
+  Feature phi;
+  const auto vx = math::vecv<N>(x);
+  phi.template segment<kDn>(0) = math::vecv<N>(x_next) - vx;
+  phi.template segment<kDn>(kDn) = vx;
+  phi.template segment<kNM>(2 * kDn) = math::kron<N, M>(x, u);
+  phi.template segment<kDm>(2 * kDn + kNM) = math::vecv<M>(u);
+  givens_update(phi);
+  ++samples_;
+  return true;
+}
+
+template <int N, int M>
+RankReport StateFeedbackLearner<N, M>::rank() const noexcept {
+  RankReport report;
+  report.required = kUnknowns;
+  // Columns of Φ for vecv(x), x⊗u, vecv(u) are the last kUnknowns columns; R has the same
+  // column norms and singular values as Φ.
+  Regression cols = r_factor_.template rightCols<kUnknowns>();
+  for (int c = 0; c < kUnknowns; ++c) {
+    const double norm = cols.col(c).norm();
+    if (norm > 0.0) {
+      cols.col(c) /= norm;
+    }
+  }
+// GCC 12 reports a false -Wmaybe-uninitialized inside Eigen's fixed-size JacobiSVD.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+  const Eigen::JacobiSVD<Regression> svd(cols);
+  const Unknowns sigma = svd.singularValues();
+  const double smax = sigma(0);
+  report.rank = 0;
+  for (int i = 0; i < sigma.size(); ++i) {
+    if (smax > 0.0 && sigma(i) > options_.rank_tolerance * smax) {
+      ++report.rank;
+    }
+  }
+  const double smin = sigma(sigma.size() - 1);
+  report.condition = smin > 0.0 ? smax / smin : std::numeric_limits<double>::infinity();
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+  return report;
+}
+
+template <int N, int M>
+typename StateFeedbackLearner<N, M>::Result StateFeedbackLearner<N, M>::learn(
+    const Gain& k0) const noexcept {
+  Result result;
+  result.rank = rank();
+  result.k_history[0] = k0;
+  if (!k0.allFinite()) {
+    return fail(result, LearnStatus::kNumericalFailure, "K0 is not finite");
+  }
+  if (!result.rank.satisfied()) {
+    return fail(result, LearnStatus::kInsufficientExcitation,
+                "rank condition (17) not met: collect more samples or raise the exploration");
+  }
+  Gain k = k0;
+  StateMatrix p_previous = StateMatrix::Zero();
+  for (int j = 0; j < options_.max_iterations; ++j) {
+    Transform t;
+    Feature rhs;
+    build_transform(k, &t, &rhs);
+    Regression a = r_factor_ * t;
+    const Feature b = r_factor_ * rhs;
+    Unknowns scale;
+    for (int c = 0; c < kUnknowns; ++c) {
+      const double norm = a.col(c).norm();
+      if (!(norm > 0.0) || !std::isfinite(norm)) {
+        return fail(result, LearnStatus::kInsufficientExcitation,
+                    "a regressor column of eq. (16) is zero: data not exciting enough");
+      }
+      scale(c) = 1.0 / norm;
+      a.col(c) *= scale(c);
+    }
+    Eigen::ColPivHouseholderQR<Regression> qr(a);
+    qr.setThreshold(options_.rank_tolerance);
+    if (qr.rank() < kUnknowns) {
+      return fail(result, LearnStatus::kInsufficientExcitation,
+                  "eq. (16) is rank deficient for this policy: data not exciting enough");
+    }
+    const Unknowns theta = (qr.solve(b)).cwiseProduct(scale);
+    if (!theta.allFinite()) {
+      return fail(result, LearnStatus::kNumericalFailure, "non-finite least-squares solution");
+    }
+    const StateMatrix p = math::unvecs<N>(theta.template segment<kDn>(0));
+    const Gain g = math::unvec<M, N>(theta.template segment<kNM>(kDn));             // BᵀP_jA
+    const InputMatrix h = math::unvecs<M>(theta.template segment<kDm>(kDn + kNM));  // BᵀP_jB
+    result.p = p;
+    result.iterations = j + 1;
+    Eigen::LLT<StateMatrix> p_llt(p);
+    if (p_llt.info() != Eigen::Success) {
+      return fail(result, LearnStatus::kNotStabilising,
+                  "P_j is not positive definite: K_j does not stabilise the plant, or the data "
+                  "are too noisy");
+    }
+    const InputMatrix s = r_ + h;
+    Eigen::LLT<InputMatrix> s_llt(s);
+    if (s_llt.info() != Eigen::Success) {
+      return fail(result, LearnStatus::kNotStabilising, "R + B'PB is not positive definite");
+    }
+    k = s_llt.solve(g);  // K_{j+1} = (R + BᵀP_jB)⁻¹BᵀP_jA
+    if (!k.allFinite()) {
+      return fail(result, LearnStatus::kNumericalFailure, "non-finite gain");
+    }
+    result.k = k;
+    result.k_history[j + 1] = k;
+    if (j > 0) {
+      const double dp = (p - p_previous).norm();
+      result.delta_p[j - 1] = dp;
+      if (dp < options_.epsilon) {
+        result.converged = true;
+        break;
+      }
+    }
+    p_previous = p;
+  }
+  result.status = LearnStatus::kOk;
+  result.message = result.converged ? "converged" : "stopped at max_iterations";
+  return result;
+}
+
+template <int N, int M>
+void StateFeedbackLearner<N, M>::givens_update(Feature phi) noexcept {
+  for (int i = 0; i < kFeatures; ++i) {
+    const double f = phi(i);
+    if (f == 0.0) {
+      continue;
+    }
+    const double d = r_factor_(i, i);
+    const double rho = std::hypot(d, f);
+    const double c = d / rho;
+    const double s = f / rho;
+    r_factor_(i, i) = rho;
+    for (int j = i + 1; j < kFeatures; ++j) {
+      const double rij = r_factor_(i, j);
+      r_factor_(i, j) = c * rij + s * phi(j);
+      phi(j) = -s * rij + c * phi(j);
+    }
+  }
+}
+
+template <int N, int M>
+void StateFeedbackLearner<N, M>::build_transform(const Gain& k, Transform* t,
+                                                 Feature* rhs) const noexcept {
+  t->setZero();
+  rhs->setZero();
+  constexpr int kRowDelta = 0, kRowXx = kDn, kRowXu = 2 * kDn, kRowUu = 2 * kDn + kNM;
+  constexpr int kColP = 0, kColG = kDn, kColH = kDn + kNM;
+  // Δ_xx·vecs(P_j).
+  t->template block<kDn, kDn>(kRowDelta, kColP).setIdentity();
+  // −2(x⊗u)·vec(G) − 2(x⊗K_jx)·vec(G); entry i·M + a of x⊗K_jx is x_i(K_j,a·x).
+  for (int i = 0; i < N; ++i) {
+    for (int a = 0; a < M; ++a) {
+      const int col = kColG + i * M + a;
+      (*t)(kRowXu + i * M + a, col) = -2.0;
+      StateMatrix outer = StateMatrix::Zero();
+      outer.row(i) = k.row(a);
+      t->template block<kDn, 1>(kRowXx, col) = -2.0 * detail::quadratic_coefficients<N>(outer);
+    }
+  }
+  // (vecv(K_jx) − vecv(u))·vecs(H); entry (a, b) of vecv(K_jx) is xᵀK_aᵀK_b x.
+  int h = 0;
+  for (int a = 0; a < M; ++a) {
+    for (int b = a; b < M; ++b) {
+      const StateMatrix outer = k.row(a).transpose() * k.row(b);
+      t->template block<kDn, 1>(kRowXx, kColH + h) = detail::quadratic_coefficients<N>(outer);
+      (*t)(kRowUu + h, kColH + h) = -1.0;
+      ++h;
+    }
+  }
+  // Right-hand side −x_kᵀ(Q + K_jᵀRK_j)x_k.
+  const StateMatrix qj = q_ + k.transpose() * r_ * k;
+  rhs->template segment<kDn>(kRowXx) = -math::vecs<N>(qj);
+}
+
+}  // namespace adpilot::adp

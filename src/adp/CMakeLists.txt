@@ -1,0 +1,1 @@
+target_sources(adpilot_core PRIVATE exploration.cpp state_feedback_learner.cpp)

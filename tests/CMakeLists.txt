@@ -1,0 +1,29 @@
+# Catch2 v2 (header-only target, our own main: the packaged Catch2WithMain is architecture-specific).
+find_package(Catch2 2 QUIET CONFIG)
+if(NOT Catch2_FOUND)
+  message(FATAL_ERROR "Catch2 v2 not found: install the 'catch2' package (Debian/Ubuntu >= 22.04); "
+                      "on Ubuntu 20.04 build Catch2 v2.13 from source once, see README.")
+endif()
+include(Catch)
+
+# Shared test support: the main, the heap-allocation guard, helpers.
+add_library(adpilot_test_support STATIC support/test_main.cpp support/alloc_guard.cpp)
+target_include_directories(adpilot_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(adpilot_test_support PUBLIC adpilot::core Catch2::Catch2)
+adpilot_set_warnings(adpilot_test_support)
+
+# adpilot_add_test(<name> <sources...>): one executable per layer, each Catch2 case a ctest test.
+function(adpilot_add_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE adpilot_test_support)
+  target_compile_definitions(${name} PRIVATE
+    ADPILOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ADPILOT_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  adpilot_set_warnings(${name})
+  catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 300)
+endfunction()
+
+foreach(layer math model adp follow safety estimation actuation hal drivers telemetry sim runtime apps)
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt")
+    add_subdirectory(${layer})
+  endif()
+endforeach()
