@@ -1,0 +1,5 @@
+# test_hal: one executable for the hal layer. Serial / joystick tests are listed here; the I2C
+# tests are added by i2c.cmake with target_sources(test_hal PRIVATE ...).
+adpilot_add_test(test_hal
+  ${CMAKE_CURRENT_SOURCE_DIR}/byte_stream_test.cpp)
+include(${CMAKE_CURRENT_SOURCE_DIR}/i2c.cmake OPTIONAL)
