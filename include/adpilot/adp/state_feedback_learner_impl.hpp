@@ -182,7 +182,7 @@ void StateFeedbackLearner<N, M>::givens_update(Feature phi) noexcept {
       continue;
     }
     const double d = r_factor_(i, i);
-    const double rho = std::hypot(d, f);
+    const double rho = std::sqrt(d * d + f * f);  // |d|, |f| far from overflow here
     const double c = d / rho;
     const double s = f / rho;
     r_factor_(i, i) = rho;

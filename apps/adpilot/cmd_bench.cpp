@@ -1,0 +1,110 @@
+// adpilot bench: timing of the full-state learner (ns per add_sample, µs per complete learning).
+// A benchmark, never a test: numbers depend on the machine.
+#include <algorithm>
+#include <chrono>
+#include <iostream>
+
+#include "adpilot/adp/state_feedback_learner.hpp"
+#include "adpilot/args.hpp"
+#include "adpilot/command.hpp"
+#include "adpilot/json.hpp"
+#include "adpilot/runtime/sample_csv.hpp"
+
+namespace adpilot::cli {
+namespace {
+
+using Learner = adp::StateFeedbackLearner<4, 1>;
+using Clock = std::chrono::steady_clock;
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// Keeps the optimiser from discarding a result.
+template <typename T>
+void keep(const T& value) {
+  asm volatile("" : : "g"(&value) : "memory");
+}
+
+int run_bench(const std::vector<std::string>& args) {
+  ArgParser p("adpilot bench", "FILE.csv --k0 a,b,c,d [--repeat N] [--json]",
+              "Times the full-state learner (n = 4, m = 1) on recorded samples: nanoseconds per\n"
+              "add_sample and microseconds per complete learning (every policy iteration, from\n"
+              "the accumulated data), as the median over --repeat runs. Make the CSV with\n"
+              "adpilot sim lane-change --training-csv FILE; tools/run-bench runs this beside the\n"
+              "numpy implementation (tools/bench/learn_numpy.py) on the same file.");
+  p.add_option("--k0", "LIST", "initial stabilising gain (4 values, required)");
+  p.add_option("--repeat", "N", "number of timed runs (default 2000)");
+  p.add_flag("--json", "print one JSON object");
+  if (!p.parse(args)) {
+    return 0;
+  }
+  if (p.positionals().size() != 1) {
+    throw UsageError("expected exactly one CSV file");
+  }
+  if (!p.value("--k0")) {
+    throw UsageError("--k0 is required");
+  }
+  const auto k0v = parse_double_list("--k0", *p.value("--k0"));
+  if (k0v.size() != 4) {
+    throw UsageError("--k0 needs 4 values");
+  }
+  const long repeat = p.value("--repeat") ? parse_long("--repeat", *p.value("--repeat")) : 2000;
+  if (repeat < 1 || repeat > 10000000) {
+    throw UsageError("--repeat must be in [1, 10000000]");
+  }
+  const std::string path = p.positionals()[0];
+  const auto samples = runtime::state_samples_from_csv(runtime::read_numeric_csv(path), path);
+  if (samples.n != 4 || samples.m != 1) {
+    throw UsageError(path + ": bench needs n = 4, m = 1 samples");
+  }
+  std::vector<Learner::State> x, xn;
+  std::vector<Learner::Input> u;
+  for (const auto& t : samples.transitions) {
+    x.emplace_back(Eigen::Map<const Learner::State>(t.x.data()));
+    u.emplace_back(Eigen::Map<const Learner::Input>(t.u.data()));
+    xn.emplace_back(Eigen::Map<const Learner::State>(t.x_next.data()));
+  }
+  Learner::Gain k0;
+  k0 << k0v[0], k0v[1], k0v[2], k0v[3];
+
+  std::vector<double> add_ns, learn_us;
+  int iterations = 0;
+  bool ok = true;
+  for (long run = 0; run < repeat; ++run) {
+    Learner learner(Eigen::Matrix4d::Identity(), Learner::InputMatrix::Identity(), {});
+    const auto t0 = Clock::now();
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      learner.add_sample(x[i], u[i], xn[i]);
+    }
+    const auto t1 = Clock::now();
+    const auto result = learner.learn(k0);
+    const auto t2 = Clock::now();
+    keep(result);
+    ok = ok && result.ok();
+    iterations = result.iterations;
+    add_ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() /
+                     static_cast<double>(x.size()));
+    learn_us.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
+  }
+  if (p.has("--json")) {
+    json::Object o;
+    o.num("samples", static_cast<double>(x.size())).num("repeat", static_cast<double>(repeat));
+    o.num("ns_per_add_sample", median(add_ns)).num("us_per_learning", median(learn_us));
+    o.num("iterations", iterations).boolean("ok", ok);
+    std::cout << o.done() << "\n";
+  } else {
+    std::cout << "samples          " << x.size() << " (repeat " << repeat << ", medians)\n"
+              << "add_sample       " << median(add_ns) << " ns\n"
+              << "learning         " << median(learn_us) << " us (" << iterations
+              << " policy iterations)\n";
+  }
+  return ok ? 0 : 1;
+}
+
+const Registration kRegistration{"bench", "time the learner (ns per sample, us per learning)",
+                                 &run_bench};
+
+}  // namespace
+}  // namespace adpilot::cli

@@ -1,0 +1,145 @@
+// adpilot sim lane-change: the report's full-state lane-change experiment on the simulated car.
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+
+#include "adpilot/args.hpp"
+#include "adpilot/command.hpp"
+#include "adpilot/format.hpp"
+#include "adpilot/json.hpp"
+#include "adpilot/runtime/config_error.hpp"
+#include "adpilot/runtime/sim_config.hpp"
+
+namespace adpilot::cli {
+namespace {
+
+void write_trajectory(std::ostream& out, const char* phase, const sim::Trajectory& t) {
+  for (std::size_t k = 0; k < t.x.size(); ++k) {
+    out << phase << "," << k;
+    for (int i = 0; i < 4; ++i) {
+      out << "," << t.x[k](i);
+    }
+    out << ",";
+    if (k < t.u.size()) {
+      out << t.u[k];
+    }
+    out << "\n";
+  }
+}
+
+void open_or_throw(std::ofstream& f, const std::string& path) {
+  f.open(path);
+  if (!f) {
+    throw std::runtime_error(path + ": cannot open for writing");
+  }
+  f << std::setprecision(17);
+}
+
+int run_lane_change(const std::vector<std::string>& args) {
+  ArgParser p("adpilot sim lane-change", "[--config FILE] [--json] [--csv FILE]",
+              "The report's full-state experiment (Fig. 7, Fig. 9) in simulation: 100 steps of\n"
+              "u = -K0 x + eta on the simulated car, learn K with Algorithm 2, then run the lane\n"
+              "change from the same start with K0 and with the learned K. Reports K0, K, the\n"
+              "model-based optimum K*, ||K - K*||/||K*||, iterations and the cost J of eq. (7)\n"
+              "of both test runs.");
+  p.add_option("--config", "FILE", "simulator configuration (default config/sim.yaml)");
+  p.add_flag("--json", "print one JSON object instead of the summary");
+  p.add_option(
+      "--csv", "FILE",
+      "write phase,k,x1,x2,x3,x4,u1 for training and both tests (tools/plot_lane_change.py)");
+  p.add_option("--training-csv", "FILE",
+               "write the training data as k,x1..x4,u1 (input for adpilot learn)");
+  if (!p.parse(args)) {
+    return 0;
+  }
+  if (!p.positionals().empty()) {
+    throw UsageError("unexpected argument '" + p.positionals()[0] + "'");
+  }
+  const std::string config_path = p.value("--config").value_or("config/sim.yaml");
+  sim::LaneChangeConfig config;
+  try {
+    config = runtime::load_lane_change_config(config_path);
+  } catch (const runtime::ConfigError& e) {
+    std::cerr << "adpilot sim lane-change: error: " << e.what() << "\n";
+    return 1;
+  }
+  const sim::LaneChangeResult r = sim::run_lane_change(config);
+
+  if (const auto path = p.value("--csv")) {
+    std::ofstream f;
+    open_or_throw(f, *path);
+    f << "phase,k,x1,x2,x3,x4,u1\n";
+    write_trajectory(f, "training", r.training);
+    write_trajectory(f, "test_k0", r.test_k0);
+    write_trajectory(f, "test_learned", r.test_learned);
+  }
+  if (const auto path = p.value("--training-csv")) {
+    std::ofstream f;
+    open_or_throw(f, *path);
+    f << "k,x1,x2,x3,x4,u1\n";
+    for (std::size_t k = 0; k < r.training.x.size(); ++k) {
+      f << k;
+      for (int i = 0; i < 4; ++i) {
+        f << "," << r.training.x[k](i);
+      }
+      // The last row has no input applied after it; repeat 0 so the column count stays fixed.
+      f << "," << (k < r.training.u.size() ? r.training.u[k] : 0.0) << "\n";
+    }
+  }
+  if (p.has("--json")) {
+    json::Object o;
+    o.str("discretisation", model::to_string(config.discretisation));
+    o.raw("K0", json::matrix(r.k0)).raw("K", json::matrix(r.k_learned));
+    o.raw("K_star", json::matrix(r.k_star)).num("relative_error", r.relative_error);
+    o.str("status", adp::to_string(r.status)).str("message", r.message);
+    o.num("iterations", r.iterations).boolean("converged", r.converged);
+    o.num("rank", r.rank.rank).num("rank_required", r.rank.required);
+    o.num("condition", r.rank.condition);
+    o.num("spectral_radius_K0", r.spectral_radius_k0);
+    o.num("spectral_radius_K", r.spectral_radius_learned);
+    o.num("J_K0", r.cost_k0).num("J_K", r.cost_learned);
+    o.num("J_inf_K0", r.cost_infinite_k0).num("J_inf_K", r.cost_infinite_learned);
+    o.num("J_inf_K_star", r.cost_infinite_star);
+    o.num("learning_steps", config.learning_steps).num("test_steps", config.test_steps);
+    std::cout << o.done() << "\n";
+  } else {
+    std::cout << "simulated car   " << config.car.mass_kg << " kg at " << config.car.speed_mps
+              << " m/s, t_s = " << config.car.sample_time_s << " s, "
+              << model::to_string(config.discretisation) << " form\n";
+    std::cout << "training        " << config.learning_steps
+              << " steps of u = -K0 x + eta from x1 = " << config.lane_width_m << " m\n";
+    std::cout << "learning        " << adp::to_string(r.status) << " (" << r.message << "), "
+              << r.iterations << " iterations, rank " << r.rank.rank << "/" << r.rank.required
+              << ", condition " << r.rank.condition << "\n";
+    std::cout << "K0              " << row_text(r.k0) << "   rho(A-BK0) = " << r.spectral_radius_k0
+              << "\n";
+    std::cout << "K (learned)     " << row_text(r.k_learned)
+              << "   rho(A-BK) = " << r.spectral_radius_learned << "\n";
+    std::cout << "K* (model)      " << row_text(r.k_star) << "\n";
+    std::cout << "||K-K*||/||K*|| " << r.relative_error << "\n";
+    std::cout << "J over " << config.test_steps << " test steps: K0 " << r.cost_k0 << ", learned K "
+              << r.cost_learned << "\n";
+    std::cout << "J, infinite horizon (x0'P x0): K0 " << r.cost_infinite_k0 << ", learned K "
+              << r.cost_infinite_learned << ", K* " << r.cost_infinite_star << "\n";
+  }
+  return r.status == adp::LearnStatus::kOk ? 0 : 1;
+}
+
+int run_sim(const std::vector<std::string>& args) {
+  if (args.empty() || args[0] == "--help" || args[0] == "-h") {
+    std::cout << "usage: adpilot sim <scenario> [options]\n\n"
+                 "Simulations of the report's experiments.\n\nscenarios:\n"
+                 "  lane-change   full-state lane change: learn K from 100 steps, then test\n";
+    return args.empty() ? 2 : 0;
+  }
+  if (args[0] == "lane-change") {
+    return run_lane_change(std::vector<std::string>(args.begin() + 1, args.end()));
+  }
+  throw UsageError("unknown scenario '" + args[0] + "' (see adpilot sim --help)");
+}
+
+const Registration kRegistration{"sim", "simulate the report's experiments (lane-change)",
+                                 &run_sim};
+
+}  // namespace
+}  // namespace adpilot::cli

@@ -1,0 +1,54 @@
+// Strict typed access to a YAML configuration file: unknown keys, missing keys, wrong types and
+// out-of-range values all throw ConfigError("FILE:LINE: section.key: what, allowed range").
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <cstdint>
+#include <initializer_list>
+#include <string>
+#include <vector>
+
+#include "adpilot/runtime/config_error.hpp"
+
+namespace adpilot::runtime {
+
+class YamlReader {
+ public:
+  // Loads and parses `path`; throws ConfigError when it cannot be read or is not valid YAML.
+  explicit YamlReader(std::string path);
+
+  const YAML::Node& root() const { return root_; }
+  const std::string& path() const { return path_; }
+
+  // The mapping `name` under the root (required), after checking that its keys are all in
+  // `allowed`.
+  YAML::Node section(const std::string& name, std::initializer_list<const char*> allowed) const;
+  // Checks that the root has only the given top-level sections.
+  void check_sections(std::initializer_list<const char*> allowed) const;
+
+  double number(const YAML::Node& section, const std::string& section_name, const std::string& key,
+                double lo, double hi) const;
+  double number_or(const YAML::Node& section, const std::string& section_name,
+                   const std::string& key, double lo, double hi, double fallback) const;
+  long integer(const YAML::Node& section, const std::string& section_name, const std::string& key,
+               long lo, long hi) const;
+  std::uint64_t unsigned_integer(const YAML::Node& section, const std::string& section_name,
+                                 const std::string& key) const;
+  std::string text(const YAML::Node& section, const std::string& section_name,
+                   const std::string& key, std::initializer_list<const char*> choices) const;
+  // A sequence of exactly `size` numbers each in [lo, hi] (size < 0: any non-empty length).
+  std::vector<double> numbers(const YAML::Node& section, const std::string& section_name,
+                              const std::string& key, int size, double lo, double hi) const;
+
+  [[noreturn]] void fail(const YAML::Node& at, const std::string& where,
+                         const std::string& message) const;
+
+ private:
+  YAML::Node require(const YAML::Node& section, const std::string& section_name,
+                     const std::string& key) const;
+  std::string path_;
+  YAML::Node root_;
+};
+
+}  // namespace adpilot::runtime

@@ -1,0 +1,193 @@
+// Strict typed access to YAML configuration files.
+#include "adpilot/runtime/yaml_reader.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace adpilot::runtime {
+
+namespace {
+std::string range(double lo, double hi) {
+  std::ostringstream s;
+  s << "[" << lo << ", " << hi << "]";
+  return s.str();
+}
+}  // namespace
+
+YamlReader::YamlReader(std::string path) : path_(std::move(path)) {
+  std::ifstream in(path_);
+  if (!in) {
+    throw ConfigError(path_ + ": cannot open the configuration file");
+  }
+  try {
+    root_ = YAML::Load(in);
+  } catch (const YAML::ParserException& e) {
+    throw ConfigError(path_ + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
+  }
+  if (!root_.IsMap()) {
+    throw ConfigError(path_ + ": the top level must be a mapping of sections");
+  }
+}
+
+void YamlReader::fail(const YAML::Node& at, const std::string& where,
+                      const std::string& message) const {
+  std::string line;
+  if (at.IsDefined() && at.Mark().line >= 0) {
+    line = ":" + std::to_string(at.Mark().line + 1);
+  }
+  throw ConfigError(path_ + line + ": " + where + ": " + message);
+}
+
+void YamlReader::check_sections(std::initializer_list<const char*> allowed) const {
+  for (const auto& item : root_) {
+    const std::string key = item.first.as<std::string>();
+    bool known = false;
+    for (const char* a : allowed) {
+      known = known || key == a;
+    }
+    if (!known) {
+      std::string list;
+      for (const char* a : allowed) {
+        list += (list.empty() ? "" : ", ") + std::string(a);
+      }
+      fail(item.first, key, "unknown section (known: " + list + ")");
+    }
+  }
+}
+
+YAML::Node YamlReader::section(const std::string& name,
+                               std::initializer_list<const char*> allowed) const {
+  const YAML::Node node = root_[name];
+  if (!node.IsDefined()) {
+    throw ConfigError(path_ + ": " + name + ": missing section");
+  }
+  if (!node.IsMap()) {
+    fail(node, name, "must be a mapping");
+  }
+  for (const auto& item : node) {
+    const std::string key = item.first.as<std::string>();
+    bool known = false;
+    for (const char* a : allowed) {
+      known = known || key == a;
+    }
+    if (!known) {
+      std::string list;
+      for (const char* a : allowed) {
+        list += (list.empty() ? "" : ", ") + std::string(a);
+      }
+      fail(item.first, name + "." + key, "unknown key (known: " + list + ")");
+    }
+  }
+  return node;
+}
+
+YAML::Node YamlReader::require(const YAML::Node& section, const std::string& section_name,
+                               const std::string& key) const {
+  const YAML::Node node = section[key];
+  if (!node.IsDefined() || node.IsNull()) {
+    fail(section, section_name + "." + key, "missing key");
+  }
+  return node;
+}
+
+double YamlReader::number(const YAML::Node& section, const std::string& section_name,
+                          const std::string& key, double lo, double hi) const {
+  const YAML::Node node = require(section, section_name, key);
+  double v = 0.0;
+  if (!node.IsScalar() || !YAML::convert<double>::decode(node, v) || !std::isfinite(v)) {
+    fail(node, section_name + "." + key,
+         "'" + (node.IsScalar() ? node.Scalar() : "?") + "' is not a finite number; allowed " +
+             range(lo, hi));
+  }
+  if (v < lo || v > hi) {
+    std::ostringstream s;
+    s << v << " is outside the allowed range " << range(lo, hi);
+    fail(node, section_name + "." + key, s.str());
+  }
+  return v;
+}
+
+double YamlReader::number_or(const YAML::Node& section, const std::string& section_name,
+                             const std::string& key, double lo, double hi, double fallback) const {
+  if (!section[key].IsDefined()) {
+    return fallback;
+  }
+  return number(section, section_name, key, lo, hi);
+}
+
+long YamlReader::integer(const YAML::Node& section, const std::string& section_name,
+                         const std::string& key, long lo, long hi) const {
+  const YAML::Node node = require(section, section_name, key);
+  long v = 0;
+  if (!node.IsScalar() || !YAML::convert<long>::decode(node, v)) {
+    fail(node, section_name + "." + key,
+         "'" + (node.IsScalar() ? node.Scalar() : "?") + "' is not an integer; allowed " +
+             range(static_cast<double>(lo), static_cast<double>(hi)));
+  }
+  if (v < lo || v > hi) {
+    fail(node, section_name + "." + key,
+         std::to_string(v) + " is outside the allowed range " +
+             range(static_cast<double>(lo), static_cast<double>(hi)));
+  }
+  return v;
+}
+
+std::uint64_t YamlReader::unsigned_integer(const YAML::Node& section,
+                                           const std::string& section_name,
+                                           const std::string& key) const {
+  const YAML::Node node = require(section, section_name, key);
+  unsigned long long v = 0;
+  if (!node.IsScalar() || node.Scalar().find('-') != std::string::npos ||
+      !YAML::convert<unsigned long long>::decode(node, v)) {
+    fail(node, section_name + "." + key, "must be an integer >= 0");
+  }
+  return static_cast<std::uint64_t>(v);
+}
+
+std::string YamlReader::text(const YAML::Node& section, const std::string& section_name,
+                             const std::string& key,
+                             std::initializer_list<const char*> choices) const {
+  const YAML::Node node = require(section, section_name, key);
+  if (!node.IsScalar()) {
+    fail(node, section_name + "." + key, "must be a string");
+  }
+  const std::string v = node.Scalar();
+  std::string list;
+  for (const char* c : choices) {
+    if (v == c) {
+      return v;
+    }
+    list += (list.empty() ? "" : ", ") + std::string(c);
+  }
+  fail(node, section_name + "." + key, "'" + v + "' is not one of: " + list);
+}
+
+std::vector<double> YamlReader::numbers(const YAML::Node& section, const std::string& section_name,
+                                        const std::string& key, int size, double lo,
+                                        double hi) const {
+  const YAML::Node node = require(section, section_name, key);
+  const std::string where = section_name + "." + key;
+  if (!node.IsSequence() || node.size() == 0) {
+    fail(node, where, "must be a non-empty list of numbers");
+  }
+  if (size >= 0 && static_cast<int>(node.size()) != size) {
+    fail(node, where,
+         "has " + std::to_string(node.size()) + " entries, expected " + std::to_string(size));
+  }
+  std::vector<double> out;
+  for (std::size_t i = 0; i < node.size(); ++i) {
+    double v = 0.0;
+    const YAML::Node item = node[i];
+    if (!item.IsScalar() || !YAML::convert<double>::decode(item, v) || !std::isfinite(v) ||
+        v < lo || v > hi) {
+      fail(item, where + "[" + std::to_string(i) + "]",
+           "'" + (item.IsScalar() ? item.Scalar() : "?") +
+               "' is not a finite number in the allowed range " + range(lo, hi));
+    }
+    out.push_back(v);
+  }
+  return out;
+}
+
+}  // namespace adpilot::runtime

@@ -1,0 +1,1 @@
+target_sources(adpilot_core PRIVATE lane_change.cpp)

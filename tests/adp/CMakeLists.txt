@@ -1,0 +1,1 @@
+adpilot_add_test(test_adp test_state_feedback_learner.cpp test_exploration.cpp)

@@ -1,0 +1,4 @@
+# End-to-end tests of the adpilot CLI: they run the real binary.
+adpilot_add_test(test_cli test_cli.cpp)
+add_dependencies(test_cli adpilot)
+target_compile_definitions(test_cli PRIVATE ADPILOT_CLI="$<TARGET_FILE:adpilot>")

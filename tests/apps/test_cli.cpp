@@ -1,0 +1,135 @@
+// The adpilot CLI end to end: learning from a CSV recorded from the simulated plant recovers
+// that plant's K*, and bad input gives a one-line error and a non-zero exit, never a crash.
+#include <sys/wait.h>
+
+#include <catch2/catch.hpp>
+#include <cstdio>
+#include <regex>
+#include <string>
+
+#include "adpilot/math/lqr.hpp"
+#include "adpilot/model/lateral.hpp"
+#include "adpilot/runtime/sim_config.hpp"
+#include "support/temp_dir.hpp"
+
+using Catch::Matchers::Contains;
+
+namespace {
+
+struct Output {
+  int status = -1;
+  std::string out;  // stdout and stderr together
+};
+
+Output run(const std::string& args) {
+  const std::string cmd = std::string(ADPILOT_CLI) + " " + args + " 2>&1";
+  Output o;
+  FILE* p = popen(cmd.c_str(), "r");
+  REQUIRE(p != nullptr);
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) {
+    o.out.append(buf, n);
+  }
+  const int raw = pclose(p);
+  o.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+  return o;
+}
+
+std::vector<double> json_numbers_after(const std::string& text, const std::string& key) {
+  const auto at = text.find("\"" + key + "\":");
+  REQUIRE(at != std::string::npos);
+  const auto end = text.find("]]", at);
+  std::vector<double> out;
+  const std::regex number(R"([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)");
+  const std::string body = text.substr(at + key.size() + 3, end - at - key.size() - 3);
+  for (std::sregex_iterator it(body.begin(), body.end(), number), e; it != e; ++it) {
+    out.push_back(std::stod(it->str()));
+  }
+  return out;
+}
+
+const std::string kConfig = std::string(ADPILOT_SOURCE_DIR) + "/config/sim.yaml";
+const std::string kK0 = "--k0 0.0047,-0.0447,2.0002,0.0002";
+
+}  // namespace
+
+TEST_CASE("adpilot learn --json on a CSV recorded from the simulated plant recovers its K*") {
+  adpilot::test::TempDir dir;
+  const std::string csv = dir.path() + "/train.csv";
+  const auto sim = run("sim lane-change --config " + kConfig + " --training-csv " + csv);
+  REQUIRE(sim.status == 0);
+  const auto learn = run("learn " + csv + " " + kK0 + " --json");
+  INFO(learn.out);
+  REQUIRE(learn.status == 0);
+  CHECK_THAT(learn.out, Contains("\"converged\":true") && Contains("\"rank\":15") &&
+                            Contains("\"rank_required\":15") && Contains("\"condition\":"));
+  const auto k = json_numbers_after(learn.out, "K");
+  REQUIRE(k.size() == 4);
+  // K* from the model (Algorithm 1 on the ZOH model of the shipped car).
+  const auto c = adpilot::runtime::load_lane_change_config(kConfig);
+  const auto plant = adpilot::model::zoh_lateral_model(c.car);
+  const auto truth =
+      adpilot::math::policy_iteration(plant.a, plant.b, Eigen::Matrix4d::Identity(),
+                                      Eigen::MatrixXd::Identity(1, 1), c.k0, {1e-12, 100});
+  const Eigen::Vector4d learned(k[0], k[1], k[2], k[3]);
+  CHECK((learned - truth.k.transpose()).norm() / truth.k.norm() < 1e-8);
+  CHECK(json_numbers_after(learn.out, "P").size() == 16);
+}
+
+TEST_CASE("adpilot sim lane-change --json reports both gains, K* and the costs") {
+  const auto r = run("sim lane-change --config " + kConfig + " --json");
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Contains("\"K0\":") && Contains("\"K_star\":") && Contains("\"J_K0\":") &&
+                        Contains("\"J_K\":") && Contains("\"relative_error\":") &&
+                        Contains("\"iterations\":"));
+}
+
+TEST_CASE("Every command answers --help") {
+  for (const char* c :
+       {"--help", "learn --help", "sim --help", "sim lane-change --help", "bench --help"}) {
+    const auto r = run(c);
+    INFO(c);
+    CHECK(r.status == 0);
+    CHECK_THAT(r.out, Contains("usage:"));
+  }
+}
+
+TEST_CASE("Bad input to adpilot learn gives a one-line error and a non-zero exit") {
+  adpilot::test::TempDir dir;
+  const auto good = dir.write("good.csv", "k,x1,x2,u1\n0,1,0,0.1\n1,0.9,0.1,0.2\n");
+  const auto bad_number = dir.write("bad.csv", "k,x1,x2,u1\n0,1,0,0.1\n1,0.9,oops,0.2\n");
+  const auto bad_count = dir.write("count.csv", "k,x1,x2,u1\n0,1,0,0.1\n1,0.9\n");
+  const auto nan = dir.write("nan.csv", "k,x1,x2,u1\n0,1,0,0.1\n1,NaN,0,0.2\n");
+  struct Case {
+    std::string args;
+    int status;
+    std::string message;
+  };
+  const Case cases[] = {
+      {"learn " + bad_number + " --k0 1,1", 1, "bad.csv:3:3:"},
+      {"learn " + bad_count + " --k0 1,1", 1, "count.csv:3:3:"},
+      {"learn " + nan + " --k0 1,1", 1, "nan.csv:3:2:"},
+      {"learn " + dir.path() + "/missing.csv --k0 1,1", 1, "cannot open"},
+      {"learn " + good + " --k0 1,1,1", 2, "--k0 needs 2 values"},
+      {"learn " + good + " --k0 1,x", 2, "--k0 item 2: 'x' is not a finite number"},
+      {"learn " + good + " --k0 1,1 --eps abc", 2, "--eps: 'abc' is not a finite number"},
+      {"learn " + good + " --k0 1,1 --max-iterations 2.5", 2, "not an integer"},
+      {"learn " + good + " --k0 1,1 --max-iterations 0", 2, "max_iterations"},
+      {"learn " + good + " --k0 1,1 --q 1", 2, "--q needs 2 values"},
+      {"learn " + good + " --k0 1,1 --r -1", 2, "R must be"},
+      {"learn " + good + " --k0 1,1 --frobnicate", 2, "unknown option '--frobnicate'"},
+      {"learn " + good, 2, "--k0 is required"},
+      {"learn " + good + " --k0 1,1", 1, "rank condition (17)"},
+      {"learn", 2, "expected exactly one CSV file"},
+      {"sim lane-change --config " + dir.path() + "/none.yaml", 1, "cannot open"},
+      {"frobnicate", 2, "unknown command"},
+  };
+  for (const auto& c : cases) {
+    const auto r = run(c.args);
+    INFO(c.args << "\n" << r.out);
+    CHECK(r.status == c.status);
+    CHECK_THAT(r.out, Contains(c.message));
+    CHECK(std::count(r.out.begin(), r.out.end(), '\n') <= 4);  // short, not a stack dump
+  }
+}

@@ -1,0 +1,1 @@
+adpilot_add_test(test_model test_lateral.cpp)

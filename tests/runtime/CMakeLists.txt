@@ -1,0 +1,1 @@
+adpilot_add_test(test_runtime test_sample_csv.cpp test_sim_config.cpp)
