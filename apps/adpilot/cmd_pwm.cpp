@@ -1,0 +1,391 @@
+// adpilot pwm: bench tool for the PCA9685 PWM board (steering servo, ESC) — bring it up, set
+// pulses, sweep a channel, neutral, all off; --mock runs against the register-file model and
+// prints the register writes and the resulting pulses instead of touching hardware.
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "adpilot/args.hpp"
+#include "adpilot/command.hpp"
+#include "adpilot/drivers/pca9685.hpp"
+#include "adpilot/hal/linux/linux_i2c_bus.hpp"
+#include "adpilot/hal/mock/mock_pca9685.hpp"
+#include "adpilot/json.hpp"
+
+namespace adpilot::cli {
+namespace {
+
+constexpr double kBenchMinPulseUs = 500.0;  // wider than any servo / ESC: a typo guard
+constexpr double kBenchMaxPulseUs = 2500.0;
+
+struct ChannelSet {
+  int channel;
+  double pulse_us;
+};
+
+int parse_channel(const std::string& what, const std::string& text) {
+  const long ch = parse_long(what, text);
+  if (ch < 0 || ch >= drivers::Pca9685::kChannels) {
+    throw UsageError(what + ": channel " + text + " is not 0..15");
+  }
+  return static_cast<int>(ch);
+}
+
+double parse_pulse(const std::string& what, const std::string& text) {
+  const double us = parse_double(what, text);
+  if (us < kBenchMinPulseUs || us > kBenchMaxPulseUs) {
+    throw UsageError(what + ": " + text + " µs is outside the bench range 500..2500 µs");
+  }
+  return us;
+}
+
+ChannelSet parse_set(const std::string& text) {
+  const auto eq = text.find('=');
+  if (eq == std::string::npos) {
+    throw UsageError("--set needs CH=US, e.g. --set 0=1500, got '" + text + "'");
+  }
+  return {parse_channel("--set", text.substr(0, eq)), parse_pulse("--set", text.substr(eq + 1))};
+}
+
+std::string hex(unsigned v) {
+  char b[8];
+  std::snprintf(b, sizeof b, "0x%02x", v);
+  return b;
+}
+
+std::string register_name(std::uint8_t reg) {
+  static const char* const kFixed[] = {"MODE1",   "MODE2",   "SUBADR1",
+                                       "SUBADR2", "SUBADR3", "ALLCALLADR"};
+  static const char* const kLed[] = {"ON_L", "ON_H", "OFF_L", "OFF_H"};
+  static const char* const kAll[] = {"ALL_LED_ON_L",  "ALL_LED_ON_H", "ALL_LED_OFF_L",
+                                     "ALL_LED_OFF_H", "PRE_SCALE",    "TESTMODE"};
+  if (reg < 0x06) {
+    return kFixed[reg];
+  }
+  if (reg <= 0x45) {
+    return "LED" + std::to_string((reg - 6) / 4) + "_" + kLed[(reg - 6) % 4];
+  }
+  if (reg >= 0xFA) {
+    return kAll[reg - 0xFA];
+  }
+  return "reserved";
+}
+
+int run_pwm(const std::vector<std::string>& all_args) {
+  // --set is repeatable; ArgParser takes each option once, so collect them first.
+  std::vector<ChannelSet> sets;
+  std::vector<std::string> args;
+  for (std::size_t i = 0; i < all_args.size(); ++i) {
+    const std::string& a = all_args[i];
+    if (a == "--set") {
+      if (i + 1 >= all_args.size()) {
+        throw UsageError("--set needs a value CH=US");
+      }
+      sets.push_back(parse_set(all_args[++i]));
+    } else if (a.compare(0, 6, "--set=") == 0) {
+      sets.push_back(parse_set(a.substr(6)));
+    } else {
+      args.push_back(a);
+    }
+  }
+
+  ArgParser p("adpilot pwm",
+              "[--mock] [--bus N] [--addr A] [--freq HZ] [--osc HZ] [--set CH=US ...] "
+              "[--sweep CH] [--neutral] [--off] [--json]",
+              "Bench tool for the PCA9685 PWM board. Brings the chip up (all outputs off, MODE2\n"
+              "OUTDRV, sleep, prescale, wake, 500 us, restart, read-back), then sets pulses.\n"
+              "The chip keeps emitting the last pulses after the tool exits; --off stops them\n"
+              "(ALL_LED_OFF_H full-off, no bring-up, no sleep). On the AGX Xavier the header\n"
+              "pins 3/5 are /dev/i2c-8 (bus 1 has the on-module power monitors at 0x40/0x41).");
+  p.add_flag("--mock", "use the MockPca9685 register model: print register writes and pulses");
+  p.add_option("--bus", "N", "I2C bus number, /dev/i2c-N (default 8)");
+  p.add_option("--addr", "A", "7-bit address, decimal or 0x.. (default 0x40)");
+  p.add_option("--freq", "HZ", "frame rate (default 50)");
+  p.add_option("--osc", "HZ", "calibrated oscillator frequency (default 25000000)");
+  p.add_option("--mock-osc", "HZ", "the mock chip's true oscillator (default: --osc)");
+  p.add_option("--set", "CH=US", "set channel CH to a pulse of US microseconds (repeatable)");
+  p.add_option("--sweep", "CH", "sweep channel CH from --sweep-from to --sweep-to and back");
+  p.add_option("--sweep-from", "US", "sweep start (default 1000)");
+  p.add_option("--sweep-to", "US", "sweep end (default 2000)");
+  p.add_option("--sweep-step", "US", "sweep step (default 10)");
+  p.add_option("--sweep-dwell-ms", "MS", "time per sweep step (default 40)");
+  p.add_flag("--neutral", "set the --channels to --neutral-us (servo centre / ESC neutral)");
+  p.add_option("--channels", "LIST", "channels for --neutral, e.g. 0,1 (default 0,1)");
+  p.add_option("--neutral-us", "US", "neutral pulse (default 1500)");
+  p.add_flag("--off", "all outputs off (full-off) and exit");
+  p.add_flag("--json", "print one JSON object");
+  if (!p.parse(args)) {
+    return 0;
+  }
+  if (!p.positionals().empty()) {
+    throw UsageError("unexpected argument '" + p.positionals()[0] + "'");
+  }
+  const bool mock = p.has("--mock");
+  const bool json_out = p.has("--json");
+  const bool off = p.has("--off");
+  if (off && (!sets.empty() || p.has("--sweep") || p.has("--neutral"))) {
+    throw UsageError("--off cannot be combined with --set, --sweep or --neutral");
+  }
+
+  hal::LinuxI2cBusConfig bus_config;
+  if (auto v = p.value("--bus")) {
+    const long bus = parse_long("--bus", *v);
+    if (bus < 0 || bus > 255) {
+      throw UsageError("--bus: " + *v + " is not a bus number");
+    }
+    bus_config.bus = static_cast<int>(bus);
+  }
+  if (auto v = p.value("--addr")) {
+    char* end = nullptr;
+    const long a = std::strtol(v->c_str(), &end, 0);
+    if (v->empty() || *end != '\0' || a < 0x03 || a > 0x77) {
+      throw UsageError("--addr: '" + *v + "' is not a 7-bit device address 0x03..0x77");
+    }
+    bus_config.address = static_cast<std::uint8_t>(a);
+  }
+  drivers::Pca9685Config config;
+  if (auto v = p.value("--freq")) {
+    config.frequency_hz = parse_double("--freq", *v);
+  }
+  if (auto v = p.value("--osc")) {
+    config.oscillator_hz = parse_double("--osc", *v);
+  }
+  try {
+    config.validate();
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  std::vector<ChannelSet> plan;
+  if (p.has("--neutral")) {
+    const double neutral_us = parse_pulse("--neutral-us", p.value("--neutral-us").value_or("1500"));
+    const std::string list = p.value("--channels").value_or("0,1");
+    for (const double ch : parse_double_list("--channels", list)) {
+      plan.push_back(
+          {parse_channel("--channels", std::to_string(static_cast<long>(ch))), neutral_us});
+    }
+  }
+  plan.insert(plan.end(), sets.begin(), sets.end());
+  int sweep_channel = -1;
+  double sweep_from = 1000, sweep_to = 2000, sweep_step = 10, sweep_dwell_ms = 40;
+  if (auto v = p.value("--sweep")) {
+    sweep_channel = parse_channel("--sweep", *v);
+    sweep_from = parse_pulse("--sweep-from", p.value("--sweep-from").value_or("1000"));
+    sweep_to = parse_pulse("--sweep-to", p.value("--sweep-to").value_or("2000"));
+    sweep_step = parse_double("--sweep-step", p.value("--sweep-step").value_or("10"));
+    sweep_dwell_ms = parse_double("--sweep-dwell-ms", p.value("--sweep-dwell-ms").value_or("40"));
+    if (!(sweep_step > 0.0) || !(sweep_dwell_ms >= 0.0) || !(sweep_to > sweep_from)) {
+      throw UsageError("--sweep needs --sweep-from < --sweep-to and a positive step");
+    }
+  }
+
+  // The bus: the register model or the real adapter (which throws with advice on failure).
+  std::unique_ptr<hal::MockPca9685> chip;
+  std::unique_ptr<hal::LinuxI2cBus> linux_bus;
+  hal::I2cBus* bus = nullptr;
+  if (mock) {
+    const double true_osc = parse_double(
+        "--mock-osc", p.value("--mock-osc").value_or(std::to_string(config.oscillator_hz)));
+    chip = std::make_unique<hal::MockPca9685>(true_osc);
+    bus = chip.get();
+  } else {
+    linux_bus = std::make_unique<hal::LinuxI2cBus>(bus_config);
+    bus = linux_bus.get();
+  }
+
+  // Clock: simulated for the mock (no real waiting), steady_clock on hardware.
+  std::int64_t fake_now_us = 0;
+  const auto start = std::chrono::steady_clock::now();
+  auto now_us = [&]() -> std::int64_t {
+    if (mock) {
+      return fake_now_us;
+    }
+    return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() -
+                                                                 start)
+        .count();
+  };
+  auto sleep_us = [&](std::int64_t us) {
+    if (mock) {
+      fake_now_us += us;
+      chip->set_time_us(fake_now_us);
+    } else {
+      std::this_thread::sleep_for(std::chrono::microseconds(us));
+    }
+  };
+
+  drivers::Pca9685 driver(*bus, config);
+  if (off) {
+    const auto r = driver.all_off();
+    if (!r.ok()) {
+      throw std::runtime_error("ALL_LED_OFF_H write failed: " +
+                               hal::describe_i2c_error(r.error_number));
+    }
+    if (json_out) {
+      std::cout << json::Object().boolean("mock", mock).boolean("off", true).done() << "\n";
+    } else {
+      std::cout << "all outputs off (ALL_LED_OFF_H full-off)\n";
+    }
+    return 0;
+  }
+
+  drivers::bring_up_blocking(driver, now_us, sleep_us);
+
+  auto check = [](const drivers::Pca9685Result& r, const std::string& what) {
+    if (!r.ok()) {
+      throw std::runtime_error(what + " failed" +
+                               (r.error == drivers::Pca9685Error::kBus
+                                    ? ": " + hal::describe_i2c_error(r.error_number)
+                                    : std::string()));
+    }
+  };
+  for (const ChannelSet& s : plan) {
+    check(driver.set_pulse_us(s.channel, s.pulse_us), "channel " + std::to_string(s.channel));
+  }
+  int sweep_steps = 0;
+  if (sweep_channel >= 0) {
+    auto step_to = [&](double us) {
+      check(driver.set_pulse_us(sweep_channel, us), "sweep");
+      ++sweep_steps;
+      if (!json_out) {
+        std::cout << "sweep ch " << sweep_channel << ": " << us << " us\n";
+      }
+      sleep_us(static_cast<std::int64_t>(sweep_dwell_ms * 1000.0));
+      (void)driver.step(now_us());  // keep the health check going during long sweeps
+    };
+    for (double us = sweep_from; us <= sweep_to + 1e-9; us += sweep_step) {
+      step_to(us);
+    }
+    for (double us = sweep_to - sweep_step; us >= sweep_from - 1e-9; us -= sweep_step) {
+      step_to(us);
+    }
+    const double centre = (sweep_from + sweep_to) / 2;
+    check(driver.set_pulse_us(sweep_channel, centre), "sweep");
+    plan.push_back({sweep_channel, centre});
+  }
+
+  // Report what the chip holds, read back over the bus.
+  std::vector<ChannelSet> report;
+  for (const ChannelSet& s : plan) {
+    bool seen = false;
+    for (auto& r : report) {
+      if (r.channel == s.channel) {
+        r.pulse_us = s.pulse_us;
+        seen = true;
+      }
+    }
+    if (!seen) {
+      report.push_back(s);
+    }
+  }
+  const double tick_us =
+      drivers::pca9685::count_duration_us(driver.prescale(), config.oscillator_hz);
+  if (json_out) {
+    std::string channels = "[";
+    for (const ChannelSet& s : report) {
+      drivers::Pca9685ChannelReading rb;
+      check(driver.read_channel(s.channel, rb),
+            "read-back of channel " + std::to_string(s.channel));
+      json::Object o;
+      o.num("channel", s.channel)
+          .num("pulse_us", rb.pulse_us)
+          .num("requested_pulse_us", s.pulse_us)
+          .num("on", rb.on_count)
+          .num("off", rb.off_count);
+      if (mock) {
+        o.num("emitted_pulse_us", chip->pulse_us(s.channel));
+      }
+      channels += (channels.size() > 1 ? "," : "") + o.done();
+    }
+    channels += "]";
+    json::Object out;
+    out.boolean("mock", mock)
+        .num("bus", bus_config.bus)
+        .num("address", bus_config.address)
+        .num("requested_frequency_hz", config.frequency_hz)
+        .num("oscillator_hz", config.oscillator_hz)
+        .num("prescale", driver.prescale())
+        .num("frequency_hz", driver.achieved_frequency_hz())
+        .num("count_us", tick_us)
+        .raw("channels", channels);
+    if (sweep_channel >= 0) {
+      out.raw("sweep",
+              json::Object().num("channel", sweep_channel).num("steps", sweep_steps).done());
+    }
+    if (mock) {
+      std::string writes = "[";
+      for (const auto& t : chip->log()) {
+        if (t.read) {
+          continue;
+        }
+        std::string data = "[";
+        for (std::size_t i = 0; i < t.size; ++i) {
+          data += (i ? "," : "") + std::to_string(t.data[i]);
+        }
+        writes += (writes.size() > 1 ? "," : "") + json::Object()
+                                                       .num("register", t.start_register)
+                                                       .str("name", register_name(t.start_register))
+                                                       .raw("data", data + "]")
+                                                       .num("errno", t.error_number)
+                                                       .done();
+      }
+      out.raw("writes", writes + "]");
+    }
+    std::cout << out.done() << "\n";
+    return 0;
+  }
+
+  char line[256];
+  std::snprintf(
+      line, sizeof line,
+      "PCA9685%s on %s at %s: prescale %u, %.3f Hz (requested %.3f Hz), oscillator "
+      "%.6f MHz, %.3f us per count\n",
+      mock ? " (mock)" : "",
+      mock ? "the register model" : ("/dev/i2c-" + std::to_string(bus_config.bus)).c_str(),
+      hex(bus_config.address).c_str(), static_cast<unsigned>(driver.prescale()),
+      driver.achieved_frequency_hz(), config.frequency_hz, config.oscillator_hz / 1e6, tick_us);
+  std::cout << line;
+  if (mock) {
+    std::cout << "register writes:\n";
+    for (const auto& t : chip->log()) {
+      if (t.read) {
+        continue;
+      }
+      std::string bytes;
+      for (std::size_t i = 0; i < t.size; ++i) {
+        bytes += " " + hex(t.data[i]);
+      }
+      std::snprintf(line, sizeof line, "  #%-3llu t=%7lld us  %s %-14s%s\n",
+                    static_cast<unsigned long long>(t.index), static_cast<long long>(t.time_us),
+                    hex(t.start_register).c_str(), register_name(t.start_register).c_str(),
+                    bytes.c_str());
+      std::cout << line;
+    }
+  }
+  for (const ChannelSet& s : report) {
+    drivers::Pca9685ChannelReading rb;
+    check(driver.read_channel(s.channel, rb), "read-back of channel " + std::to_string(s.channel));
+    std::snprintf(line, sizeof line, "channel %2d: requested %.1f us -> ON %u OFF %u -> %.2f us",
+                  s.channel, s.pulse_us, static_cast<unsigned>(rb.on_count),
+                  static_cast<unsigned>(rb.off_count), rb.pulse_us);
+    std::cout << line;
+    if (mock) {
+      std::snprintf(line, sizeof line, " (model emits %.2f us)", chip->pulse_us(s.channel));
+      std::cout << line;
+    }
+    std::cout << "\n";
+  }
+  if (report.empty()) {
+    std::cout << "all channels off (no --set, --sweep or --neutral given)\n";
+  }
+  return 0;
+}
+
+const Registration kReg{"pwm", "PCA9685 bench tool: set pulses, sweep, neutral, off (--mock)",
+                        &run_pwm};
+
+}  // namespace
+}  // namespace adpilot::cli
