@@ -119,6 +119,36 @@ TEST_CASE("offers faster than a channel's rate limit are refused by utime, not d
   CHECK(s.sent == 500);
 }
 
+TEST_CASE("a loop catching up after a stall does not burst through the rate limit",
+          "[telemetry][publisher]") {
+  TelemetryConfig c;
+  c.outputs[index(Output::kVehicleState)].max_rate_hz = 50.0;  // 20 ms
+  Publisher pub(c);
+  lcm::LCM memq("memq://");
+  // 200 Hz ticks to 35 ms (accepted at 0, 15, 35: next due at 60), a stall to 75 ms, then
+  // ticks 2.5 ms apart as the loop catches up. By the schedule alone 75 and 77.5 would both be
+  // due (>= 80 - 5): the minimum spacing must refuse the second.
+  std::vector<std::int64_t> times;
+  for (int k = 0; k < 8; ++k) {
+    times.push_back(k * 5'000);
+  }
+  for (int k = 0; k < 40; ++k) {
+    times.push_back(75'000 + k * 2'500);
+  }
+  std::vector<std::int64_t> accepted;
+  for (std::size_t k = 0; k < times.size(); ++k) {
+    if (pub.offer(state_at(1'000'000 + times[k], static_cast<std::int64_t>(k))) !=
+        OfferResult::kRateLimited) {
+      accepted.push_back(times[k]);
+    }
+    pub.flush(memq);
+  }
+  REQUIRE(accepted.size() >= 4);
+  for (std::size_t i = 1; i < accepted.size(); ++i) {
+    CHECK(accepted[i] - accepted[i - 1] >= 15'000);
+  }
+}
+
 TEST_CASE("a clock step back restarts the rate-limit schedule", "[telemetry][publisher]") {
   TelemetryConfig c;
   c.outputs[index(Output::kVehicleState)].max_rate_hz = 10.0;
@@ -263,9 +293,9 @@ TEST_CASE("with no subscriber on udpm the caller is never held up by LCM's sendm
   c.url = adpilot::test::unique_udpm_url(1);
   Telemetry telemetry(c);
   std::string error;
-  const bool started = telemetry.start(&error);
-  INFO(error << " -- run tools/ci-net-setup, or this test under unshare -rn");
-  REQUIRE(started);
+  if (!telemetry.start(&error)) {
+    FAIL(error << " -- run tools/ci-net-setup, or this test under unshare -rn");
+  }
 
   // 20 000 ticks as a 1 kHz loop would offer them, as fast as possible.
   constexpr int kOffers = 20000;

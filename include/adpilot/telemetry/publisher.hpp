@@ -6,8 +6,9 @@
 //
 // Rate limits are applied on the caller's side by the message's own utime, before any copy:
 // with a limit of r Hz an offer is accepted when utime has reached the next due time (one
-// period after the previous due time, with a quarter-period tolerance for tick jitter), so the
-// long-run rate never exceeds r.
+// period after the previous due time, with a quarter-period tolerance for tick jitter) and is
+// at least 3/4 period after the previous accepted one. So the long-run rate never exceeds r
+// and no two messages are closer than 0.75/r, even when the loop catches up after a stall.
 #pragma once
 
 #include <array>
@@ -132,7 +133,11 @@ bool Publisher::admit(Lane<T>& lane, std::int64_t utime_us) noexcept {
     lane.next_due_us = utime_us + lane.interval_us;
     return true;
   }
-  if (utime_us < lane.next_due_us - lane.interval_us / 4) {
+  const std::int64_t slack = lane.interval_us / 4;
+  // Due by the schedule, and not closer than 3/4 period to the previous one (a loop catching
+  // up after a stall must not emit a burst).
+  if (utime_us < lane.next_due_us - slack ||
+      utime_us - lane.last_utime_us < lane.interval_us - slack) {
     return false;
   }
   lane.last_utime_us = utime_us;
