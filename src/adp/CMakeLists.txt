@@ -1,1 +1,1 @@
-target_sources(adpilot_core PRIVATE exploration.cpp state_feedback_learner.cpp)
+target_sources(adpilot_core PRIVATE exploration.cpp state_feedback_learner.cpp state_feedback_learner_4x1.cpp)

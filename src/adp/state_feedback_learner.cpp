@@ -1,4 +1,5 @@
-// Status names of the learners, and the instantiations the CLI and the daemon use.
+// Status names of the learners, and the small instantiations the CLI uses; the lane-change
+// size (4, 1) is compiled in its own file so the two build in parallel.
 #include "adpilot/adp/state_feedback_learner_impl.hpp"
 
 namespace adpilot::adp {
@@ -19,7 +20,6 @@ const char* to_string(LearnStatus status) {
 
 template class StateFeedbackLearner<2, 1>;
 template class StateFeedbackLearner<3, 1>;
-template class StateFeedbackLearner<4, 1>;
 template class StateFeedbackLearner<2, 2>;
 
 }  // namespace adpilot::adp
