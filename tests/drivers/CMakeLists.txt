@@ -4,3 +4,28 @@ adpilot_add_test(test_drivers
   ${CMAKE_CURRENT_SOURCE_DIR}/crc16_modbus_test.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/marvelmind_test.cpp)
 include(${CMAKE_CURRENT_SOURCE_DIR}/pca9685.cmake OPTIONAL)
+
+# The Marvelmind fuzz harness, built from the parser sources alone so that a fuzzing build
+# instruments exactly the code under test.
+set(ADPILOT_MARVELMIND_FUZZ_SOURCES
+  ${CMAKE_CURRENT_SOURCE_DIR}/marvelmind_fuzz.cpp
+  ${PROJECT_SOURCE_DIR}/src/drivers/marvelmind.cpp
+  ${PROJECT_SOURCE_DIR}/src/drivers/crc16_modbus.cpp)
+
+# With any compiler: replay the committed seed corpus through the harness's checks.
+add_executable(marvelmind_fuzz_replay ${CMAKE_CURRENT_SOURCE_DIR}/marvelmind_fuzz_replay.cpp
+                                      ${ADPILOT_MARVELMIND_FUZZ_SOURCES})
+target_include_directories(marvelmind_fuzz_replay PRIVATE ${PROJECT_SOURCE_DIR}/include)
+adpilot_set_warnings(marvelmind_fuzz_replay)
+add_test(NAME test_drivers_marvelmind_fuzz_replay
+         COMMAND marvelmind_fuzz_replay ${CMAKE_CURRENT_SOURCE_DIR}/corpus)
+
+# The libFuzzer target: clang only (tools/run-fuzz builds and runs it).
+if(CMAKE_CXX_COMPILER_ID MATCHES Clang)
+  add_executable(fuzz_marvelmind ${ADPILOT_MARVELMIND_FUZZ_SOURCES})
+  target_include_directories(fuzz_marvelmind PRIVATE ${PROJECT_SOURCE_DIR}/include)
+  target_compile_options(fuzz_marvelmind PRIVATE -fsanitize=fuzzer,address,undefined
+                                                 -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  target_link_libraries(fuzz_marvelmind PRIVATE -fsanitize=fuzzer,address,undefined)
+  adpilot_set_warnings(fuzz_marvelmind)
+endif()
