@@ -7,17 +7,20 @@
 # need libglib2.0-dev for `pkg-config --libs lcm`).
 
 find_package(lcm CONFIG QUIET)
-if(lcm_FOUND AND TARGET lcm AND TARGET lcm-gen)
+set(adpilot_lcm_ns "${LCM_NAMESPACE}")  # "" in upstream builds; a source build may set "lcm::"
+if(lcm_FOUND AND TARGET ${adpilot_lcm_ns}lcm AND TARGET ${adpilot_lcm_ns}lcm-gen)
   # Imported targets are directory-scoped; adpilot_core's consumers live elsewhere.
-  set_target_properties(lcm lcm-gen PROPERTIES IMPORTED_GLOBAL TRUE)
-  set(ADPILOT_LCM_LINK lcm)
-  set(ADPILOT_LCM_GEN lcm-gen)  # an executable target: add_custom_command resolves its path
-  set(ADPILOT_LCM_GEN_DEPENDS lcm-gen)
+  set_target_properties(${adpilot_lcm_ns}lcm ${adpilot_lcm_ns}lcm-gen
+                        PROPERTIES IMPORTED_GLOBAL TRUE)
+  set(ADPILOT_LCM_LINK ${adpilot_lcm_ns}lcm)  # the shared library, not lcm-static (lcm#617)
+  # An executable target: add_custom_command resolves its path and depends on it.
+  set(ADPILOT_LCM_GEN ${adpilot_lcm_ns}lcm-gen)
+  set(ADPILOT_LCM_GEN_DEPENDS ${adpilot_lcm_ns}lcm-gen)
   set(adpilot_lcm_jar_default "")
-  if(TARGET lcm-java)
-    get_target_property(adpilot_lcm_jar_default lcm-java JAR_FILE)
+  if(TARGET ${adpilot_lcm_ns}lcm-java)
+    get_target_property(adpilot_lcm_jar_default ${adpilot_lcm_ns}lcm-java JAR_FILE)
   endif()
-  message(STATUS "adpilot telemetry: LCM ${lcm_VERSION} from ${lcm_DIR}")
+  message(STATUS "adpilot telemetry: LCM ${LCM_VERSION} from ${lcm_DIR}")
 else()
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(LCM QUIET IMPORTED_TARGET GLOBAL lcm)

@@ -57,11 +57,9 @@ bool Telemetry::start(std::string* error) {
   } catch (const std::exception& e) {
     return fail(e.what());
   }
-  // On udpm the first getFileno() starts LCM's receive thread and its self-test (up to 10 s).
-  if (lcm_->getFileno() < 0) {
-    inbound_.unsubscribe(*lcm_);
-    return fail("LCM has no file descriptor to poll on '" + config_.url + "'");
-  }
+  // On udpm the first getFileno() starts LCM's receive thread and its self-test (up to 10 s),
+  // so do it here. A write-only provider (file://...?mode=w) has no fd: publish only.
+  lcm_->getFileno();
   stop_.store(false);
   thread_ = std::thread([this] { run(); });
   return true;
@@ -83,6 +81,7 @@ void Telemetry::stop() {
 
 void Telemetry::run() {
   pthread_setname_np(pthread_self(), "adpilot-lcm");
+  // poll() skips a negative fd: without an LCM fd this thread only publishes.
   pollfd fds[2] = {{publisher_.wake_fd(), POLLIN, 0}, {lcm_->getFileno(), POLLIN, 0}};
   while (!stop_.load()) {
     const int n = ::poll(fds, 2, -1);

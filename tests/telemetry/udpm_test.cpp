@@ -25,10 +25,11 @@ TEST_CASE("a second process's telemetry arrives decoded over udpm and obeys our 
           "[telemetry][udpm]") {
   const std::string url = adpilot::test::unique_udpm_url(2);
   lcm::LCM lcm(url);
-  INFO("LCM on " << url
-                 << " failed: no multicast route? Run tools/ci-net-setup, or run under "
-                    "unshare -rn with `ip route add 224.0.0.0/4 dev lo`");
-  REQUIRE(lcm.good());
+  if (!lcm.good()) {
+    FAIL("LCM on " << url
+                   << " failed: no multicast route? Run tools/ci-net-setup, or run under "
+                      "unshare -rn with `ip route add 224.0.0.0/4 dev lo`");
+  }
   adpilot::test::Collector<adpilot::vehicle_state_t> states(lcm, "ADPILOT_STATE");
   adpilot::test::Collector<adpilot::gap_status_t> gaps(lcm, "ADPILOT_GAP");
   REQUIRE(lcm.getFileno() >= 0);  // starts LCM's receive thread before the peer publishes
