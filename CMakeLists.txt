@@ -16,7 +16,6 @@ option(ADPILOT_WERROR "Treat compiler warnings as errors (on in CI)" OFF)
 set(ADPILOT_SANITIZE "" CACHE STRING
     "Comma-separated sanitizers for every target, e.g. address,undefined")
 option(ADPILOT_BUILD_TESTS "Build the Catch2 test suite" ON)
-option(ADPILOT_BUILD_BENCH "Build the benchmark program" ON)
 
 # Warning flags shared by every adpilot target; -Werror when ADPILOT_WERROR is on (CI).
 function(adpilot_set_warnings target)

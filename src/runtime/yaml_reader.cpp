@@ -40,18 +40,23 @@ void YamlReader::fail(const YAML::Node& at, const std::string& where,
 }
 
 void YamlReader::check_sections(std::initializer_list<const char*> allowed) const {
-  for (const auto& item : root_) {
+  check_keys(root_, "", allowed);
+}
+
+void YamlReader::check_keys(const YAML::Node& map, const std::string& prefix,
+                            std::initializer_list<const char*> allowed) const {
+  for (const auto& item : map) {
     const std::string key = item.first.as<std::string>();
     bool known = false;
+    std::string list;
     for (const char* a : allowed) {
       known = known || key == a;
+      list += (list.empty() ? "" : ", ") + std::string(a);
     }
     if (!known) {
-      std::string list;
-      for (const char* a : allowed) {
-        list += (list.empty() ? "" : ", ") + std::string(a);
-      }
-      fail(item.first, key, "unknown section (known: " + list + ")");
+      fail(item.first, prefix + key,
+           std::string(prefix.empty() ? "unknown section" : "unknown key") + " (known: " + list +
+               ")");
     }
   }
 }
@@ -65,20 +70,7 @@ YAML::Node YamlReader::section(const std::string& name,
   if (!node.IsMap()) {
     fail(node, name, "must be a mapping");
   }
-  for (const auto& item : node) {
-    const std::string key = item.first.as<std::string>();
-    bool known = false;
-    for (const char* a : allowed) {
-      known = known || key == a;
-    }
-    if (!known) {
-      std::string list;
-      for (const char* a : allowed) {
-        list += (list.empty() ? "" : ", ") + std::string(a);
-      }
-      fail(item.first, name + "." + key, "unknown key (known: " + list + ")");
-    }
-  }
+  check_keys(node, name + ".", allowed);
   return node;
 }
 

@@ -38,7 +38,7 @@ TEST_CASE("Exploration power lies inside the configured band") {
   const SumOfSinusoids eta(c, ts);
   auto power = [&](double omega) {
     double s = 0, co = 0;
-    const int n = 200000;
+    const int n = 20000;  // 200 s: frequency resolution 2π/200 ≈ 0.03 rad/s
     for (int k = 0; k < n; ++k) {
       s += eta.value(0, k) * std::sin(omega * k * ts);
       co += eta.value(0, k) * std::cos(omega * k * ts);
@@ -46,7 +46,7 @@ TEST_CASE("Exploration power lies inside the configured band") {
     return (s * s + co * co) / (double(n) * n);
   };
   double in_band = 0;
-  for (double w = 5.0; w <= 6.0; w += 0.005) {
+  for (double w = 5.0; w <= 6.0; w += 0.01) {
     in_band = std::max(in_band, power(w));
   }
   CHECK(in_band > 100 * power(2.0));

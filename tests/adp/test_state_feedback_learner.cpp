@@ -10,24 +10,14 @@
 #include "adpilot/math/random.hpp"
 #include "adpilot/model/lateral.hpp"
 #include "support/alloc_guard.hpp"
+#include "support/default_car.hpp"
 
 using namespace adpilot;
 using Learner = adp::StateFeedbackLearner<4, 1>;
 
 namespace {
 
-model::LateralParams default_car() {
-  model::LateralParams p;
-  p.mass_kg = 3.0;
-  p.yaw_inertia_kgm2 = 0.077;
-  p.cornering_front_n_per_rad = 5.0;
-  p.cornering_rear_n_per_rad = 5.0;
-  p.cg_to_front_m = 0.156;
-  p.cg_to_rear_m = 0.156;
-  p.speed_mps = 0.3;
-  p.sample_time_s = 0.083;
-  return p;
-}
+using adpilot::test::default_car;
 
 const Learner::Gain kReportK0 = (Learner::Gain() << 0.0047, -0.0447, 2.0002, 0.0002).finished();
 

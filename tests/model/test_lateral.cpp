@@ -5,23 +5,12 @@
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "adpilot/model/lateral.hpp"
+#include "support/default_car.hpp"
 
 using namespace adpilot::model;
 
 namespace {
-// The simulator's default car (config/sim.yaml).
-LateralParams default_car() {
-  LateralParams p;
-  p.mass_kg = 3.0;
-  p.yaw_inertia_kgm2 = 0.077;
-  p.cornering_front_n_per_rad = 5.0;
-  p.cornering_rear_n_per_rad = 5.0;
-  p.cg_to_front_m = 0.156;
-  p.cg_to_rear_m = 0.156;
-  p.speed_mps = 0.3;
-  p.sample_time_s = 0.083;
-  return p;
-}
+using adpilot::test::default_car;
 }  // namespace
 
 TEST_CASE("Euler form reproduces eq. (2) entry by entry") {

@@ -45,6 +45,8 @@ class YamlReader {
                          const std::string& message) const;
 
  private:
+  void check_keys(const YAML::Node& map, const std::string& prefix,
+                  std::initializer_list<const char*> allowed) const;
   YAML::Node require(const YAML::Node& section, const std::string& section_name,
                      const std::string& key) const;
   std::string path_;
