@@ -132,7 +132,7 @@ int run_pwm(const std::vector<std::string>& all_args) {
     throw UsageError("--off cannot be combined with --set, --sweep or --neutral");
   }
 
-  hal::LinuxI2cBusConfig bus_config;
+  hal::linux_::LinuxI2cBusConfig bus_config;
   if (auto v = p.value("--bus")) {
     const long bus = parse_long("--bus", *v);
     if (bus < 0 || bus > 255) {
@@ -184,16 +184,16 @@ int run_pwm(const std::vector<std::string>& all_args) {
   }
 
   // The bus: the register model or the real adapter (which throws with advice on failure).
-  std::unique_ptr<hal::MockPca9685> chip;
-  std::unique_ptr<hal::LinuxI2cBus> linux_bus;
+  std::unique_ptr<hal::mock::MockPca9685> chip;
+  std::unique_ptr<hal::linux_::LinuxI2cBus> linux_bus;
   hal::I2cBus* bus = nullptr;
   if (mock) {
     const double true_osc = parse_double(
         "--mock-osc", p.value("--mock-osc").value_or(std::to_string(config.oscillator_hz)));
-    chip = std::make_unique<hal::MockPca9685>(true_osc);
+    chip = std::make_unique<hal::mock::MockPca9685>(true_osc);
     bus = chip.get();
   } else {
-    linux_bus = std::make_unique<hal::LinuxI2cBus>(bus_config);
+    linux_bus = std::make_unique<hal::linux_::LinuxI2cBus>(bus_config);
     bus = linux_bus.get();
   }
 

@@ -20,7 +20,7 @@ using adpilot::drivers::Pca9685Config;
 using adpilot::drivers::Pca9685Error;
 using adpilot::drivers::Pca9685State;
 using adpilot::hal::I2cErrorKind;
-using adpilot::hal::MockPca9685;
+using adpilot::hal::mock::MockPca9685;
 using Kind = MockPca9685::ChannelOutput::Kind;
 
 namespace {

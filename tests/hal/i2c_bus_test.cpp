@@ -91,10 +91,10 @@ TEST_CASE("I2C errno values are classified and described", "[hal][i2c]") {
 }
 
 TEST_CASE("LinuxI2cBus: a missing adapter node says to load i2c-dev", "[hal][i2c][linux]") {
-  adpilot::hal::LinuxI2cBusConfig config;
+  adpilot::hal::linux_::LinuxI2cBusConfig config;
   config.device_path = "/nonexistent/i2c-99";
   try {
-    adpilot::hal::LinuxI2cBus bus(config);
+    adpilot::hal::linux_::LinuxI2cBus bus(config);
     FAIL("opening a missing node must throw");
   } catch (const std::system_error& e) {
     CHECK(e.code().value() == ENOENT);
@@ -110,10 +110,10 @@ TEST_CASE("LinuxI2cBus: a node that is not an i2c-dev adapter is refused at I2C_
   const int fd = mkstemp(path);
   REQUIRE(fd >= 0);
   std::fclose(fdopen(fd, "w"));
-  adpilot::hal::LinuxI2cBusConfig config;
+  adpilot::hal::linux_::LinuxI2cBusConfig config;
   config.device_path = path;
   try {
-    adpilot::hal::LinuxI2cBus bus(config);
+    adpilot::hal::linux_::LinuxI2cBus bus(config);
     FAIL("a regular file must be refused");
   } catch (const std::system_error& e) {
     CHECK(e.code().value() == ENOTTY);
@@ -125,20 +125,20 @@ TEST_CASE("LinuxI2cBus: a node that is not an i2c-dev adapter is refused at I2C_
 
 TEST_CASE("LinuxI2cBus: bad addresses and retry settings are rejected before any I/O",
           "[hal][i2c][linux]") {
-  adpilot::hal::LinuxI2cBusConfig config;
+  adpilot::hal::linux_::LinuxI2cBusConfig config;
   config.device_path = "/nonexistent/i2c-99";  // never reached
   for (const std::uint8_t address : {0x00, 0x02, 0x78, 0x7F, 0x80}) {
     config.address = address;
-    CHECK_THROWS_AS(adpilot::hal::LinuxI2cBus(config), std::invalid_argument);
+    CHECK_THROWS_AS(adpilot::hal::linux_::LinuxI2cBus(config), std::invalid_argument);
   }
   config.address = 0x40;
   config.max_attempts = 0;
-  CHECK_THROWS_AS(adpilot::hal::LinuxI2cBus(config), std::invalid_argument);
+  CHECK_THROWS_AS(adpilot::hal::linux_::LinuxI2cBus(config), std::invalid_argument);
 }
 
 TEST_CASE("LinuxI2cBus setup messages name the i2c group and the kernel-driver owner",
           "[hal][i2c][linux]") {
-  using adpilot::hal::i2c_setup_error_message;
+  using adpilot::hal::linux_::i2c_setup_error_message;
   const std::string perm = i2c_setup_error_message("/dev/i2c-8", 0x40, "open", EACCES);
   CHECK(perm.find("'i2c' group") != std::string::npos);
   CHECK(perm.find("usermod -aG i2c") != std::string::npos);

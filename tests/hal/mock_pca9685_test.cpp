@@ -8,7 +8,7 @@
 
 #include "adpilot/hal/mock/mock_pca9685.hpp"
 
-using adpilot::hal::MockPca9685;
+using adpilot::hal::mock::MockPca9685;
 using Kind = MockPca9685::ChannelOutput::Kind;
 
 namespace {

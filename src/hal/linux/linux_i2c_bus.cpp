@@ -18,7 +18,7 @@ extern "C" {
 #include <i2c/smbus.h>
 }
 
-namespace adpilot::hal {
+namespace adpilot::hal::linux_ {
 namespace {
 
 std::string hex_address(std::uint8_t address) {
@@ -214,4 +214,4 @@ I2cStatus LinuxI2cBus::transfer(const std::uint8_t* send, std::size_t send_size,
   return I2cStatus::failure(error);
 }
 
-}  // namespace adpilot::hal
+}  // namespace adpilot::hal::linux_

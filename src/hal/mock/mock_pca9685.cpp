@@ -5,7 +5,7 @@
 #include <cerrno>
 #include <cstring>
 
-namespace adpilot::hal {
+namespace adpilot::hal::mock {
 namespace {
 constexpr std::int64_t kOscillatorStartupUs = 500;  // §7.3.1 note: 500 µs max after SLEEP = 0
 constexpr std::uint8_t kPrescaleFloor = 3;          // §7.3.5: the hardware forces >= 3
@@ -301,4 +301,4 @@ I2cStatus MockPca9685::transfer(const std::uint8_t* send, std::size_t send_size,
   return error != 0 ? I2cStatus::failure(error) : I2cStatus::success();
 }
 
-}  // namespace adpilot::hal
+}  // namespace adpilot::hal::mock

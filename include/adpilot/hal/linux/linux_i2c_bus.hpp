@@ -8,7 +8,8 @@
 
 #include "adpilot/hal/i2c_bus.hpp"
 
-namespace adpilot::hal {
+// Namespace linux_ (folder linux/): `linux` itself is a predefined macro in GNU dialects.
+namespace adpilot::hal::linux_ {
 
 struct LinuxI2cBusConfig {
   int bus = 8;                  // /dev/i2c-<bus>; header pins 3/5 of the AGX Xavier are bus 8
@@ -64,4 +65,4 @@ class LinuxI2cBus final : public I2cBus {
 std::string i2c_setup_error_message(const std::string& path, std::uint8_t address,
                                     const std::string& step, int errno_value);
 
-}  // namespace adpilot::hal
+}  // namespace adpilot::hal::linux_

@@ -19,7 +19,7 @@
 
 #include "adpilot/hal/i2c_bus.hpp"
 
-namespace adpilot::hal {
+namespace adpilot::hal::mock {
 
 class MockPca9685 final : public I2cBus {
  public:
@@ -143,4 +143,4 @@ class MockPca9685 final : public I2cBus {
   int fail_all_errno_ = 0;
 };
 
-}  // namespace adpilot::hal
+}  // namespace adpilot::hal::mock
