@@ -1,6 +1,7 @@
 // The inbound side's telemetry-thread parts: subscriptions and decoding into the rings.
 #include "adpilot/telemetry/inbound.hpp"
 
+#include <lcm/lcm.h>
 #include <lcm/lcm-cpp.hpp>
 #include <stdexcept>
 #include <vector>
@@ -22,14 +23,21 @@ void for_each_lane(std::tuple<L...>& t, F&& f) {
 }  // namespace
 
 // One LCM handler per input channel. Decodes into a scratch message (no allocation: the types
-// are fixed-size) and queues it; LCM 1.3.1 has no lambda subscribe(), hence member functions.
+// are fixed-size) and queues it. Subscribed through LCM's C API: LCM 1.3.1's C++ API has no
+// lambda subscribe(), and its member-function subscribe() (LCMMHUntypedSubscription::cb_func)
+// calls a null handler when built with GCC's -fsanitize=vptr (reproduced in a 10-line program),
+// which would make our sanitizer builds useless.
 struct Inbound::Receivers {
   template <class LaneT>
   struct Receiver {
     LaneT* lane = nullptr;
     typename LaneT::Message scratch{};
 
-    void on_message(const lcm::ReceiveBuffer* rbuf, const std::string& /*channel*/) {
+    static void dispatch(const lcm_recv_buf_t* rbuf, const char* /*channel*/, void* self) {
+      static_cast<Receiver*>(self)->on_message(rbuf);
+    }
+
+    void on_message(const lcm_recv_buf_t* rbuf) {
       auto& c = lane->counters;
       if (scratch.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) < 0) {
         c.rejected[static_cast<std::size_t>(Reject::kUndecodable)].fetch_add(
@@ -48,7 +56,7 @@ struct Inbound::Receivers {
   std::tuple<Receiver<Lane<adpilot::neighbours_t>>, Receiver<Lane<adpilot::operator_command_t>>,
              Receiver<Lane<adpilot::depth_t>>, Receiver<Lane<adpilot::leader_t>>>
       receivers;
-  std::vector<lcm::Subscription*> subscriptions;
+  std::vector<lcm_subscription_t*> subscriptions;
 };
 
 Inbound::Inbound(const TelemetryConfig& config)
@@ -77,19 +85,20 @@ void Inbound::subscribe(lcm::LCM& lcm) {
   }
   for_each_lane(receivers_->receivers, [&](auto& receiver) {
     using R = std::decay_t<decltype(receiver)>;
-    lcm::Subscription* s = lcm.subscribe(receiver.lane->channel, &R::on_message, &receiver);
+    lcm_subscription_t* s = lcm_subscribe(lcm.getUnderlyingLCM(), receiver.lane->channel.c_str(),
+                                          &R::dispatch, &receiver);
     if (s == nullptr) {
       throw std::runtime_error("telemetry: cannot subscribe to " + receiver.lane->channel);
     }
     // LCM's own per-subscription queue (default 30, newest dropped when full) in front of ours.
-    s->setQueueCapacity(static_cast<int>(kRingCapacity));
+    lcm_subscription_set_queue_capacity(s, static_cast<int>(kRingCapacity));
     receivers_->subscriptions.push_back(s);
   });
 }
 
 void Inbound::unsubscribe(lcm::LCM& lcm) {
-  for (lcm::Subscription* s : receivers_->subscriptions) {
-    lcm.unsubscribe(s);
+  for (lcm_subscription_t* s : receivers_->subscriptions) {
+    lcm_unsubscribe(lcm.getUnderlyingLCM(), s);
   }
   receivers_->subscriptions.clear();
 }

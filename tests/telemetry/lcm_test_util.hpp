@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <lcm/lcm.h>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -14,6 +15,18 @@
 #include <vector>
 
 namespace adpilot::test {
+
+// Subscribes obj->Method(rbuf) through LCM's C API. (LCM 1.3.1's member-function subscribe()
+// calls a null handler when built with GCC's -fsanitize=vptr; see src/telemetry/inbound.cpp.)
+template <class C, void (C::*Method)(const lcm_recv_buf_t*)>
+lcm_subscription_t* subscribe(lcm::LCM& lcm, const std::string& channel, C* obj) {
+  return lcm_subscribe(
+      lcm.getUnderlyingLCM(), channel.c_str(),
+      [](const lcm_recv_buf_t* rbuf, const char*, void* self) {
+        (static_cast<C*>(self)->*Method)(rbuf);
+      },
+      obj);
+}
 
 inline std::int64_t wall_utime_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
@@ -33,7 +46,7 @@ template <class T>
 class Collector {
  public:
   Collector(lcm::LCM& lcm, const std::string& channel) {
-    lcm.subscribe(channel, &Collector::on_message, this);
+    subscribe<Collector, &Collector::on_message>(lcm, channel, this);
   }
 
   bool wait_for_count(std::size_t n, std::chrono::milliseconds timeout) {
@@ -55,7 +68,7 @@ class Collector {
   }
 
  private:
-  void on_message(const lcm::ReceiveBuffer* rbuf, const std::string& /*channel*/) {
+  void on_message(const lcm_recv_buf_t* rbuf) {
     T m{};
     std::lock_guard<std::mutex> lock(mutex_);
     if (m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) < 0) {
@@ -77,7 +90,9 @@ class Collector {
 // it on a FIFO provider (memq). Subscribe before that thread starts.
 class Fence {
  public:
-  explicit Fence(lcm::LCM& lcm) : lcm_(lcm) { lcm.subscribe("TEST_FENCE", &Fence::on, this); }
+  explicit Fence(lcm::LCM& lcm) : lcm_(lcm) {
+    subscribe<Fence, &Fence::on>(lcm, "TEST_FENCE", this);
+  }
 
   bool pass(std::chrono::milliseconds timeout) {
     std::unique_lock<std::mutex> lock(mutex_);
@@ -89,7 +104,7 @@ class Fence {
   }
 
  private:
-  void on(const lcm::ReceiveBuffer* rbuf, const std::string& /*channel*/) {
+  void on(const lcm_recv_buf_t* rbuf) {
     std::int64_t id = 0;
     if (rbuf->data_size == sizeof id) {
       std::memcpy(&id, rbuf->data, sizeof id);

@@ -53,8 +53,8 @@ Percentiles percentiles(std::vector<double> v) {
 // Blocks the telemetry thread inside an LCM handler until released: a consumer that is stuck.
 class ThreadBlocker {
  public:
-  ThreadBlocker(lcm::LCM& lcm) : lcm_(lcm) {
-    lcm.subscribe("TEST_BLOCK", &ThreadBlocker::on, this);
+  explicit ThreadBlocker(lcm::LCM& lcm) : lcm_(lcm) {
+    adpilot::test::subscribe<ThreadBlocker, &ThreadBlocker::on>(lcm, "TEST_BLOCK", this);
   }
   // Makes the telemetry thread enter the handler and waits until it has.
   bool block() {
@@ -69,7 +69,7 @@ class ThreadBlocker {
   }
 
  private:
-  void on(const lcm::ReceiveBuffer*, const std::string&) {
+  void on(const lcm_recv_buf_t*) {
     std::unique_lock<std::mutex> lock(m_);
     entered_ = true;
     cv_.notify_all();
