@@ -2,7 +2,7 @@
 # The adpilot CLI: one file per subcommand, apps/adpilot/cmd_<name>.cpp, each registering itself
 # with the command table (apps/adpilot/command.hpp).
 file(GLOB ADPILOT_CLI_COMMANDS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/adpilot/cmd_*.cpp)
-add_executable(adpilot adpilot/main.cpp adpilot/command.cpp adpilot/args.cpp
+add_executable(adpilot adpilot/main.cpp adpilot/command.cpp adpilot/args.cpp adpilot/stop_signal.cpp
                        ${ADPILOT_CLI_COMMANDS})
 target_include_directories(adpilot PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(adpilot PRIVATE adpilot::core)

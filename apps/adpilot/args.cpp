@@ -23,6 +23,11 @@ void ArgParser::add_option(const std::string& name, const std::string& metavar,
   specs_.push_back({name, metavar, help});
 }
 
+void ArgParser::add_repeatable_option(const std::string& name, const std::string& metavar,
+                                      const std::string& help) {
+  specs_.push_back({name, metavar, help, true});
+}
+
 const ArgParser::Spec* ArgParser::find(const std::string& name) const {
   for (const Spec& s : specs_) {
     if (s.name == name) {
@@ -51,7 +56,7 @@ bool ArgParser::parse(const std::vector<std::string>& args) {
       if (spec == nullptr) {
         throw UsageError("unknown option '" + name + "' (see " + command_ + " --help)");
       }
-      if (has(name)) {
+      if (!spec->repeatable && has(name)) {
         throw UsageError(name + " given twice");
       }
       if (spec->metavar.empty()) {
@@ -93,6 +98,16 @@ std::optional<std::string> ArgParser::value(const std::string& name) const {
     }
   }
   return std::nullopt;
+}
+
+std::vector<std::string> ArgParser::values(const std::string& name) const {
+  std::vector<std::string> out;
+  for (const auto& g : given_) {
+    if (g.first == name) {
+      out.push_back(g.second);
+    }
+  }
+  return out;
 }
 
 std::string ArgParser::help() const {

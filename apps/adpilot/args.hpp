@@ -21,6 +21,9 @@ class ArgParser {
 
   void add_flag(const std::string& name, const std::string& help);
   void add_option(const std::string& name, const std::string& metavar, const std::string& help);
+  // An option that may be given several times; read it with values().
+  void add_repeatable_option(const std::string& name, const std::string& metavar,
+                             const std::string& help);
 
   // Parses args; returns false when --help/-h was given (the help text has been printed).
   // Throws UsageError for unknown options, missing values or repeated options.
@@ -28,6 +31,8 @@ class ArgParser {
 
   bool has(const std::string& name) const;
   std::optional<std::string> value(const std::string& name) const;
+  // Every value of a repeatable option, in command-line order.
+  std::vector<std::string> values(const std::string& name) const;
   const std::vector<std::string>& positionals() const { return positionals_; }
   std::string help() const;
 
@@ -36,6 +41,7 @@ class ArgParser {
     std::string name;
     std::string metavar;  // empty for flags
     std::string help;
+    bool repeatable = false;
   };
   const Spec* find(const std::string& name) const;
 

@@ -76,24 +76,7 @@ std::string register_name(std::uint8_t reg) {
   return "reserved";
 }
 
-int run_pwm(const std::vector<std::string>& all_args) {
-  // --set is repeatable; ArgParser takes each option once, so collect them first.
-  std::vector<ChannelSet> sets;
-  std::vector<std::string> args;
-  for (std::size_t i = 0; i < all_args.size(); ++i) {
-    const std::string& a = all_args[i];
-    if (a == "--set") {
-      if (i + 1 >= all_args.size()) {
-        throw UsageError("--set needs a value CH=US");
-      }
-      sets.push_back(parse_set(all_args[++i]));
-    } else if (a.compare(0, 6, "--set=") == 0) {
-      sets.push_back(parse_set(a.substr(6)));
-    } else {
-      args.push_back(a);
-    }
-  }
-
+int run_pwm(const std::vector<std::string>& args) {
   ArgParser p("adpilot pwm",
               "[--mock] [--bus N] [--addr A] [--freq HZ] [--osc HZ] [--set CH=US ...] "
               "[--sweep CH] [--neutral] [--off] [--json]",
@@ -108,7 +91,8 @@ int run_pwm(const std::vector<std::string>& all_args) {
   p.add_option("--freq", "HZ", "frame rate (default 50)");
   p.add_option("--osc", "HZ", "calibrated oscillator frequency (default 25000000)");
   p.add_option("--mock-osc", "HZ", "the mock chip's true oscillator (default: --osc)");
-  p.add_option("--set", "CH=US", "set channel CH to a pulse of US microseconds (repeatable)");
+  p.add_repeatable_option("--set", "CH=US",
+                          "set channel CH to a pulse of US microseconds (repeatable)");
   p.add_option("--sweep", "CH", "sweep channel CH from --sweep-from to --sweep-to and back");
   p.add_option("--sweep-from", "US", "sweep start (default 1000)");
   p.add_option("--sweep-to", "US", "sweep end (default 2000)");
@@ -121,6 +105,10 @@ int run_pwm(const std::vector<std::string>& all_args) {
   p.add_flag("--json", "print one JSON object");
   if (!p.parse(args)) {
     return 0;
+  }
+  std::vector<ChannelSet> sets;
+  for (const std::string& v : p.values("--set")) {
+    sets.push_back(parse_set(v));
   }
   if (!p.positionals().empty()) {
     throw UsageError("unexpected argument '" + p.positionals()[0] + "'");

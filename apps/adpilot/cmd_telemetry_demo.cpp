@@ -9,16 +9,12 @@
 
 #include "adpilot/args.hpp"
 #include "adpilot/command.hpp"
+#include "adpilot/stop_signal.hpp"
 #include "adpilot/telemetry/demo.hpp"
 #include "adpilot/telemetry/telemetry.hpp"
 
 namespace adpilot::cli {
 namespace {
-
-volatile std::sig_atomic_t g_interrupted = 0;  // set by SIGINT / SIGTERM only
-void on_signal(int) {
-  g_interrupted = 1;
-}
 
 std::int64_t wall_utime_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
@@ -57,8 +53,7 @@ int run(const std::vector<std::string>& args) {
     std::cerr << "adpilot telemetry-demo: error: " << error << "\n";
     return 1;
   }
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
+  install_stop_signals();
   std::cout << "publishing on " << config.url << " at " << rate_hz << " Hz (Ctrl-C to stop)"
             << std::endl;
 
@@ -67,7 +62,7 @@ int run(const std::vector<std::string>& args) {
   clock_gettime(CLOCK_MONOTONIC, &next);
   telemetry::DemoFrame frame;
   auto& pub = t.publisher();
-  for (long tick = 0; g_interrupted == 0; ++tick) {
+  for (long tick = 0; !stop_requested(); ++tick) {
     const double t_s = static_cast<double>(tick) / rate_hz;
     if (duration_s >= 0.0 && t_s >= duration_s) {
       break;

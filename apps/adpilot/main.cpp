@@ -1,4 +1,5 @@
 // adpilot: the command-line tool (offline learning, the simulator, bench tools for the hardware).
+#include <algorithm>
 #include <exception>
 #include <iostream>
 #include <string>
@@ -15,7 +16,7 @@ void print_help() {
                "commands:\n";
   for (const auto& c : adpilot::cli::commands()) {
     std::string name = c.name;
-    name.resize(14, ' ');
+    name.resize(std::max<std::size_t>(name.size() + 2, 16), ' ');
     std::cout << "  " << name << c.summary << "\n";
   }
 }

@@ -133,3 +133,24 @@ TEST_CASE("Bad input to adpilot learn gives a one-line error and a non-zero exit
     CHECK(std::count(r.out.begin(), r.out.end(), '\n') <= 4);  // short, not a stack dump
   }
 }
+
+TEST_CASE("adpilot pwm --mock reports the datasheet prescale, achieved frequency and counts") {
+  const auto r = run("pwm --mock --freq 50 --set 0=1500 --set 1=1000 --json");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  // PCA9685 datasheet §7.3.5: prescale = round(osc / (4096 · f)) − 1 = round(122.07) − 1 = 121;
+  // achieved f = osc / (4096 · (prescale + 1)) = 25e6 / (4096 · 122) = 50.0288 Hz.
+  CHECK_THAT(r.out, Contains("\"prescale\":121"));
+  const auto at = r.out.find("\"frequency_hz\":");
+  REQUIRE(at != std::string::npos);
+  CHECK(std::stod(r.out.substr(at + 15)) == Approx(25e6 / (4096.0 * 122)).epsilon(1e-9));
+  // Counts: 1500 µs · 4096 / (1e6 / 50.0288) = 307.4 → 307; 1000 µs → 204.9 → 205.
+  CHECK_THAT(r.out, Contains("\"channel\":0") && Contains("\"off\":307"));
+  CHECK_THAT(r.out, Contains("\"channel\":1") && Contains("\"off\":205"));
+}
+
+TEST_CASE("adpilot pwm rejects malformed --set values") {
+  const auto r = run("pwm --mock --set 0:1500");
+  CHECK(r.status == 2);
+  CHECK_THAT(r.out, Contains("--set"));
+}
