@@ -30,7 +30,9 @@ std::string num3(const std::array<double, 3>& v) {
 // Prints each sample as one JSON object per line, or as a short human-readable line.
 class Printer final : public mm::Sink {
  public:
-  explicit Printer(bool as_json) : json_(as_json) {}
+  // Prints at most `limit` samples (0 = no limit).
+  Printer(bool as_json, std::uint64_t limit) : json_(as_json), limit_(limit) {}
+  bool full() const { return limit_ > 0 && samples_ >= limit_; }
 
   void on_position(const mm::PositionSample& s) override {
     if (json_) {
@@ -170,12 +172,16 @@ class Printer final : public mm::Sink {
     return b;
   }
   void line(const std::string& text) {
+    if (full()) {
+      return;
+    }
     ++samples_;
     std::fputs(text.c_str(), stdout);
     std::fputc('\n', stdout);
   }
 
   bool json_;
+  std::uint64_t limit_;
   std::uint64_t samples_ = 0;
 };
 
@@ -288,7 +294,7 @@ int run_gps(const std::vector<std::string>& args) {
       record, [](std::FILE* f) { return f != nullptr ? std::fclose(f) : 0; });
 
   mm::Parser parser(config);
-  Printer printer(as_json);
+  Printer printer(as_json, max_samples > 0 ? static_cast<std::uint64_t>(max_samples) : 0);
   std::vector<std::uint8_t> buf(4096);
   hal::linux_::SerialPort* port = nullptr;
   std::unique_ptr<hal::ByteStream> stream;
@@ -311,7 +317,7 @@ int run_gps(const std::vector<std::string>& args) {
     if (duration_s > 0 && now_us - start_us > static_cast<std::int64_t>(duration_s * 1e6)) {
       break;
     }
-    if (max_samples > 0 && printer.samples() >= static_cast<std::uint64_t>(max_samples)) {
+    if (printer.full()) {
       break;
     }
     const auto r = stream->read(buf.data(), buf.size(), 100);
@@ -327,6 +333,7 @@ int run_gps(const std::vector<std::string>& args) {
       parser.feed(buf.data(), r.bytes, file ? 0 : hal::linux_::monotonic_now_us(), printer);
       std::fflush(stdout);
     } else if (r.status == hal::ReadStatus::kEndOfStream) {
+      parser.finish(printer);  // frames queued behind a false candidate at the very end
       break;
     } else if (r.status == hal::ReadStatus::kDisconnected) {
       if (!disconnected) {

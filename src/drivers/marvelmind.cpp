@@ -94,7 +94,9 @@ void Parser::feed(const std::uint8_t* data, std::size_t size, std::int64_t recei
       receive_utime_us - last_receive_utime_us_ > config_.frame_timeout_us) {
     // The buffered bytes are a partial frame from before the gap: decode what is complete,
     // abandon the rest (§1.5 step 2).
-    process(/*flush=*/true, sink);
+    if (process(/*flush=*/true, sink)) {
+      ++counters_.timeouts;
+    }
   }
   have_last_receive_ = true;
   last_receive_utime_us_ = receive_utime_us;
@@ -121,12 +123,17 @@ void Parser::discard_partial() noexcept {
   begin_ = end_ = 0;
 }
 
+void Parser::finish(Sink& sink) noexcept {
+  process(/*flush=*/true, sink);
+  discard_partial();
+}
+
 void Parser::drop(std::size_t count) noexcept {
   counters_.bytes_skipped += count;
   begin_ += count;
 }
 
-void Parser::process(bool flush, Sink& sink) noexcept {
+bool Parser::process(bool flush, Sink& sink) noexcept {
   bool abandoned = false;
   while (begin_ < end_) {
     const std::uint8_t* p = buffer_.data() + begin_;
@@ -149,7 +156,8 @@ void Parser::process(bool flush, Sink& sink) noexcept {
       } else if (avail >= kHeaderSize) {
         const std::uint16_t code = u16(p + 2);
         const std::size_t n = p[4];
-        if (type == kTypeDeviceRequest && (code < 0x0200 || code > 0x02FF)) {
+        if ((type == kTypeDeviceRequest && (code < 0x0200 || code > 0x02FF)) ||
+            (type == kTypeStreaming && code > 0x00FF)) {
           ++counters_.header_errors;
           rejected = true;
         } else if (type == kTypeStreaming && !length_allowed(code, n)) {
@@ -191,12 +199,10 @@ void Parser::process(bool flush, Sink& sink) noexcept {
       drop(1);
     }
   }
-  if (abandoned) {
-    ++counters_.timeouts;
-  }
   if (begin_ == end_) {
     begin_ = end_ = 0;
   }
+  return abandoned;
 }
 
 bool Parser::address_accepted(std::uint8_t address) const noexcept {

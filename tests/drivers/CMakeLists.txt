@@ -29,3 +29,12 @@ if(CMAKE_CXX_COMPILER_ID MATCHES Clang)
   target_link_libraries(fuzz_marvelmind PRIVATE -fsanitize=fuzzer,address,undefined)
   adpilot_set_warnings(fuzz_marvelmind)
 endif()
+
+# End to end: adpilot gps --file --json on a generated capture with garbage and corrupted frames.
+find_program(ADPILOT_PYTHON3 python3)
+if(ADPILOT_PYTHON3)
+  add_test(NAME test_drivers_gps_cli_decodes_capture
+           COMMAND ${ADPILOT_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/gps_cli_check.py
+                   $<TARGET_FILE:adpilot> ${PROJECT_SOURCE_DIR}/tools/make-marvelmind-capture
+                   ${CMAKE_CURRENT_BINARY_DIR}/gps_cli)
+endif()

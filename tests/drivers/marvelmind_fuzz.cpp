@@ -144,5 +144,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   gappy.discard_partial();
   require(gappy.buffered_bytes() == 0);
   check_accounting(gappy);
+
+  // End of input: finish() may only add frames (still CRC-checked by the sink) and empties.
+  const std::uint64_t before = whole.counters().frames_ok;
+  whole.finish(a);
+  require(whole.buffered_bytes() == 0 && whole.counters().frames_ok >= before);
+  check_accounting(whole);
   return 0;
 }

@@ -416,6 +416,28 @@ TEST_CASE("resync: a corrupted frame between good frames costs only itself",
   check_accounting(parser);
 }
 
+TEST_CASE("finish() decodes frames queued behind an incomplete false candidate",
+          "[drivers][marvelmind]") {
+  // 'ff 47 99 00 ff' announces an unknown code with 255 bytes: the parser waits for them, with
+  // vector B queued behind. At the end of a capture, finish() must still find vector B.
+  mm::Parser parser;
+  const auto r = feed_all(parser, cat({{0xff, 0x47, 0x99, 0x00, 0xff}, kVectorB}));
+  CHECK(r.positions.empty());
+  Recorder after;
+  parser.finish(after);
+  CHECK(after.positions.size() == 1);
+  CHECK(parser.buffered_bytes() == 0);
+  check_accounting(parser);
+}
+
+TEST_CASE("codes above 0x00FF are not streaming data and cost no wait", "[drivers][marvelmind]") {
+  mm::Parser parser;
+  const auto r = feed_all(parser, cat({{0xff, 0x47, 0x00, 0x13, 0xff}, kVectorB}));
+  CHECK(r.positions.size() == 1);
+  CHECK(parser.counters().header_errors == 2);  // code 0x1300, then 'ff ff' (B's start)
+  CHECK(parser.counters().bytes_skipped == 5);
+}
+
 TEST_CASE("length rules per code", "[drivers][marvelmind]") {
   CHECK(mm::length_allowed(0x0001, 16));
   CHECK_FALSE(mm::length_allowed(0x0001, 17));

@@ -203,7 +203,8 @@ inline bool is_fix(const PositionSample& sample) noexcept {
   return sample.valid;
 }
 
-// Length rule for a code of type 0x47 (§2.10): true when N is allowed. Unknown codes accept any N.
+// Length rule for a code of type 0x47 (§2.10): true when N is allowed. Unknown codes accept any N
+// (the parser only considers codes <= 0x00FF as streaming data: every documented one is).
 bool length_allowed(std::uint16_t code, std::size_t payload_size) noexcept;
 
 // Streaming parser. Fixed 2×262-byte buffer, no allocation after construction, no exceptions,
@@ -222,6 +223,10 @@ class Parser {
   // Drops a partial frame (e.g. after the serial device disconnected); counted as skipped bytes.
   void discard_partial() noexcept;
 
+  // End of input (a capture file ended): abandons incomplete candidates one byte at a time, so
+  // complete frames buffered behind a false candidate are still decoded; then drops the rest.
+  void finish(Sink& sink) noexcept;
+
   std::size_t buffered_bytes() const noexcept { return end_ - begin_; }
   const ParserCounters& counters() const noexcept { return counters_; }
   void reset_counters() noexcept { counters_ = {}; }
@@ -229,7 +234,8 @@ class Parser {
 
  private:
   // Scans the buffered bytes; with `flush` set, incomplete candidates are abandoned (timeout).
-  void process(bool flush, Sink& sink) noexcept;
+  // Returns true when it abandoned an incomplete candidate.
+  bool process(bool flush, Sink& sink) noexcept;
   void drop(std::size_t count) noexcept;
   void decode(const std::uint8_t* frame, std::size_t size, Sink& sink) noexcept;
   bool address_accepted(std::uint8_t address) const noexcept;
