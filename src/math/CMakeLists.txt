@@ -1,1 +1,1 @@
-target_sources(adpilot_core PRIVATE lqr.cpp)
+target_sources(adpilot_core PRIVATE lqr.cpp state_reconstruction.cpp)

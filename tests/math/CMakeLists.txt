@@ -1,1 +1,1 @@
-adpilot_add_test(test_math test_kronecker.cpp test_lqr.cpp)
+adpilot_add_test(test_math test_kronecker.cpp test_lqr.cpp test_state_reconstruction.cpp)
