@@ -1,0 +1,1 @@
+target_sources(adpilot_core PRIVATE pose_filter.cpp)

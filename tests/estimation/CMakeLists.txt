@@ -1,0 +1,1 @@
+adpilot_add_test(test_estimation test_pose_filter.cpp)
