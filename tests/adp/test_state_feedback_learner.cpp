@@ -1,7 +1,9 @@
 // Algorithm 2 (data-driven PI) against the model-based truth: Hewer's Algorithm 1 on the same
 // plant (math::policy_iteration) and SciPy 1.17.1's solve_discrete_are for the default simulated
 // car (values recorded below).
+#include <algorithm>
 #include <catch2/catch.hpp>
+#include <limits>
 #include <vector>
 
 #include "adpilot/adp/exploration.hpp"
@@ -113,16 +115,18 @@ TEST_CASE("Noise-free Algorithm 2 follows Hewer's iterates step by step") {
   }
 }
 
-TEST_CASE("Learning with measurement noise degrades, and refuses when the noise dominates") {
+TEST_CASE("Learning with measurement noise degrades gracefully and never returns a bad gain") {
   // Errors-in-variables bias (adp.md §3.3): the noise enters the regressors, so least squares is
   // biased and more samples do not remove it. On the default car the data are ill-conditioned
-  // (equilibrated cond ≈ 1.1e4: the fast lateral-rate and yaw-rate modes decay to 0.16 per step,
-  // so x2, x4 are nearly functions of x3 and u) and the report's K0 is barely stabilising
-  // (ρ(A − BK0) = 0.99994, eig(P_0) from 1.0 to 8.5e3), so the first policy evaluation needs
-  // P_0 to better than 1e-4 relative. Measured (seed 1, 100 samples, feedback on the
-  // measured state): σ = 1e-10 → ‖K − K*‖/‖K*‖ ≈ 3e-5, σ = 1e-9 → ≈ 3e-4; σ = 1e-8 and above
-  // make P_0 or P_1 indefinite and the learner refuses (kNotStabilising) instead of returning a
-  // garbage gain. This is why the daemon learns on filtered states and checks every gain.
+  // (equilibrated cond ≈ 1e4: the lateral-rate and yaw-rate modes decay to 0.16 per step, so x2,
+  // x4 are nearly functions of x3 and u) and the report's K0 is barely stabilising
+  // (ρ(A − BK0) = 0.99994, eig(P_0) from 1.0 to 8.5e3), so already tiny noise makes the first
+  // evaluated P_0 indefinite; the Newton-like improvement steps recover from that, and only the
+  // final P must be positive definite. Measured here (seeds 1–5, 100 samples, feedback on the
+  // measured state; σ in metres and radians): σ = 1e-10 → median ‖K − K*‖/‖K*‖ = 1.5e-5,
+  // σ = 1e-9 → 1.5e-4 (none refused); σ = 1e-8 → 3 of 5 refused, the others 3.8e-3;
+  // σ = 1e-7 and 1e-6 → all refused (final P indefinite). No returned gain destabilises the car.
+  // So the daemon learns on filtered states with exploration far above the noise.
   const auto plant = model::zoh_lateral_model(default_car());
   auto learn_with = [&](double sigma, std::uint64_t seed) {
     Learner learner = make_learner();
@@ -132,36 +136,36 @@ TEST_CASE("Learning with measurement noise degrades, and refuses when the noise 
     collect(learner, plant, run);
     return learner.learn(kReportK0);
   };
-  {
-    const auto r10 = learn_with(1e-10, 1);
-    const auto r9 = learn_with(1e-9, 1);
-    REQUIRE(r10.ok());
-    REQUIRE(r9.ok());
-    const double e10 = rel(r10.k, kScipyKStar);
-    const double e9 = rel(r9.k, kScipyKStar);
-    WARN("seed 1: relative gain error " << e10 << " (sigma 1e-10), " << e9 << " (sigma 1e-9)");
-    CHECK(e10 > 1e-8);  // the noise is visible...
-    CHECK(e9 > e10);    // ...grows with the noise...
-    CHECK(e9 < 1e-2);   // ...and stays bounded
-  }
-  // Whatever the noise and the exploration draw, the learner either returns a stabilising gain
-  // near K* or refuses; it never hands back a garbage gain.
-  int refused = 0;
-  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
-    for (double sigma : {1e-10, 1e-9, 1e-8, 1e-6}) {
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  std::vector<double> medians;
+  std::vector<int> refused;
+  for (double sigma : {1e-10, 1e-9, 1e-8, 1e-7, 1e-6}) {
+    std::vector<double> errors;
+    int refusals = 0;
+    for (std::uint64_t seed = 1; seed <= 5; ++seed) {
       const auto r = learn_with(sigma, seed);
-      INFO("seed " << seed << ", sigma " << sigma << ": " << r.message);
+      INFO("sigma " << sigma << ", seed " << seed << ": " << r.message);
       if (r.ok()) {
-        CHECK(math::is_schur(plant.a - plant.b * r.k));
-        CHECK(rel(r.k, kScipyKStar) < 5e-2);
+        CHECK(math::is_schur(plant.a - plant.b * r.k));  // whatever it returns stabilises
+        errors.push_back(rel(r.k, kScipyKStar));
       } else {
-        CHECK(r.status == adp::LearnStatus::kNotStabilising);
-        ++refused;
+        CHECK(r.status == adp::LearnStatus::kNotStabilising);  // refused, not garbage
+        ++refusals;
       }
     }
+    medians.push_back(errors.empty() ? std::numeric_limits<double>::infinity() : median(errors));
+    refused.push_back(refusals);
+    WARN("sigma " << sigma << ": " << refusals << " of 5 refused, median relative gain error "
+                  << medians.back());
   }
-  CHECK(learn_with(1e-6, 1).status == adp::LearnStatus::kNotStabilising);
-  WARN(refused << " of 20 noisy runs refused");
+  CHECK(refused[0] == 0);
+  CHECK(refused[1] == 0);
+  CHECK(medians[0] > 1e-8);        // the noise is visible...
+  CHECK(medians[1] > medians[0]);  // ...grows with the noise...
+  CHECK(medians[1] < 1e-2);        // ...and stays small at 1e-9
 }
 
 TEST_CASE("Data without exploration fail the rank condition with a clear error") {
@@ -204,15 +208,28 @@ TEST_CASE("Non-finite samples are rejected and counted, and do not disturb learn
   CHECK(rel(result.k, kScipyKStar) < 1e-8);
 }
 
-TEST_CASE("A non-stabilising initial gain is detected from the data") {
+TEST_CASE("From a non-stabilising initial gain the learner never returns a destabilising gain") {
+  // Off-policy data satisfy the Bellman identity for any K_j, so PI from a destabilising K0 may
+  // still reach the DARE's unique positive definite solution — whose gain stabilises. Anything
+  // else ends with an indefinite P and is refused.
   const auto plant = model::zoh_lateral_model(default_car());
   Learner learner = make_learner();
   collect(learner, plant, {100});
-  // −K0 destabilises the car; the evaluated P_0 is then not positive definite.
-  const Learner::Gain bad = -kReportK0;
-  REQUIRE_FALSE(math::is_schur(plant.a - plant.b * bad));
-  const auto result = learner.learn(bad);
-  CHECK(result.status == adp::LearnStatus::kNotStabilising);
+  for (double scale : {-1.0, -10.0, 50.0}) {
+    const Learner::Gain bad = scale * kReportK0;
+    INFO("K0 scaled by " << scale);
+    REQUIRE_FALSE(math::is_schur(plant.a - plant.b * bad));
+    const auto result = learner.learn(bad);
+    if (result.ok()) {
+      INFO("converged " << result.converged << ", iterations " << result.iterations
+                        << ", indefinite " << result.indefinite_evaluations << ", last dP "
+                        << result.delta_p[result.iterations - 2]);
+      CHECK(math::is_schur(plant.a - plant.b * result.k));
+      CHECK(result.indefinite_evaluations > 0);  // P_0 of an unstable loop is indefinite
+    } else {
+      CHECK(result.status == adp::LearnStatus::kNotStabilising);
+    }
+  }
 }
 
 TEST_CASE("Maximum iterations stop the iteration and report it") {

@@ -78,6 +78,7 @@ class StateFeedbackLearner {
     Gain k = Gain::Zero();                // K_{j+1}: only meaningful when status == kOk
     StateMatrix p = StateMatrix::Zero();  // P_j of the last policy evaluation
     int iterations = 0;                   // policy evaluations done
+    int indefinite_evaluations = 0;       // P_j that were not positive definite (noise)
     bool converged = false;               // ‖P_j − P_{j−1}‖ < epsilon reached
     RankReport rank;
     std::array<double, kMaxIterations> delta_p{};  // ‖P_j − P_{j−1}‖_F, j = 1..iterations−1

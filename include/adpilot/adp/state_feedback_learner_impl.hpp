@@ -142,11 +142,12 @@ typename StateFeedbackLearner<N, M>::Result StateFeedbackLearner<N, M>::learn(
     const InputMatrix h = math::unvecs<M>(theta.template segment<kDm>(kDn + kNM));  // BᵀP_jB
     result.p = p;
     result.iterations = j + 1;
-    Eigen::LLT<StateMatrix> p_llt(p);
-    if (p_llt.info() != Eigen::Success) {
-      return fail(result, LearnStatus::kNotStabilising,
-                  "P_j is not positive definite: K_j does not stabilise the plant, or the data "
-                  "are too noisy");
+    // An indefinite intermediate P_j (noise in the first evaluations of a barely stabilising
+    // K0) is counted, not fatal: the improvement step is a Newton step on the Riccati equation
+    // and corrects it, as long as R + BᵀP_jB stays positive definite. Only the final P must be
+    // positive definite (checked after the loop).
+    if (Eigen::LLT<StateMatrix>(p).info() != Eigen::Success) {
+      ++result.indefinite_evaluations;
     }
     const InputMatrix s = r_ + h;
     Eigen::LLT<InputMatrix> s_llt(s);
@@ -168,6 +169,12 @@ typename StateFeedbackLearner<N, M>::Result StateFeedbackLearner<N, M>::learn(
       }
     }
     p_previous = p;
+  }
+  if (Eigen::LLT<StateMatrix>(result.p).info() != Eigen::Success) {
+    // A converged indefinite P solves the Riccati equation but is not its stabilising solution.
+    return fail(result, LearnStatus::kNotStabilising,
+                "the final P is not positive definite: K0 does not stabilise the plant, or the "
+                "data are too noisy");
   }
   result.status = LearnStatus::kOk;
   result.message = result.converged ? "converged" : "stopped at max_iterations";
