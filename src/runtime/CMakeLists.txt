@@ -1,1 +1,2 @@
 target_sources(adpilot_core PRIVATE yaml_reader.cpp sim_config.cpp sample_csv.cpp)
+include(${CMAKE_CURRENT_SOURCE_DIR}/daemon_parts.cmake OPTIONAL)

@@ -1,0 +1,120 @@
+// Learned feedback gains per speed bin (issue 5 item 5), persisted atomically: temp file in the
+// same directory, fsync, rename, fsync of the directory (PostgreSQL durable_rename). The text
+// file carries a format tag, a version and a CRC-32 of everything before the checksum line, so a
+// corrupt, truncated, wrong-version or foreign file is reported (path + what is wrong) and
+// ignored: the schedule then falls back to K0. Lookups are RT-safe; load/save are not (file I/O).
+//
+// File format (version 1):
+//   adpilot-gains
+//   version=1
+//   gain_size=4
+//   bin_edges_mps=0,0.5,1,1.5
+//   bin.0=k1,k2,k3,k4      (only learned bins; values printed with 17 significant digits)
+//   crc32=0x1234abcd       (CRC-32/ISO-HDLC of all bytes before this line)
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace adpilot::runtime {
+
+// CRC-32/ISO-HDLC (zlib, PNG): reflected polynomial 0xEDB88320, init and xorout 0xFFFFFFFF.
+// crc32("123456789") == 0xCBF43926. RT-safe (table in static storage, no allocation).
+std::uint32_t crc32(const void* data, std::size_t size, std::uint32_t previous = 0);
+
+// The file-system calls of an atomic replace, injected so tests can fail any step. Each returns
+// 0 or the errno value.
+class FileOps {
+ public:
+  virtual ~FileOps() = default;
+  // mkstemp on a template ending in XXXXXX, which it rewrites; fd >= 0 or -errno.
+  virtual int create_temp(std::string& path_template) = 0;
+  virtual int write_all(int fd, const char* data, std::size_t size) = 0;  // loops on short writes
+  virtual int sync(int fd) = 0;
+  virtual int close_fd(int fd) = 0;
+  virtual int rename_file(const std::string& from, const std::string& to) = 0;
+  virtual int sync_directory(const std::string& dir) = 0;
+  virtual int remove_file(const std::string& path) = 0;
+};
+
+class PosixFileOps final : public FileOps {
+ public:
+  int create_temp(std::string& path_template) override;
+  int write_all(int fd, const char* data, std::size_t size) override;
+  int sync(int fd) override;
+  int close_fd(int fd) override;
+  int rename_file(const std::string& from, const std::string& to) override;
+  int sync_directory(const std::string& dir) override;
+  int remove_file(const std::string& path) override;
+};
+
+// Replaces `path` with `contents` atomically and durably. On failure the previous file is left
+// untouched, the temp file is removed, and the returned message names the path, the failing
+// step and the errno text; empty string on success. Not RT-safe.
+std::string write_file_atomically(const std::string& path, const std::string& contents,
+                                  FileOps& ops);
+
+// Outcome of GainStore::load().
+struct GainLoadResult {
+  enum class Status {
+    kLoaded,    // file valid, its gains are in use
+    kMissing,   // no file yet: K0 everywhere (normal on the first run)
+    kRejected,  // file present but unusable: ignored, K0 everywhere; `message` says why
+  };
+  Status status = Status::kMissing;
+  int learned_bins = 0;
+  std::string message;  // "<path>: <what>" — for the log and the health message
+};
+
+// The speed-scheduled gain table: bins [e_i, e_{i+1}) over the edges e_0 < ... < e_N; a speed
+// below e_0 uses bin 0, one at or above e_N the last bin. gain_for_speed() returns the bin's
+// learned gain if there is one, else K0.
+class GainStore {
+ public:
+  // Throws std::invalid_argument (setup time) unless edges has >= 2 strictly increasing finite
+  // values and k0 is non-empty and finite. Storage for every bin is allocated here.
+  GainStore(std::string path, std::vector<double> bin_edges_mps, std::vector<double> k0);
+
+  std::size_t bin_count() const { return learned_.size(); }
+  std::size_t gain_size() const { return k0_.size(); }
+  const std::string& path() const { return path_; }
+
+  // Bin index for a speed [m/s]; NaN maps to bin 0. RT-safe.
+  std::size_t bin_of(double speed_mps) const;
+  // The gain row (gain_size() values) for a speed: learned for its bin, else K0. RT-safe; the
+  // reference stays valid until the bin is set or cleared.
+  const std::vector<double>& gain_for_speed(double speed_mps) const;
+  const std::vector<double>& gain_for_bin(std::size_t bin) const;
+  bool is_learned(std::size_t bin) const;
+  const std::vector<double>& k0() const { return k0_; }
+
+  // Installs a learned gain for a bin. Returns false (and changes nothing) for a bin out of
+  // range, a wrong size, or a non-finite value. RT-safe: copies into preallocated storage.
+  bool set_learned(std::size_t bin, const double* gain, std::size_t size);
+  void clear_learned(std::size_t bin);
+
+  // Reads the file at path(); never throws for file contents (only std::bad_alloc). On
+  // kRejected / kMissing every bin is back to K0. Not RT-safe.
+  GainLoadResult load();
+  // Writes the learned bins atomically; empty string on success, else "<path>: <what>". The
+  // previous file survives any failure. Not RT-safe; call from a non-real-time thread.
+  std::string save(FileOps& ops) const;
+  std::string save() const;
+
+  // The file text for the current table (exposed for tests).
+  std::string serialize() const;
+
+ private:
+  std::string parse_into(const std::string& text, std::vector<std::vector<double>>& gains,
+                         std::vector<bool>& learned) const;
+
+  std::string path_;
+  std::vector<double> edges_mps_;
+  std::vector<double> k0_;
+  std::vector<std::vector<double>> gains_;
+  std::vector<bool> learned_;
+};
+
+}  // namespace adpilot::runtime

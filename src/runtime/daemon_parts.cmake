@@ -1,0 +1,5 @@
+# The daemon's loop timer, real-time set-up and gain store (issue 5 items 2 and 5).
+target_sources(adpilot_core PRIVATE
+  ${CMAKE_CURRENT_LIST_DIR}/loop_timer.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/realtime.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/gain_store.cpp)

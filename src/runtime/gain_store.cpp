@@ -1,0 +1,468 @@
+// Speed-scheduled gain table with versioned, checksummed, atomically replaced persistence.
+#include "adpilot/runtime/gain_store.hpp"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <sstream>
+#include <stdexcept>
+#include <utility>
+
+namespace adpilot::runtime {
+
+namespace {
+
+constexpr const char* kMagic = "adpilot-gains";
+constexpr int kVersion = 1;
+
+constexpr std::array<std::uint32_t, 256> make_crc_table() {
+  std::array<std::uint32_t, 256> table{};
+  for (std::uint32_t i = 0; i < 256; ++i) {
+    std::uint32_t c = i;
+    for (int k = 0; k < 8; ++k) {
+      c = (c & 1U) != 0 ? 0xEDB88320U ^ (c >> 1) : c >> 1;
+    }
+    table[i] = c;
+  }
+  return table;
+}
+
+constexpr std::array<std::uint32_t, 256> kCrcTable = make_crc_table();
+
+std::string errno_text(int e) {
+  return std::string(std::strerror(e)) + " (errno " + std::to_string(e) + ")";
+}
+
+std::string hex32(std::uint32_t v) {
+  char buf[16];
+  std::snprintf(buf, sizeof(buf), "0x%08x", v);
+  return buf;
+}
+
+std::string format_double(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof(buf), "%.17g", v);
+  return buf;
+}
+
+std::string join(const std::vector<double>& v) {
+  std::string out;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    out += (i == 0 ? "" : ",") + format_double(v[i]);
+  }
+  return out;
+}
+
+// Strict: the whole field must be a finite number.
+bool parse_double(const std::string& s, double& out) {
+  if (s.empty() || std::isspace(static_cast<unsigned char>(s[0])) != 0) {
+    return false;
+  }
+  char* end = nullptr;
+  errno = 0;
+  out = std::strtod(s.c_str(), &end);
+  return errno == 0 && end == s.c_str() + s.size() && std::isfinite(out);
+}
+
+bool parse_list(const std::string& s, std::vector<double>& out) {
+  out.clear();
+  std::size_t begin = 0;
+  while (true) {
+    const std::size_t comma = s.find(',', begin);
+    double v = 0;
+    if (!parse_double(
+            s.substr(begin, comma == std::string::npos ? std::string::npos : comma - begin), v)) {
+      return false;
+    }
+    out.push_back(v);
+    if (comma == std::string::npos) {
+      return true;
+    }
+    begin = comma + 1;
+  }
+}
+
+bool parse_uint(const std::string& s, unsigned long& out, int base = 10) {
+  if (s.empty() || s[0] == '-' || s[0] == '+' || std::isspace(static_cast<unsigned char>(s[0]))) {
+    return false;
+  }
+  char* end = nullptr;
+  errno = 0;
+  out = std::strtoul(s.c_str(), &end, base);
+  return errno == 0 && end == s.c_str() + s.size();
+}
+
+std::string directory_of(const std::string& path) {
+  const std::size_t slash = path.rfind('/');
+  if (slash == std::string::npos) {
+    return ".";
+  }
+  return slash == 0 ? "/" : path.substr(0, slash);
+}
+
+}  // namespace
+
+std::uint32_t crc32(const void* data, std::size_t size, std::uint32_t previous) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  std::uint32_t c = previous ^ 0xFFFFFFFFU;
+  for (std::size_t i = 0; i < size; ++i) {
+    c = kCrcTable[(c ^ p[i]) & 0xFFU] ^ (c >> 8);
+  }
+  return c ^ 0xFFFFFFFFU;
+}
+
+// --- POSIX file operations ----------------------------------------------------------------------
+
+int PosixFileOps::create_temp(std::string& path_template) {
+  const int fd = mkostemp(path_template.data(), O_CLOEXEC);  // O_EXCL, mode 0600
+  return fd >= 0 ? fd : -errno;
+}
+
+int PosixFileOps::write_all(int fd, const char* data, std::size_t size) {
+  while (size > 0) {
+    const ssize_t n = ::write(fd, data, size);
+    if (n < 0) {
+      if (errno == EINTR) {
+        continue;
+      }
+      return errno;
+    }
+    data += n;
+    size -= static_cast<std::size_t>(n);
+  }
+  return 0;
+}
+
+int PosixFileOps::sync(int fd) {
+  return ::fsync(fd) == 0 ? 0 : errno;
+}
+
+int PosixFileOps::close_fd(int fd) {
+  return ::close(fd) == 0 ? 0 : errno;
+}
+
+int PosixFileOps::rename_file(const std::string& from, const std::string& to) {
+  return std::rename(from.c_str(), to.c_str()) == 0 ? 0 : errno;
+}
+
+int PosixFileOps::sync_directory(const std::string& dir) {
+  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) {
+    return errno;
+  }
+  int e = ::fsync(fd) == 0 ? 0 : errno;
+  // As PostgreSQL's fsync_fname_ext: some file systems refuse fsync on a directory.
+  if (e == EINVAL || e == EBADF) {
+    e = 0;
+  }
+  ::close(fd);
+  return e;
+}
+
+int PosixFileOps::remove_file(const std::string& path) {
+  return ::unlink(path.c_str()) == 0 ? 0 : errno;
+}
+
+std::string write_file_atomically(const std::string& path, const std::string& contents,
+                                  FileOps& ops) {
+  std::string tmp = path + ".tmp.XXXXXX";
+  const int fd = ops.create_temp(tmp);
+  if (fd < 0) {
+    return path + ": cannot create a temporary file in " + directory_of(path) + ": " +
+           errno_text(-fd);
+  }
+  auto fail = [&](const char* step, int e, bool close_it) {
+    if (close_it) {
+      ops.close_fd(fd);
+    }
+    ops.remove_file(tmp);
+    return path + ": " + step + " failed: " + errno_text(e) + "; the previous file is unchanged";
+  };
+  if (const int e = ops.write_all(fd, contents.data(), contents.size()); e != 0) {
+    return fail("write of the temporary file", e, true);
+  }
+  if (const int e = ops.sync(fd); e != 0) {
+    return fail("fsync of the temporary file", e, true);
+  }
+  if (const int e = ops.close_fd(fd); e != 0) {
+    return fail("close of the temporary file", e, false);
+  }
+  if (const int e = ops.rename_file(tmp, path); e != 0) {
+    return fail("rename over the target", e, false);
+  }
+  if (const int e = ops.sync_directory(directory_of(path)); e != 0) {
+    // The new file is in place; only its durability across power loss is in doubt.
+    return path + ": fsync of the directory " + directory_of(path) + " failed: " + errno_text(e) +
+           "; the new file is in place but may not survive a power loss";
+  }
+  return {};
+}
+
+// --- GainStore ----------------------------------------------------------------------------------
+
+GainStore::GainStore(std::string path, std::vector<double> bin_edges_mps, std::vector<double> k0)
+    : path_(std::move(path)), edges_mps_(std::move(bin_edges_mps)), k0_(std::move(k0)) {
+  if (edges_mps_.size() < 2) {
+    throw std::invalid_argument("GainStore: need at least 2 speed bin edges");
+  }
+  for (std::size_t i = 0; i < edges_mps_.size(); ++i) {
+    if (!std::isfinite(edges_mps_[i]) || (i > 0 && !(edges_mps_[i] > edges_mps_[i - 1]))) {
+      throw std::invalid_argument(
+          "GainStore: speed bin edges must be finite and strictly "
+          "increasing");
+    }
+  }
+  if (k0_.empty() ||
+      !std::all_of(k0_.begin(), k0_.end(), [](double v) { return std::isfinite(v); })) {
+    throw std::invalid_argument("GainStore: K0 must be non-empty and finite");
+  }
+  const std::size_t bins = edges_mps_.size() - 1;
+  gains_.assign(bins, k0_);
+  learned_.assign(bins, false);
+}
+
+std::size_t GainStore::bin_of(double speed_mps) const {
+  if (!(speed_mps >= edges_mps_[1])) {  // also NaN
+    return 0;
+  }
+  const auto it = std::upper_bound(edges_mps_.begin(), edges_mps_.end(), speed_mps);
+  const auto bin = static_cast<std::size_t>(it - edges_mps_.begin()) - 1;
+  return std::min(bin, bin_count() - 1);
+}
+
+const std::vector<double>& GainStore::gain_for_speed(double speed_mps) const {
+  return gain_for_bin(bin_of(speed_mps));
+}
+
+const std::vector<double>& GainStore::gain_for_bin(std::size_t bin) const {
+  return bin < bin_count() && learned_[bin] ? gains_[bin] : k0_;
+}
+
+bool GainStore::is_learned(std::size_t bin) const {
+  return bin < bin_count() && learned_[bin];
+}
+
+bool GainStore::set_learned(std::size_t bin, const double* gain, std::size_t size) {
+  if (bin >= bin_count() || size != gain_size() || gain == nullptr) {
+    return false;
+  }
+  for (std::size_t i = 0; i < size; ++i) {
+    if (!std::isfinite(gain[i])) {
+      return false;
+    }
+  }
+  std::copy(gain, gain + size, gains_[bin].begin());
+  learned_[bin] = true;
+  return true;
+}
+
+void GainStore::clear_learned(std::size_t bin) {
+  if (bin < bin_count()) {
+    learned_[bin] = false;
+    std::copy(k0_.begin(), k0_.end(), gains_[bin].begin());
+  }
+}
+
+std::string GainStore::serialize() const {
+  std::string body = std::string(kMagic) + "\n";
+  body += "version=" + std::to_string(kVersion) + "\n";
+  body += "gain_size=" + std::to_string(gain_size()) + "\n";
+  body += "bin_edges_mps=" + join(edges_mps_) + "\n";
+  for (std::size_t b = 0; b < bin_count(); ++b) {
+    if (learned_[b]) {
+      body += "bin." + std::to_string(b) + "=" + join(gains_[b]) + "\n";
+    }
+  }
+  return body + "crc32=" + hex32(crc32(body.data(), body.size())) + "\n";
+}
+
+std::string GainStore::parse_into(const std::string& text, std::vector<std::vector<double>>& gains,
+                                  std::vector<bool>& learned) const {
+  if (text.empty()) {
+    return "empty file";
+  }
+  const std::size_t first_nl = text.find('\n');
+  const std::string first = text.substr(0, first_nl);
+  if (first != kMagic) {
+    return "not an adpilot gains file (first line is '" + first.substr(0, 40) + "', expected '" +
+           kMagic + "')";
+  }
+  // The version decides the rest of the layout (including the checksum), so it comes first.
+  const std::size_t second_end =
+      first_nl == std::string::npos ? std::string::npos : text.find('\n', first_nl + 1);
+  const std::string second =
+      first_nl == std::string::npos
+          ? std::string()
+          : text.substr(first_nl + 1, second_end == std::string::npos ? std::string::npos
+                                                                      : second_end - first_nl - 1);
+  unsigned long version = 0;
+  if (second.rfind("version=", 0) != 0 || !parse_uint(second.substr(8), version)) {
+    return "truncated or malformed: line 2 must be 'version=N', got '" + second.substr(0, 40) + "'";
+  }
+  if (version != static_cast<unsigned long>(kVersion)) {
+    return "unsupported format version " + std::to_string(version) + " (this build reads version " +
+           std::to_string(kVersion) + ")";
+  }
+  const std::size_t crc_pos = text.rfind("\ncrc32=");
+  if (crc_pos == std::string::npos) {
+    return "truncated: no 'crc32=' line at the end";
+  }
+  const std::size_t body_size = crc_pos + 1;
+  std::string crc_line = text.substr(body_size);
+  if (crc_line.empty() || crc_line.back() != '\n') {
+    return "truncated: the checksum line is incomplete";
+  }
+  crc_line.pop_back();
+  if (crc_line.find('\n') != std::string::npos) {
+    return "malformed: data after the checksum line";
+  }
+  unsigned long stored = 0;
+  const std::string hex = crc_line.substr(6);
+  if (hex.size() != 10 || hex.rfind("0x", 0) != 0 || !parse_uint(hex.substr(2), stored, 16)) {
+    return "malformed checksum line '" + crc_line.substr(0, 40) + "'";
+  }
+  const std::uint32_t actual = crc32(text.data(), body_size);
+  if (actual != static_cast<std::uint32_t>(stored)) {
+    return "checksum mismatch (file says " + hex + ", contents give " + hex32(actual) +
+           "): the file is corrupt";
+  }
+
+  // Checksum good: parse the body strictly anyway (a valid CRC over a hand-edited file).
+  std::istringstream lines(text.substr(0, body_size));
+  std::string line;
+  int line_no = 0;
+  bool have_size = false;
+  bool have_edges = false;
+  while (std::getline(lines, line)) {
+    ++line_no;
+    if (line_no <= 2) {
+      continue;  // magic and version, checked above
+    }
+    const std::string where = "line " + std::to_string(line_no) + ": ";
+    const std::size_t eq = line.find('=');
+    if (eq == std::string::npos) {
+      return where + "expected key=value, got '" + line.substr(0, 40) + "'";
+    }
+    const std::string key = line.substr(0, eq);
+    const std::string value = line.substr(eq + 1);
+    if (key == "gain_size") {
+      unsigned long n = 0;
+      if (!parse_uint(value, n)) {
+        return where + "gain_size '" + value + "' is not a number";
+      }
+      if (n != gain_size()) {
+        return where + "gain_size " + value + " does not match the configured K0 size " +
+               std::to_string(gain_size()) + " (file written for another configuration)";
+      }
+      have_size = true;
+    } else if (key == "bin_edges_mps") {
+      std::vector<double> edges;
+      if (!parse_list(value, edges)) {
+        return where + "bin_edges_mps is not a list of finite numbers";
+      }
+      if (edges != edges_mps_) {
+        return where + "bin_edges_mps " + value + " differ from the configured " +
+               join(edges_mps_) + " (file written for another configuration)";
+      }
+      have_edges = true;
+    } else if (key.rfind("bin.", 0) == 0) {
+      unsigned long bin = 0;
+      if (!parse_uint(key.substr(4), bin) || bin >= bin_count()) {
+        return where + "bin index '" + key.substr(4) + "' is not in 0.." +
+               std::to_string(bin_count() - 1);
+      }
+      if (learned[bin]) {
+        return where + "bin " + std::to_string(bin) + " appears twice";
+      }
+      std::vector<double> k;
+      if (!parse_list(value, k)) {
+        return where + "gain of bin " + std::to_string(bin) + " is not a list of finite numbers";
+      }
+      if (k.size() != gain_size()) {
+        return where + "gain of bin " + std::to_string(bin) + " has " + std::to_string(k.size()) +
+               " values, expected " + std::to_string(gain_size());
+      }
+      gains[bin] = std::move(k);
+      learned[bin] = true;
+    } else {
+      return where + "unknown key '" + key.substr(0, 40) + "'";
+    }
+  }
+  if (!have_size || !have_edges) {
+    return std::string("missing ") + (have_size ? "bin_edges_mps" : "gain_size") + " line";
+  }
+  return {};
+}
+
+GainLoadResult GainStore::load() {
+  GainLoadResult result;
+  for (std::size_t b = 0; b < bin_count(); ++b) {
+    clear_learned(b);
+  }
+  std::string text;
+  const int fd = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
+  int e = fd < 0 ? errno : 0;
+  if (fd >= 0) {
+    char chunk[4096];
+    while (true) {
+      const ssize_t n = ::read(fd, chunk, sizeof(chunk));
+      if (n < 0 && errno == EINTR) {
+        continue;
+      }
+      if (n <= 0) {
+        e = n < 0 ? errno : 0;
+        break;
+      }
+      text.append(chunk, static_cast<std::size_t>(n));
+    }
+    ::close(fd);
+  }
+  if (e == ENOENT) {
+    result.status = GainLoadResult::Status::kMissing;
+    result.message = path_ + ": no gains file yet; using K0 for every speed bin";
+    return result;
+  }
+  if (e != 0) {
+    result.status = GainLoadResult::Status::kRejected;
+    result.message =
+        path_ + ": cannot read: " + errno_text(e) + "; ignoring it, using K0 for every speed bin";
+    return result;
+  }
+  std::vector<std::vector<double>> gains(bin_count(), k0_);
+  std::vector<bool> learned(bin_count(), false);
+  const std::string error = parse_into(text, gains, learned);
+  if (!error.empty()) {
+    result.status = GainLoadResult::Status::kRejected;
+    result.message = path_ + ": " + error + "; ignoring it, using K0 for every speed bin";
+    return result;
+  }
+  for (std::size_t b = 0; b < bin_count(); ++b) {
+    if (learned[b]) {
+      set_learned(b, gains[b].data(), gains[b].size());
+      ++result.learned_bins;
+    }
+  }
+  result.status = GainLoadResult::Status::kLoaded;
+  result.message = path_ + ": loaded learned gains for " + std::to_string(result.learned_bins) +
+                   " of " + std::to_string(bin_count()) + " speed bins";
+  return result;
+}
+
+std::string GainStore::save(FileOps& ops) const {
+  return write_file_atomically(path_, serialize(), ops);
+}
+
+std::string GainStore::save() const {
+  PosixFileOps ops;
+  return save(ops);
+}
+
+}  // namespace adpilot::runtime

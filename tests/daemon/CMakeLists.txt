@@ -1,0 +1,1 @@
+adpilot_add_test(test_daemon_parts test_loop_timer.cpp test_realtime.cpp test_gain_store.cpp)
