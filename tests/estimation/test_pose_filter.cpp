@@ -553,3 +553,59 @@ TEST_CASE("config validation names the field and its range", "[estimation]") {
   CHECK(est::validate(c).find("max_sample_lag_us") != std::string::npos);
   CHECK_THROWS_AS(est::PoseFilter(c), std::invalid_argument);
 }
+
+TEST_CASE("a late sample just after the oldest entry of a full history is replayed",
+          "[estimation]") {
+  est::PoseFilterConfig cfg;
+  cfg.max_sample_lag_us = 5000000;
+  est::PoseFilter f(cfg);
+  // 100 fixes at 10 ms: the 64-entry history holds 0.36 s … 0.99 s.
+  for (std::int64_t t = 0; t <= us(0.99); t += 10000) {
+    f.add_fix({t, 0.0, 0.0, true});
+  }
+  est::ImuSample imu;
+  imu.utime_us = us(0.365);
+  imu.yaw_rate_radps = 0.1;
+  imu.yaw_rate_valid = true;
+  CHECK(f.add_imu(imu) == est::SampleResult::kReplayed);
+  imu.utime_us = us(0.355);  // the entry it would follow has just been dropped
+  CHECK(f.add_imu(imu) == est::SampleResult::kTooOld);
+  CHECK(std::isfinite(f.estimate(us(1.0)).state.sum()));
+  CHECK(f.estimate(us(1.0)).yaw_rate_radps > 0.0);
+}
+
+TEST_CASE("forward acceleration from the IMU is used as a known input to the speed",
+          "[estimation]") {
+  // Straight line from rest with a = 0.5 m/s²: X = a t²/2.
+  est::PoseFilter with(est::PoseFilterConfig{}), without(est::PoseFilterConfig{});
+  Random rng(21);
+  double err_with = 0.0, err_without = 0.0;
+  int n = 0;
+  for (std::int64_t t = 0; t <= us(3.0); t += 10000) {
+    const double ts = 1e-6 * static_cast<double>(t);
+    if (t % 100000 == 0) {
+      const est::PositionFix fx{t, 0.25 * ts * ts + 0.02 * rng.normal(), 0.02 * rng.normal(), true};
+      with.add_fix(fx);
+      without.add_fix(fx);
+    }
+    est::ImuSample imu;
+    imu.utime_us = t;
+    imu.accel_forward_mps2 = 0.5 + 0.05 * rng.normal();
+    imu.accel_valid = true;
+    imu.yaw_rate_radps = 0.02 * rng.normal();
+    imu.yaw_rate_valid = true;
+    with.add_imu(imu);
+    imu.accel_valid = false;
+    without.add_imu(imu);
+    if (ts >= 1.0) {
+      err_with += std::pow(with.estimate(t).speed_mps - 0.5 * ts, 2);
+      err_without += std::pow(without.estimate(t).speed_mps - 0.5 * ts, 2);
+      ++n;
+    }
+  }
+  err_with = std::sqrt(err_with / n);
+  err_without = std::sqrt(err_without / n);
+  std::printf("accelerating: rms speed error %.4f m/s with accel input, %.4f m/s without\n",
+              err_with, err_without);
+  CHECK(err_with < 0.5 * err_without);
+}
