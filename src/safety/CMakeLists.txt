@@ -1,0 +1,3 @@
+# safety: the gap checker of inequalities (4) and the lane-change manoeuvre state machine.
+target_sources(adpilot_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/gap_checker.cpp
+                                    ${CMAKE_CURRENT_SOURCE_DIR}/manoeuvre.cpp)
