@@ -1,5 +1,6 @@
 // The inbound side's telemetry-thread parts: subscriptions and decoding into the rings.
 #include "adpilot/telemetry/inbound.hpp"
+#include "for_each_lane.hpp"
 
 #include <lcm/lcm.h>
 #include <lcm/lcm-cpp.hpp>
@@ -8,19 +9,7 @@
 
 namespace adpilot::telemetry {
 
-namespace {
-
-template <class Tuple, class F, std::size_t... I>
-void for_each_impl(Tuple& t, F&& f, std::index_sequence<I...>) {
-  (f(std::get<I>(t)), ...);
-}
-
-template <class... L, class F>
-void for_each_lane(std::tuple<L...>& t, F&& f) {
-  for_each_impl(t, f, std::index_sequence_for<L...>{});
-}
-
-}  // namespace
+using detail::for_each_lane;
 
 // One LCM handler per input channel. Decodes into a scratch message (no allocation: the types
 // are fixed-size) and queues it. Subscribed through LCM's C API: LCM 1.3.1's C++ API has no

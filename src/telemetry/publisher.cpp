@@ -1,5 +1,6 @@
 // The publisher's non-real-time parts: setup, flushing the slots into LCM, statistics.
 #include "adpilot/telemetry/publisher.hpp"
+#include "for_each_lane.hpp"
 
 #include <sys/eventfd.h>
 #include <unistd.h>
@@ -12,19 +13,7 @@
 
 namespace adpilot::telemetry {
 
-namespace {
-
-template <class Tuple, class F, std::size_t... I>
-void for_each_impl(Tuple& t, F&& f, std::index_sequence<I...>) {
-  (f(std::get<I>(t)), ...);
-}
-
-template <class... L, class F>
-void for_each_lane(std::tuple<L...>& t, F&& f) {
-  for_each_impl(t, f, std::index_sequence_for<L...>{});
-}
-
-}  // namespace
+using detail::for_each_lane;
 
 Publisher::Publisher(const TelemetryConfig& config) {
   if (const std::string e = validate(config); !e.empty()) {
