@@ -1,14 +1,13 @@
 // adpilot telemetry-demo: publishes synthetic telemetry on every ADPILOT_* channel through the
 // real telemetry publisher, to check lcm-spy (tools/spy), lcm-logger and the log tools
 // (tools/lcm/lcm2csv, tools/lcm/plot) without a car.
-#include <time.h>
 
 #include <chrono>
-#include <csignal>
 #include <iostream>
 
 #include "adpilot/args.hpp"
 #include "adpilot/command.hpp"
+#include "adpilot/runtime/loop_timer.hpp"
 #include "adpilot/stop_signal.hpp"
 #include "adpilot/telemetry/demo.hpp"
 #include "adpilot/telemetry/telemetry.hpp"
@@ -57,9 +56,9 @@ int run(const std::vector<std::string>& args) {
   std::cout << "publishing on " << config.url << " at " << rate_hz << " Hz (Ctrl-C to stop)"
             << std::endl;
 
-  const long period_ns = static_cast<long>(1e9 / rate_hz);
-  timespec next{};
-  clock_gettime(CLOCK_MONOTONIC, &next);
+  runtime::PosixMonotonicClock clock;
+  runtime::LoopTimer timer(clock, static_cast<std::int64_t>(1e9 / rate_hz));
+  timer.start();
   telemetry::DemoFrame frame;
   auto& pub = t.publisher();
   for (long tick = 0; !stop_requested(); ++tick) {
@@ -75,12 +74,7 @@ int run(const std::vector<std::string>& args) {
     pub.offer(frame.adp);
     pub.offer(frame.gap);
     pub.offer(frame.health);
-    next.tv_nsec += period_ns;
-    while (next.tv_nsec >= 1'000'000'000) {
-      next.tv_nsec -= 1'000'000'000;
-      ++next.tv_sec;
-    }
-    clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+    timer.wait_next();
   }
   t.stop();
   for (std::size_t i = 0; i < telemetry::kOutputCount; ++i) {
