@@ -1,0 +1,55 @@
+// What the daemon runs against (STYLE.md item 4, Cheetah's HardwareBridge / SimulationBridge):
+// a clock, the Marvelmind byte stream, the PCA9685's I2C bus and optionally a joystick. The
+// daemon never knows whether it drives the car, the simulator or a test; it only asks a bridge.
+//
+// The car's bridge (hardware_bridge.hpp) is CLOCK_MONOTONIC + SerialPort + LinuxI2cBus +
+// JoystickDevice. The simulator's (sim_bridge.hpp) is a simulated clock whose sleep advances the
+// simulated car, a SerialPort on a pseudo-terminal fed with real Marvelmind frames, and the mock
+// PCA9685 whose latched pulses steer and drive the simulated car.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+
+#include "adpilot/hal/byte_stream.hpp"
+#include "adpilot/hal/i2c_bus.hpp"
+#include "adpilot/hal/joystick.hpp"
+#include "adpilot/runtime/loop_timer.hpp"
+
+namespace adpilot::runtime {
+
+class Bridge {
+ public:
+  virtual ~Bridge() = default;
+
+  // The loop's time source (the LoopTimer sleeps on it). RT-safe.
+  virtual MonotonicClock& clock() = 0;
+  // µs since the UNIX epoch for a monotonic time, for telemetry utimes and inbound freshness
+  // checks: the car uses the offset between CLOCK_REALTIME and CLOCK_MONOTONIC taken at start;
+  // the simulator its own epoch. RT-safe.
+  virtual std::int64_t epoch_us(std::int64_t monotonic_ns) const = 0;
+  // Marvelmind bytes (read with timeout 0 from the loop). RT-safe.
+  virtual hal::ByteStream& serial() = 0;
+  // The PCA9685's bus. RT-safe transfers.
+  virtual hal::I2cBus& i2c() = 0;
+  // The joystick's current state after draining its events, or nullptr when there is none.
+  // RT-safe.
+  virtual const hal::JoystickState* poll_joystick() { return nullptr; }
+
+  // Simulator only: the simulated car's true lateral error state about the lane centre line at
+  // map Y = centre_y_m (same convention as the estimator's kModelYLeft), for
+  // sim.learning_state: truth. False on the car. RT-safe.
+  virtual bool true_lateral_state(double centre_y_m, Eigen::Vector4d* x) const {
+    (void)centre_y_m;
+    (void)x;
+    return false;
+  }
+  // Called by the daemon after each tick's outputs were written (the simulator records them and
+  // may stop the run). False asks the daemon to stop (end of a headless simulation). RT-safe.
+  virtual bool after_tick(std::uint64_t tick) {
+    (void)tick;
+    return true;
+  }
+};
+
+}  // namespace adpilot::runtime
