@@ -32,6 +32,8 @@ class Bridge {
   virtual hal::ByteStream& serial() = 0;
   // The PCA9685's bus. RT-safe transfers.
   virtual hal::I2cBus& i2c() = 0;
+  // I2C transfer attempts that failed and were retried inside the bus (health telemetry).
+  virtual std::uint64_t i2c_retries() const { return 0; }
   // The joystick's current state after draining its events, or nullptr when there is none.
   // RT-safe.
   virtual const hal::JoystickState* poll_joystick() { return nullptr; }

@@ -1,0 +1,223 @@
+// The daemon's functional core (ARCHITECTURE.md "Data through one control tick"): one call per
+// tick takes what arrived (position fixes and IMU samples already fed to the estimator, the
+// merged neighbour table, requests, operator and joystick state) and decides everything the
+// outputs need — estimate → gap checker and manoeuvre (report §2.1.2, Fig. 7) → lateral control
+// u = −K(speed)·x with exploration while learning → data storing and learning per speed bin
+// (Algorithm 2, Fig. 3) → actuation (Table 1). No I/O, no clock, no allocation per tick: the
+// shell (daemon.hpp) reads devices, writes the PCA9685, publishes telemetry and persists gains.
+//
+// Decisions the report leaves open, taken here:
+// - Learning happens while the car holds a lane (keep or follow, engaged, no fault, not
+//   manual), at a steady speed (|v − v_target| <= 0.05 m/s) in the bin of the target speed; a
+//   sample is the transition between two consecutive such ticks about the same lane centre.
+//   Exploration η is added only while the car's bin is collecting.
+// - u_k in a sample is the steering actually applied (after the actuator's clamp and slew and
+//   the PCA9685's count quantisation, reported back by the shell through set_applied_steering),
+//   not the controller's request: a 12-bit PWM count is 0.44° of steering, large against η.
+// - A learned gain is accepted only if the learner returns kOk, converged, with a finite K
+//   (the learner already requires the final P ≻ 0). Otherwise the bin's data are cleared and it
+//   collects again, at most kMaxLearningAttempts times; then it stops exploring in that bin and
+//   keeps its fallback gain. The outcome is reported (adp_status_t.result) either way.
+// - Faults (stale position, non-finite numbers, or any fault the shell raises: I2C, overruns,
+//   serial) disengage: outputs neutral (driving type 0) at once, the manoeuvre returns to keep
+//   lane in the lane nearest the car. Re-engaging needs an ENGAGE (operator command or joystick)
+//   after every fault has cleared, or — with safety.engage_on_start — happens by itself once
+//   the faults have been clear for kAutoReengageUs.
+// - Manual driving (joystick deadman held) overrides autonomy: driving type 1 limits, steering
+//   ±30° from the stick (+ = right on the stick, + = left for the car), speed ±0.3 m/s.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "adpilot/actuation/actuator.hpp"
+#include "adpilot/adp/exploration.hpp"
+#include "adpilot/adp/state_feedback_learner.hpp"
+#include "adpilot/estimation/pose_filter.hpp"
+#include "adpilot/hal/joystick.hpp"
+#include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/runtime/gain_store.hpp"
+#include "adpilot/safety/manoeuvre.hpp"
+
+namespace adpilot::runtime {
+
+// Bits of health_t.active_faults.
+namespace fault {
+constexpr std::uint32_t kPositionStale = 1, kI2c = 2, kNonFinite = 4, kInvalidGain = 8,
+                        kOverrunStreak = 16, kSerial = 32, kCommandTimeout = 64,
+                        kTelemetryDown = 128;
+}
+
+// What the operator (LCM command, joystick) asked for this tick.
+struct OperatorInput {
+  bool engage = false;     // ENGAGE (edge)
+  bool disengage = false;  // DISENGAGE or STOP (edge): neutral until the next ENGAGE
+  safety::Request request = safety::Request::kNone;
+  const hal::JoystickState* joystick = nullptr;  // null: no joystick
+};
+
+struct ControllerInput {
+  std::int64_t now_us = 0;        // monotonic µs, the estimator's sample clock
+  std::int64_t now_epoch_us = 0;  // UNIX-epoch µs, the neighbour utimes' clock
+  double dt_s = 0.083;            // tick length for the actuator's slew
+  const safety::NeighbourTable* neighbours = nullptr;
+  OperatorInput op;
+  std::uint32_t shell_faults = 0;  // fault:: bits the shell detected (I2C, overruns, serial)
+  // Simulator only (sim.learning_state: truth): the true lateral state about the lane centre the
+  // controller tracked on the previous tick, used for learning instead of the estimate.
+  bool truth_valid = false;
+  Eigen::Vector4d truth_x = Eigen::Vector4d::Zero();
+};
+
+enum class LearnPhase : std::uint8_t {  // adp_status_t.PHASE_*
+  kIdle = 0,
+  kExploring = 1,
+  kLearning = 2,
+  kValidating = 3,
+  kApplied = 4,
+  kFailed = 5,
+};
+
+// The learner's state for one speed bin (adp_status_t).
+struct BinStatus {
+  LearnPhase phase = LearnPhase::kIdle;
+  int samples = 0;
+  int rejected_samples = 0;
+  int attempts = 0;
+  adp::LearnStatus last_status = adp::LearnStatus::kOk;
+  bool has_result = false;  // a learn() ran
+  const char* message = "";
+  adp::RankReport rank;
+  int iterations = 0;
+  double delta_p = 0.0;
+  bool converged = false;
+  Eigen::Matrix<double, 1, 4> k = Eigen::Matrix<double, 1, 4>::Zero();  // the last result
+  Eigen::Matrix4d p = Eigen::Matrix4d::Zero();
+};
+
+struct ControllerOutput {
+  std::int64_t now_us = 0;
+  estimation::PoseEstimate pose;
+  bool lateral_valid = false;
+  Eigen::Vector4d x = Eigen::Vector4d::Zero();  // lateral error state about the target lane
+  double lane_centre_y_m = 0.0;                 // of the target lane
+  int current_lane = -1;                        // lane nearest the car, -1 unknown
+  safety::Request request = safety::Request::kNone;  // this tick's request (any source)
+  safety::ManoeuvreOutput manoeuvre;
+  bool engaged = false;
+  bool manual = false;
+  std::uint32_t active_faults = 0;  // fault:: bits, including the shell's
+  std::uint32_t new_faults = 0;     // bits that became active this tick
+  // Control.
+  int speed_bin = 0;
+  double speed_bin_mps = 0.0;
+  Eigen::Matrix<double, 1, 4> k = Eigen::Matrix<double, 1, 4>::Zero();  // gain in use
+  bool k_learned = false;     // the bin's own learned gain
+  double u_feedback_rad = 0.0;  // −K·x
+  double exploration_rad = 0.0;
+  double u_request_rad = 0.0;   // clamped sum (before actuation)
+  actuation::DriveCommand command;
+  actuation::ActuatorOutput actuator;
+  // Learning.
+  bool learning_event = false;  // learn() ran this tick (see bins[speed_bin])
+  bool gain_accepted = false;   // ... and its gain was installed
+  int learned_bin = -1;         // the bin learn() ran for
+};
+
+class Controller {
+ public:
+  static constexpr int kMaxBins = 16;
+  static constexpr int kMaxLearningAttempts = 3;
+  static constexpr std::int64_t kAutoReengageUs = 1'000'000;
+  static constexpr double kSteadySpeedToleranceMps = 0.05;
+
+  using Learner = adp::StateFeedbackLearner<4, 1>;
+
+  // Setup (may throw std::invalid_argument): `config` must have passed load_daemon_config().
+  // `gains` holds K0 and the learned gains (loaded by the caller); it must outlive this object
+  // and is only changed by this object (set_learned) during ticks.
+  Controller(const DaemonConfig& config, GainStore& gains);
+
+  // Estimator inputs between ticks. RT-safe.
+  estimation::SampleResult add_fix(const estimation::PositionFix& fix) noexcept;
+  estimation::SampleResult add_imu(const estimation::ImuSample& imu) noexcept;
+
+  // One tick. RT-safe: no allocation, no exceptions, no I/O.
+  const ControllerOutput& tick(const ControllerInput& input) noexcept;
+
+  // The steering angle actually applied this tick (rad, + = left), after the actuator and the
+  // PWM quantisation; the next tick's learning sample uses it. RT-safe.
+  void set_applied_steering(double steering_rad) noexcept;
+
+  // Outputs to neutral now (shell fault outside a tick, shutdown). RT-safe.
+  const actuation::ActuatorOutput& hold_neutral(double dt_s) noexcept;
+
+  const ControllerOutput& output() const noexcept { return out_; }
+  const BinStatus& bin_status(int bin) const noexcept { return bins_[static_cast<std::size_t>(bin)]; }
+  int bin_count() const noexcept { return bin_count_; }
+  const estimation::PoseFilter& filter() const noexcept { return filter_; }
+  const safety::Manoeuvre& manoeuvre() const noexcept { return manoeuvre_; }
+  const actuation::Actuator& actuator() const noexcept { return actuator_; }
+  const GainStore& gains() const noexcept { return gains_; }
+  // True once learning has first finished in some bin (gain accepted or given up), or from the
+  // first tick when the start bin does not learn; settled_us() is when (schedule entries with
+  // after_learning count from it).
+  bool learning_settled() const noexcept { return settled_; }
+  std::int64_t settled_us() const noexcept { return settled_us_; }
+  std::uint64_t ticks() const noexcept { return ticks_; }
+
+ private:
+  using Gain = Eigen::Matrix<double, 1, 4>;
+  struct Pending {  // the previous tick's learning candidate (x_k, u_k)
+    bool valid = false;
+    int bin = -1;
+    int lane = -1;
+    Eigen::Vector4d x = Eigen::Vector4d::Zero();
+    double u_rad = 0.0;
+  };
+
+  Gain gain_for_bin(int bin, bool* learned) const noexcept;
+  int lane_of(double y_m) const noexcept;
+  double lane_centre_y(int lane) const noexcept;
+  void update_engagement(const ControllerInput& in, std::uint32_t faults) noexcept;
+  void learn_bin(int bin, std::int64_t now_us) noexcept;
+  void settle(std::int64_t now_us) noexcept;
+  safety::Request scheduled_request(std::int64_t now_us) noexcept;
+
+  DaemonConfig config_;
+  GainStore& gains_;
+  estimation::PoseFilter filter_;
+  safety::Manoeuvre manoeuvre_;
+  actuation::Actuator actuator_;
+  adp::SumOfSinusoids exploration_;
+  int bin_count_ = 0;
+  std::vector<std::unique_ptr<Learner>> learners_;  // one per bin, allocated at setup
+  std::array<BinStatus, kMaxBins> bins_{};
+  std::array<bool, kMaxBins> learns_{};  // the bin collects (learning on, not learned at start)
+  std::array<long, kMaxBins> explore_k_{};  // exploration step counter per bin
+  Pending pending_;
+  double applied_u_rad_ = 0.0;
+  bool engaged_ = false;
+  bool was_engaged_ = false;
+  std::int64_t faults_clear_since_us_ = -1;
+  std::uint32_t previous_faults_ = 0;
+  std::uint32_t last_engage_presses_ = 0;
+  std::uint32_t last_estop_presses_ = 0;
+  bool joystick_seen_ = false;
+  bool settled_ = false;
+  std::int64_t settled_us_ = -1;
+  std::int64_t start_us_ = -1;
+  struct Scheduled {
+    ScheduledRequest entry;
+    bool fired = false;
+  };
+  std::vector<Scheduled> schedule_;  // config schedule + sim requests, sized at setup
+  bool auto_engage_ = false;
+  std::uint64_t ticks_ = 0;
+  ControllerOutput out_;
+};
+
+}  // namespace adpilot::runtime

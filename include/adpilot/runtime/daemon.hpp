@@ -1,0 +1,215 @@
+// adpilotd's imperative shell around the Controller (controller.hpp): one loop that, every
+// tick, reads the Marvelmind bytes, drains inbound LCM messages, runs the controller, writes the
+// PCA9685, fills telemetry, pings the service manager, and keeps time on an absolute grid. The
+// same loop runs on the car and in the simulator: only the Bridge differs (bridge.hpp).
+//
+// Lifecycle: construct (loads gains, validates, allocates everything) → run() (brings the
+// PCA9685 up with outputs neutral, real-time set-up already done by the caller, READY=1, loop)
+// → returns after a stop request, the bridge's end, or a fault with safety.on_fault: exit.
+// Failure policy (ARCHITECTURE.md): any fault drives the outputs neutral first, then it is
+// reported (event log + health telemetry), then the daemon holds or exits non-zero.
+//
+// Non-real-time work runs on two helper threads: the event logger (formats the fixed-size
+// events the loop pushes into a ring, e.g. to the journal) and the gain saver (persists accepted
+// gains atomically). The loop itself never allocates after run() has started (asserted in
+// tests/daemon), never logs directly and never touches a file.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "adpilot/drivers/marvelmind.hpp"
+#include "adpilot/drivers/pca9685.hpp"
+#include "adpilot/runtime/bridge.hpp"
+#include "adpilot/runtime/controller.hpp"
+#include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/runtime/gain_store.hpp"
+#include "adpilot/runtime/loop_timer.hpp"
+#include "adpilot/telemetry/messages.hpp"
+#include "adpilot/telemetry/spsc.hpp"
+
+namespace adpilot::telemetry {
+class Telemetry;
+}
+
+namespace adpilot::runtime {
+
+// Service-manager notifications (systemd's sd_notify in adpilotd; a no-op elsewhere). Calls come
+// from the loop thread and must be RT-safe (no allocation).
+class ServiceNotifier {
+ public:
+  virtual ~ServiceNotifier() = default;
+  virtual void ready() noexcept {}
+  virtual void watchdog() noexcept {}
+  virtual void status(const char* text) noexcept { (void)text; }
+  virtual void stopping() noexcept {}
+};
+
+// One entry of the decision / fault log. Plain data: the loop pushes it into a ring.
+struct DaemonEvent {
+  enum class Kind : std::uint8_t {
+    kStarted,          // a = start lane
+    kPwmReady,         // a = prescale, value[0] = achieved frequency
+    kEngaged,          // a = 1 engaged, 0 disengaged
+    kFaultRaised,      // a = fault bits that became active
+    kFaultCleared,     // a = fault bits that cleared
+    kManoeuvre,        // a = phase, b = previous phase, c = abort reason, d = target lane
+    kRequest,          // a = request, b = outcome
+    kLearned,          // a = bin, b = LearnStatus, c = accepted, d = iterations, value = K
+    kGainsSaved,       // a = bin count learned; text in the saver's own log line
+    kGainsSaveFailed,  // (the saver logs the message)
+    kStopping,         // a = exit code
+  };
+  Kind kind = Kind::kStarted;
+  std::int64_t utime_us = 0;  // epoch µs
+  std::uint64_t tick = 0;
+  std::int32_t a = 0, b = 0, c = 0, d = 0;
+  std::array<double, 4> value{};
+  const char* text = "";  // static text (a learner message, a reason)
+};
+
+// Formats an event as one log line (not RT-safe: allocates).
+std::string to_string(const DaemonEvent& event);
+
+struct DaemonOptions {
+  std::uint64_t max_ticks = 0;                  // 0 = until stopped
+  const std::atomic<bool>* stop = nullptr;      // set by SIGTERM / SIGINT
+  std::int64_t pwm_bring_up_timeout_us = 2'000'000;
+  int neutral_ticks_on_exit = 3;                // ticks of neutral pulses written before exit
+  // Receives every formatted event line (logger thread). Default: stderr.
+  std::function<void(const std::string&)> log;
+};
+
+// Counters the shell keeps (health telemetry and tests).
+struct DaemonCounters {
+  std::uint64_t ticks = 0;
+  std::uint64_t serial_bytes = 0;
+  std::uint64_t serial_errors = 0;  // reads returning kDisconnected / kError
+  std::uint64_t fixes = 0, imu_samples = 0;
+  std::uint64_t pwm_writes = 0, pwm_write_failures = 0;
+  std::uint64_t neighbour_messages = 0, commands = 0;
+  std::uint64_t events_dropped = 0;  // log ring full
+  std::uint64_t fault_activations = 0;
+  std::uint64_t gains_saved = 0, gain_save_failures = 0;
+};
+
+struct DaemonResult {
+  int exit_code = 0;  // 0 stopped or finished; 1 setup failed; 3 fault with on_fault: exit
+  std::string reason;
+  std::uint64_t ticks = 0;
+};
+
+class Daemon {
+ public:
+  // Setup: loads the gain file (a corrupt or foreign file is reported and ignored), builds the
+  // controller and the PCA9685 driver. Throws std::invalid_argument / std::runtime_error with a
+  // clear message on a bad configuration. `telemetry` and `notifier` may be null; both, and the
+  // bridge, must outlive the daemon.
+  Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry* telemetry,
+         ServiceNotifier* notifier);
+  ~Daemon();
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  // Runs the loop on the calling thread (which the caller has already given its real-time
+  // set-up). Returns when stopped; outputs are neutral on return.
+  DaemonResult run(const DaemonOptions& options);
+
+  const Controller& controller() const noexcept { return *controller_; }
+  const DaemonCounters& counters() const noexcept { return counters_; }
+  const drivers::Pca9685& pca9685() const noexcept { return pca_; }
+  const LoopTimer& timer() const noexcept { return timer_; }
+  const GainLoadResult& gain_load_result() const noexcept { return gain_load_; }
+  // The last telemetry frames filled (tests and the simulator's summary).
+  const adpilot::vehicle_state_t& last_state() const noexcept { return state_msg_; }
+  const adpilot::actuator_command_t& last_actuator() const noexcept { return actuator_msg_; }
+  const adpilot::adp_status_t& last_adp() const noexcept { return adp_msg_; }
+  const adpilot::gap_status_t& last_gap() const noexcept { return gap_msg_; }
+  const adpilot::health_t& last_health() const noexcept { return health_msg_; }
+  // Every tick's work, for tests: called on the loop thread after the outputs were written.
+  void set_tick_observer(std::function<void(const Daemon&)> observer) {
+    observer_ = std::move(observer);
+  }
+
+ private:
+  class Sink;  // Marvelmind samples → estimator
+  struct TimeMap {  // device clock → host monotonic µs (minimum-latency offset)
+    bool valid = false;
+    std::int64_t offset_us = 0;
+    std::int64_t map(std::int64_t device_us, std::int64_t receive_us) noexcept;
+  };
+
+  void read_serial(std::int64_t now_us) noexcept;
+  void drain_inbound(std::int64_t now_epoch_us, OperatorInput* op) noexcept;
+  void merge_neighbours(const adpilot::neighbours_t& m) noexcept;
+  bool write_outputs(const actuation::ActuatorOutput& out) noexcept;  // false: write failed
+  void fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept;
+  void log_event(const DaemonEvent& e) noexcept;
+  void log_events_of_tick(std::int64_t epoch_us) noexcept;
+  void logger_main();
+  void saver_main();
+  void stop_threads();
+
+  DaemonConfig config_;
+  Bridge& bridge_;
+  telemetry::Telemetry* telemetry_;
+  ServiceNotifier* notifier_;
+  ServiceNotifier null_notifier_;
+  GainStore gains_;
+  GainLoadResult gain_load_;
+  std::unique_ptr<Controller> controller_;
+  drivers::Pca9685 pca_;
+  drivers::marvelmind::Parser parser_;
+  std::unique_ptr<Sink> sink_;
+  LoopTimer timer_;
+  TimeMap position_time_, imu_time_;
+  std::array<std::uint8_t, 512> serial_buffer_{};
+  bool serial_down_ = false;
+  safety::NeighbourTable neighbours_;
+  std::array<adpilot::neighbours_t, 8> neighbour_batch_{};
+  std::array<adpilot::operator_command_t, 8> command_batch_{};
+  int pwm_failure_streak_ = 0;
+  DaemonCounters counters_;
+  // Telemetry frames, filled in place.
+  adpilot::vehicle_state_t state_msg_{};
+  adpilot::actuator_command_t actuator_msg_{};
+  adpilot::adp_status_t adp_msg_{};
+  adpilot::gap_status_t gap_msg_{};
+  adpilot::health_t health_msg_{};
+  std::int64_t health_window_start_ns_ = 0;
+  std::int64_t last_wake_ns_ = 0;
+  double period_sum_us_ = 0.0, period_min_us_ = 0.0, period_max_us_ = 0.0;
+  int period_count_ = 0;
+  std::int32_t window_ticks_ = 0;
+  // Previous-tick state for the event log.
+  safety::Phase last_phase_ = safety::Phase::kKeepLane;
+  bool last_engaged_ = false;
+  std::function<void(const Daemon&)> observer_;
+  // Logger thread.
+  telemetry::SpscRing<DaemonEvent, 256> events_;
+  std::function<void(const std::string&)> log_;
+  // Gain saver thread: the loop hands over accepted gains through `mailbox_` (try_lock only).
+  struct Mailbox {
+    bool full = false;
+    std::size_t bin = 0;
+    std::array<double, 4> k{};
+  };
+  std::mutex mailbox_mutex_;
+  Mailbox mailbox_;
+  std::array<Mailbox, Controller::kMaxBins> unsent_{};  // accepted, not yet handed over
+  GainStore saver_gains_;
+  std::atomic<bool> threads_stop_{false};
+  std::mutex wake_mutex_;
+  std::condition_variable wake_;
+  std::thread logger_;
+  std::thread saver_;
+};
+
+}  // namespace adpilot::runtime

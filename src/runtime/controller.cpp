@@ -1,0 +1,399 @@
+// The daemon's functional core: estimate → decide → control and learn → actuate, per tick.
+#include "adpilot/runtime/controller.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace adpilot::runtime {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kRadToDeg = 180.0 / kPi;
+constexpr double kDegToRad = kPi / 180.0;
+
+bool finite(const Eigen::Vector4d& v) noexcept {
+  return std::isfinite(v(0)) && std::isfinite(v(1)) && std::isfinite(v(2)) &&
+         std::isfinite(v(3));
+}
+
+Eigen::Matrix4d diagonal(const Eigen::Vector4d& d) {
+  Eigen::Matrix4d m = Eigen::Matrix4d::Zero();
+  for (int i = 0; i < 4; ++i) {
+    m(i, i) = d(i);
+  }
+  return m;
+}
+
+}  // namespace
+
+Controller::Controller(const DaemonConfig& config, GainStore& gains)
+    : config_(config),
+      gains_(gains),
+      filter_(config.estimator),
+      manoeuvre_(config.safety.manoeuvre, config.lane.start_lane),
+      actuator_(config.pwm.actuation),
+      exploration_(config.control.exploration, config.control.sample_time_s, 1) {
+  bin_count_ = static_cast<int>(gains_.bin_count());
+  if (bin_count_ < 1 || bin_count_ > kMaxBins) {
+    throw std::invalid_argument("control.speed_bin_edges_mps: 1.." + std::to_string(kMaxBins) +
+                                " bins allowed");
+  }
+  if (gains_.gain_size() != 4) {
+    throw std::invalid_argument("gain store: the lateral gain has 4 entries");
+  }
+  const Eigen::Matrix4d q = diagonal(config.control.q_diag);
+  Eigen::Matrix<double, 1, 1> r;
+  r(0, 0) = config.control.r;
+  learners_.reserve(static_cast<std::size_t>(bin_count_));
+  for (int b = 0; b < bin_count_; ++b) {
+    learners_.push_back(std::make_unique<Learner>(q, r, config.control.learner));
+    const bool learned = gains_.is_learned(static_cast<std::size_t>(b));
+    learns_[static_cast<std::size_t>(b)] = config.control.learn && !learned;
+    bins_[static_cast<std::size_t>(b)].phase =
+        learned ? LearnPhase::kApplied
+                : (config.control.learn ? LearnPhase::kExploring : LearnPhase::kIdle);
+  }
+  for (const ScheduledRequest& s : config.schedule) {
+    schedule_.push_back({s, false});
+  }
+  if (config.sim) {
+    for (const ScheduledRequest& s : config.sim->requests) {
+      schedule_.push_back({s, false});
+    }
+  }
+  auto_engage_ = config.safety.engage_on_start;
+}
+
+estimation::SampleResult Controller::add_fix(const estimation::PositionFix& fix) noexcept {
+  return filter_.add_fix(fix);
+}
+
+estimation::SampleResult Controller::add_imu(const estimation::ImuSample& imu) noexcept {
+  return filter_.add_imu(imu);
+}
+
+void Controller::set_applied_steering(double steering_rad) noexcept {
+  applied_u_rad_ = steering_rad;
+  if (pending_.valid) {
+    pending_.u_rad = steering_rad;
+  }
+}
+
+const actuation::ActuatorOutput& Controller::hold_neutral(double dt_s) noexcept {
+  out_.actuator = actuator_.hold_neutral(dt_s);
+  out_.command = actuation::DriveCommand{};
+  pending_.valid = false;
+  return out_.actuator;
+}
+
+Controller::Gain Controller::gain_for_bin(int bin, bool* learned) const noexcept {
+  Gain k;
+  const auto b = static_cast<std::size_t>(bin);
+  int source = -1;
+  if (gains_.is_learned(b)) {
+    source = bin;
+  } else if (config_.control.fallback_to_nearest_learned) {
+    for (int d = 1; d < bin_count_ && source < 0; ++d) {
+      if (bin - d >= 0 && gains_.is_learned(static_cast<std::size_t>(bin - d))) {
+        source = bin - d;
+      } else if (bin + d < bin_count_ && gains_.is_learned(static_cast<std::size_t>(bin + d))) {
+        source = bin + d;
+      }
+    }
+  }
+  const std::vector<double>& g =
+      source >= 0 ? gains_.gain_for_bin(static_cast<std::size_t>(source)) : gains_.k0();
+  for (int i = 0; i < 4; ++i) {
+    k(0, i) = g[static_cast<std::size_t>(i)];
+  }
+  *learned = source == bin;
+  return k;
+}
+
+double Controller::lane_centre_y(int lane) const noexcept {
+  // Lanes count leftwards from lane 0. +Y is left of travel in the model-consistent reading of
+  // eq. (3) and right of travel in the report's (see estimation::LateralConvention).
+  const double side =
+      config_.lane.convention == estimation::LateralConvention::kModelYLeft ? 1.0 : -1.0;
+  return config_.lane.lane0_centre_y_m + side * lane * config_.lane.width_m;
+}
+
+int Controller::lane_of(double y_m) const noexcept {
+  const double side =
+      config_.lane.convention == estimation::LateralConvention::kModelYLeft ? 1.0 : -1.0;
+  const double f = side * (y_m - config_.lane.lane0_centre_y_m) / config_.lane.width_m;
+  if (!std::isfinite(f)) {
+    return -1;
+  }
+  const long lane = std::lround(f);
+  return static_cast<int>(std::clamp<long>(lane, 0, config_.lane.count - 1));
+}
+
+void Controller::settle(std::int64_t now_us) noexcept {
+  if (!settled_) {
+    settled_ = true;
+    settled_us_ = now_us;
+  }
+}
+
+safety::Request Controller::scheduled_request(std::int64_t now_us) noexcept {
+  for (Scheduled& s : schedule_) {
+    if (s.fired) {
+      continue;
+    }
+    std::int64_t origin = start_us_;
+    if (s.entry.after_learning) {
+      if (!settled_) {
+        continue;
+      }
+      origin = settled_us_;
+    }
+    if (now_us - origin >= static_cast<std::int64_t>(std::llround(s.entry.time_s * 1e6))) {
+      s.fired = true;
+      return s.entry.request;
+    }
+  }
+  return safety::Request::kNone;
+}
+
+void Controller::update_engagement(const ControllerInput& in, std::uint32_t faults) noexcept {
+  bool engage = in.op.engage;
+  bool disengage = in.op.disengage;
+  if (const hal::JoystickState* js = in.op.joystick) {
+    if (joystick_seen_) {
+      engage = engage || js->engage_presses != last_engage_presses_;
+      disengage = disengage || js->estop_presses != last_estop_presses_;
+    }
+    disengage = disengage || js->estop_held;
+    last_engage_presses_ = js->engage_presses;
+    last_estop_presses_ = js->estop_presses;
+    joystick_seen_ = true;
+  }
+  if (faults != 0) {
+    faults_clear_since_us_ = -1;
+  } else if (faults_clear_since_us_ < 0) {
+    faults_clear_since_us_ = in.now_us;
+  }
+  if (disengage) {
+    engaged_ = false;
+    auto_engage_ = false;  // the operator took over: only an explicit ENGAGE resumes
+    return;
+  }
+  if (faults != 0) {
+    engaged_ = false;
+    return;
+  }
+  if (engage) {
+    engaged_ = true;
+    auto_engage_ = config_.safety.engage_on_start;
+  } else if (!engaged_ && auto_engage_ && faults_clear_since_us_ >= 0 &&
+             in.now_us - faults_clear_since_us_ >= kAutoReengageUs) {
+    engaged_ = true;
+  }
+}
+
+void Controller::learn_bin(int bin, std::int64_t now_us) noexcept {
+  const auto b = static_cast<std::size_t>(bin);
+  BinStatus& st = bins_[b];
+  Learner& learner = *learners_[b];
+  bool learned_source = false;
+  const Gain k_init = gain_for_bin(bin, &learned_source);
+  st.phase = LearnPhase::kLearning;
+  const Learner::Result r = learner.learn(k_init);
+  ++st.attempts;
+  st.has_result = true;
+  st.last_status = r.status;
+  st.message = r.message;
+  st.rank = r.rank;
+  st.iterations = r.iterations;
+  st.delta_p = r.iterations >= 2 ? r.delta_p[static_cast<std::size_t>(r.iterations - 2)] : 0.0;
+  st.converged = r.converged;
+  st.k = r.k;
+  st.p = r.p;
+  st.phase = LearnPhase::kValidating;
+  const bool finite_k = std::isfinite(r.k(0, 0)) && std::isfinite(r.k(0, 1)) &&
+                        std::isfinite(r.k(0, 2)) && std::isfinite(r.k(0, 3));
+  out_.learning_event = true;
+  out_.learned_bin = bin;
+  if (r.ok() && r.converged && finite_k && gains_.set_learned(b, r.k.data(), 4)) {
+    st.phase = LearnPhase::kApplied;
+    st.message = "accepted";
+    learns_[b] = false;
+    out_.gain_accepted = true;
+    settle(now_us);
+    return;
+  }
+  if (r.ok() && !r.converged) {
+    st.message = "policy iteration did not converge within control.max_iterations";
+  } else if (r.ok() && !finite_k) {
+    st.message = "non-finite gain";
+  }
+  learner.reset();
+  if (st.attempts >= kMaxLearningAttempts) {
+    st.phase = LearnPhase::kFailed;
+    learns_[b] = false;  // stop exploring here; the fallback gain stays in use
+    settle(now_us);
+  } else {
+    st.phase = LearnPhase::kExploring;
+  }
+}
+
+const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
+  const safety::ManoeuvreOutput previous_manoeuvre = manoeuvre_.output();
+  out_.now_us = in.now_us;
+  out_.learning_event = false;
+  out_.gain_accepted = false;
+  out_.learned_bin = -1;
+  if (start_us_ < 0) {
+    start_us_ = in.now_us;
+    const int start_bin = static_cast<int>(gains_.bin_of(config_.control.cruise_speed_mps));
+    if (!learns_[static_cast<std::size_t>(start_bin)]) {
+      settle(in.now_us);
+    }
+  }
+  ++ticks_;
+
+  // --- estimate ------------------------------------------------------------------------------
+  out_.pose = filter_.estimate(in.now_us);
+  const estimation::PoseEstimate& pose = out_.pose;
+  const bool pose_ok = pose.initialised && !pose.fix_stale &&
+                       pose.fix_age_us <= config_.safety.position_stale_us &&
+                       std::isfinite(pose.x_m) && std::isfinite(pose.y_m) &&
+                       std::isfinite(pose.speed_mps) && std::isfinite(pose.heading_rad);
+  std::uint32_t faults = in.shell_faults;
+  if (!pose_ok) {
+    faults |= fault::kPositionStale;
+  }
+  out_.current_lane = pose.initialised ? lane_of(pose.y_m) : -1;
+
+  // --- decide --------------------------------------------------------------------------------
+  const int tracked_lane = manoeuvre_.target_lane();
+  const estimation::LateralEstimate before =
+      estimation::lateral_state(pose, lane_centre_y(tracked_lane), config_.lane.convention);
+  safety::ManoeuvreInput mi;
+  mi.now_us = in.now_epoch_us;
+  mi.ego_position_m = pose.x_m - config_.lane.road_start_x_m + 0.5 * config_.vehicle_length_m;
+  mi.ego_speed_mps = pose.speed_mps;
+  mi.ego_valid = pose_ok;
+  mi.lateral.valid = pose_ok && finite(before.x);
+  mi.lateral.lane = tracked_lane;
+  mi.lateral.x1_m = before.x(0);
+  mi.lateral.x3_rad = before.x(2);
+  if (in.neighbours != nullptr) {
+    mi.neighbours = *in.neighbours;
+  }
+  // Joystick manual override (deadman held) and engagement.
+  const hal::JoystickState* js = in.op.joystick;
+  out_.manual = js != nullptr && js->connected && js->manual_active;
+  update_engagement(in, faults);
+  out_.engaged = engaged_;
+  safety::Request request = in.op.request;
+  if (request == safety::Request::kNone && engaged_ && !out_.manual) {
+    request = scheduled_request(in.now_us);  // a schedule entry fires only while engaged
+  }
+  mi.request = engaged_ && !out_.manual ? request : safety::Request::kNone;
+  out_.request = mi.request;
+  out_.manoeuvre = manoeuvre_.step(mi);
+  const safety::ManoeuvreOutput& man = out_.manoeuvre;
+
+  // --- control -------------------------------------------------------------------------------
+  const int target_lane = man.target_lane;
+  out_.lane_centre_y_m = lane_centre_y(target_lane);
+  const estimation::LateralEstimate lat =
+      estimation::lateral_state(pose, out_.lane_centre_y_m, config_.lane.convention);
+  out_.x = lat.x;
+  out_.lateral_valid = pose_ok && finite(lat.x);
+  const double v_target = man.driving_type == 2 ? config_.control.follow_speed_mps
+                                                : config_.control.cruise_speed_mps;
+  out_.speed_bin = static_cast<int>(gains_.bin_of(v_target));
+  out_.speed_bin_mps = v_target;
+  const auto bin = static_cast<std::size_t>(out_.speed_bin);
+  out_.k = gain_for_bin(out_.speed_bin, &out_.k_learned);
+  out_.u_feedback_rad = -(out_.k * lat.x)(0, 0);
+
+  const bool holding_lane = man.phase == safety::Phase::kKeepLane ||
+                            man.phase == safety::Phase::kFollowLane;
+  const bool steady = std::abs(pose.speed_mps - v_target) <= kSteadySpeedToleranceMps;
+  const bool collecting = learns_[bin] && engaged_ && !out_.manual && faults == 0 &&
+                          holding_lane && !man.transitioned() &&
+                          previous_manoeuvre.target_lane == target_lane && steady &&
+                          out_.lateral_valid;
+  out_.exploration_rad =
+      collecting ? exploration_.value(0, explore_k_[bin]++) : 0.0;
+  double u = out_.u_feedback_rad + out_.exploration_rad;
+  if (out_.lateral_valid && !std::isfinite(u)) {
+    faults |= fault::kNonFinite;
+  }
+  const double u_max = config_.control.max_steering_rad;
+  u = std::clamp(u, -u_max, u_max);
+  out_.u_request_rad = u;
+
+  // --- data storing and learning (Algorithm 2, step 1-4) --------------------------------------
+  Eigen::Vector4d x_learn = lat.x;
+  if (config_.sim && config_.sim->learning_state == SimConfig::LearningState::kTruth &&
+      in.truth_valid &&
+      config_.lane.convention == estimation::LateralConvention::kModelYLeft) {
+    x_learn = in.truth_x;
+    x_learn(0) -= out_.lane_centre_y_m;
+  }
+  if (pending_.valid && collecting && pending_.bin == out_.speed_bin &&
+      pending_.lane == target_lane) {
+    Learner& learner = *learners_[bin];
+    Eigen::Matrix<double, 1, 1> u_k;
+    u_k(0, 0) = pending_.u_rad;
+    learner.add_sample(pending_.x, u_k, x_learn);
+    bins_[bin].samples = learner.sample_count();
+    bins_[bin].rejected_samples = learner.rejected_count();
+    if (learner.sample_count() >= config_.control.learning_samples) {
+      learn_bin(out_.speed_bin, in.now_us);
+      bins_[bin].samples = learner.sample_count();
+    }
+  }
+  pending_.valid = collecting && learns_[bin];
+  pending_.bin = out_.speed_bin;
+  pending_.lane = target_lane;
+  pending_.x = x_learn;
+  pending_.u_rad = u;  // replaced by set_applied_steering once the shell has written it
+
+  // --- faults and actuation ------------------------------------------------------------------
+  out_.new_faults = faults & ~previous_faults_;
+  previous_faults_ = faults;
+  out_.active_faults = faults;
+  if ((faults & ~fault::kPositionStale) != 0 || (faults != 0 && !out_.manual)) {
+    if (out_.new_faults != 0 && man.phase != safety::Phase::kKeepLane) {
+      manoeuvre_.reset(out_.current_lane >= 0 ? out_.current_lane : manoeuvre_.origin_lane());
+    }
+    hold_neutral(in.dt_s);
+    return out_;
+  }
+  actuation::DriveCommand cmd;
+  if (out_.manual) {
+    cmd.type = actuation::DrivingType::kLaneChanging;
+    cmd.steering_servo_deg = actuation::servo_deg_from_steering_deg(
+        -js->steering * actuation::kSteeringLimitDeg);
+    cmd.speed_mps = js->throttle * actuation::spec(cmd.type).speed_max_mps;
+    pending_.valid = false;
+  } else if (!engaged_) {
+    hold_neutral(in.dt_s);
+    return out_;
+  } else {
+    cmd.type = man.driving_type == 2 ? actuation::DrivingType::kLaneFollowing
+                                     : actuation::DrivingType::kLaneChanging;
+    cmd.steering_servo_deg = actuation::servo_deg_from_steering_deg(u * kRadToDeg);
+    cmd.speed_mps = v_target;
+  }
+  out_.command = cmd;
+  out_.actuator = actuator_.update(cmd, in.dt_s);
+  // Until the shell reports the quantised value, the applied steering is the actuator's.
+  const double applied =
+      actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;
+  applied_u_rad_ = applied;
+  if (pending_.valid) {
+    pending_.u_rad = applied;
+  }
+  return out_;
+}
+
+}  // namespace adpilot::runtime
