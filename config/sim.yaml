@@ -1,4 +1,8 @@
-# The simulated car and the lane-change experiment: `adpilot sim lane-change` and tools/run-demo.
+# The simulated car and the lane-change experiment: `adpilot sim lane-change` and tools/run-demo,
+# and the daemon's simulator configuration (`adpilotd --config config/sim.yaml`): both loaders read
+# this one file. The sections vehicle, lane, control, exploration and sim are shared; the offline
+# experiment ignores the daemon-only sections and keys. Every key is documented (meaning, unit,
+# allowed range, default) in config/adpilot.yaml; here only what differs from the car is commented.
 # Units are in the key names. The simulator uses the exact zero-order-hold form of eqs. (1)-(2)
 # (sim.discretisation: zoh); the report's forward-Euler form is available as `euler`.
 #
@@ -15,11 +19,17 @@ vehicle:
   cornering_rear_n_per_rad: 5.0
   cg_to_front_m: 0.156
   cg_to_rear_m: 0.156
-  speed_mps: 0.3
+  speed_mps: 0.3     # nominal speed of the model (the offline experiment drives at it)
+  length_m: 0.5      # body length; the hedgehog sits at its centre
 
 lane:
   width_m: 0.3      # the report's track: two lanes 0.3 m wide
   length_m: 4.5
+  count: 2
+  lane0_centre_y_m: 0.0
+  road_start_x_m: 0.0
+  start_lane: 0
+  convention: model_y_left
 
 control:
   sample_time_s: 0.083
@@ -29,6 +39,13 @@ control:
   learning_samples: 100                    # Fig. 7: learn for 100 steps
   epsilon: 1.0e-9                          # stop when ||P_j - P_{j-1}||_F < epsilon
   max_iterations: 30
+  rank_tolerance: 1.0e-10
+  speed_bin_edges_mps: [0.0, 0.4, 1.0]    # bin 0 learns at cruise, bin 1 borrows its gain
+  fallback_to_nearest_learned: true
+  learn: true
+  cruise_speed_mps: 0.3
+  follow_speed_mps: 0.5
+  max_steering_rad: 0.5235987755982988
 
 exploration:          # eta_k = amplitude/count * sum_i sin(omega_i k t_s + phi_i)
   amplitude_rad: 0.2
@@ -38,7 +55,55 @@ exploration:          # eta_k = amplitude/count * sum_i sin(omega_i k t_s + phi_
   seed: 1
 
 sim:
+  # Shared: the plant's form (also the daemon simulator's) and the noise seed.
   discretisation: zoh
+  seed: 7
+  # Offline experiment only (`adpilot sim lane-change`).
   test_steps: 200
   measurement_noise_std: 0.0   # added to the states the learner sees (m, m/s, rad, rad/s)
-  seed: 7
+  # Daemon simulator only (config/adpilot.yaml has no sim section).
+  physics_step_s: 0.010375     # t_s / 8; t_s / physics_step_s must be an integer
+  speed_time_constant_s: 0.2   # first-order lag of the speed behind the ESC command; [0, 10]
+  initial_x1_m: 0.0            # start offset from the start lane's centre; [-width, width]
+  initial_heading_rad: 0.0     # [-pi/2, pi/2]
+  position_rate_hz: 16.0       # simulated Marvelmind fixes; [0.1, 1000]
+  imu_rate_hz: 100.0           # [0.1, 10000]
+  position_noise_m: 0.0        # 1 sigma; 0 = exact (still quantised to mm); [0, 1]
+  gyro_noise_radps: 0.0        # 1 sigma; [0, 10]
+  position_latency_s: 0.0      # age of a fix when its frame is written; [0, 1]
+  learning_state: estimate     # estimate (as on the car) | truth (checks the learning path vs K*)
+  neighbour_rate_hz: 10.0      # neighbour_t publication; [0.1, 1000]
+  duration_s: 60.0             # headless run length; the scenario's duration_s overrides it
+  scenario: scenarios/learn_and_change.yaml   # relative to this file's directory
+
+# ---- daemon-only sections (the offline experiment ignores them) ----
+
+devices:                       # the simulator replaces both with its pty and mock PCA9685
+  serial_device: /dev/null
+  i2c_device: /dev/null
+  steering_channel: 0
+  throttle_channel: 1
+
+schedule: []                   # the scenario's requests are added to this list
+
+safety:
+  gap:
+    headway_s: 0.5             # h in S = L + h v
+    standstill_m: 0.5          # L
+    max_age_us: 200000
+  manoeuvre:
+    start_margin_m: 0.05
+    converged_x1_m: 0.03
+    converged_x3_rad: 0.05
+    dwell_s: 0.5
+  on_fault: exit               # a headless run ends at the first fault
+  engage_on_start: true
+
+runtime:
+  realtime_policy: warn        # CI and laptops have no real-time privileges
+  lock_memory: false
+  fifo_priority: 0
+  cpu_affinity: []
+
+storage:
+  gains_path: results/sim-gains.txt   # relative to the working directory (not to this file)

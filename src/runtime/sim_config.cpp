@@ -2,17 +2,18 @@
 #include "adpilot/runtime/sim_config.hpp"
 
 #include "adpilot/runtime/yaml_reader.hpp"
+#include "config_keys.hpp"
 
 namespace adpilot::runtime {
 
 sim::LaneChangeConfig load_lane_change_config(const std::string& path) {
   const YamlReader y(path);
-  y.check_sections({"vehicle", "lane", "control", "exploration", "sim"});
+  // The file may also be a daemon configuration (config/sim.yaml is both): the daemon's sections
+  // and keys are accepted here and checked by load_daemon_config().
+  y.check_sections(config_keys::kSections);
   sim::LaneChangeConfig c;
 
-  const auto v = y.section(
-      "vehicle", {"mass_kg", "yaw_inertia_kgm2", "cornering_front_n_per_rad",
-                  "cornering_rear_n_per_rad", "cg_to_front_m", "cg_to_rear_m", "speed_mps"});
+  const auto v = y.section("vehicle", config_keys::kVehicle);
   c.car.mass_kg = y.number(v, "vehicle", "mass_kg", 0.05, 5000.0);
   c.car.yaw_inertia_kgm2 = y.number(v, "vehicle", "yaw_inertia_kgm2", 1e-5, 1e4);
   c.car.cornering_front_n_per_rad = y.number(v, "vehicle", "cornering_front_n_per_rad", 1e-3, 1e6);
@@ -21,11 +22,10 @@ sim::LaneChangeConfig load_lane_change_config(const std::string& path) {
   c.car.cg_to_rear_m = y.number(v, "vehicle", "cg_to_rear_m", 1e-3, 10.0);
   c.car.speed_mps = y.number(v, "vehicle", "speed_mps", 0.01, 100.0);
 
-  const auto lane = y.section("lane", {"width_m", "length_m"});
+  const auto lane = y.section("lane", config_keys::kLane);
   c.lane_width_m = y.number(lane, "lane", "width_m", 0.05, 10.0);
 
-  const auto ctl = y.section("control", {"sample_time_s", "k0", "q_diag", "r_diag",
-                                         "learning_samples", "epsilon", "max_iterations"});
+  const auto ctl = y.section("control", config_keys::kControl);
   c.car.sample_time_s = y.number(ctl, "control", "sample_time_s", 1e-3, 1.0);
   const auto k0 = y.numbers(ctl, "control", "k0", 4, -1e6, 1e6);
   c.k0 << k0[0], k0[1], k0[2], k0[3];
@@ -37,8 +37,7 @@ sim::LaneChangeConfig load_lane_change_config(const std::string& path) {
   c.learner.max_iterations = static_cast<int>(y.integer(
       ctl, "control", "max_iterations", 1, adp::StateFeedbackLearner<4, 1>::kMaxIterations));
 
-  const auto ex = y.section(
-      "exploration", {"amplitude_rad", "omega_min_rad_s", "omega_max_rad_s", "count", "seed"});
+  const auto ex = y.section("exploration", config_keys::kExploration);
   c.exploration.amplitude = y.number(ex, "exploration", "amplitude_rad", 0.0, 1.0);
   const double nyquist = 3.14159265358979323846 / c.car.sample_time_s;
   c.exploration.omega_min_rad_s = y.number(ex, "exploration", "omega_min_rad_s", 1e-6, nyquist);
@@ -48,8 +47,7 @@ sim::LaneChangeConfig load_lane_change_config(const std::string& path) {
       y.integer(ex, "exploration", "count", 1, adp::SumOfSinusoids::kMaxSinusoids));
   c.exploration.seed = y.unsigned_integer(ex, "exploration", "seed");
 
-  const auto s =
-      y.section("sim", {"discretisation", "test_steps", "measurement_noise_std", "seed"});
+  const auto s = y.section("sim", config_keys::kSim);
   const std::string form = y.text(s, "sim", "discretisation", {"zoh", "euler"});
   model::parse_discretisation(form, &c.discretisation);
   c.test_steps = static_cast<int>(y.integer(s, "sim", "test_steps", 1, 1000000));

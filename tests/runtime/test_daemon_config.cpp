@@ -1,0 +1,346 @@
+// The daemon's configuration loader: the shipped files load with the values written in them,
+// broken inputs give errors naming file, line, key and allowed range, and describe() reports
+// K0's closed-loop spectral radius (checked against SciPy).
+#include <catch2/catch.hpp>
+#include <fstream>
+#include <regex>
+#include <sstream>
+
+#include "adpilot/runtime/config_error.hpp"
+#include "adpilot/runtime/daemon_config.hpp"
+#include "support/temp_dir.hpp"
+
+using namespace adpilot;
+using Catch::Matchers::Contains;
+
+namespace {
+const std::string kConfigDir = std::string(ADPILOT_SOURCE_DIR) + "/config";
+
+std::string read(const std::string& path) {
+  std::ifstream in(path);
+  REQUIRE(in);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+std::string replace(std::string text, const std::string& from, const std::string& to) {
+  const auto at = text.find(from);
+  REQUIRE(at != std::string::npos);
+  return text.replace(at, from.size(), to);
+}
+int line_of(const std::string& text, const std::string& needle) {
+  const auto at = text.find(needle);
+  REQUIRE(at != std::string::npos);
+  int line = 1;
+  for (std::size_t i = 0; i < at; ++i) {
+    line += text[i] == '\n';
+  }
+  return line;
+}
+std::string error_of(const std::string& path) {
+  try {
+    runtime::load_daemon_config(path);
+  } catch (const runtime::ConfigError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+// The rho(A - B K0) describe() prints for the bin whose centre speed is `speed`.
+double rho_at(const std::string& text, const std::string& speed) {
+  const std::regex re("at " + speed + " m/s: rho\\(A - B K0\\) = ([0-9.eE+-]+)");
+  std::smatch m;
+  REQUIRE(std::regex_search(text, m, re));
+  return std::stod(m[1]);
+}
+}  // namespace
+
+TEST_CASE("The car's configuration loads with the values written in it") {
+  const auto c = runtime::load_daemon_config(kConfigDir + "/adpilot.yaml");
+  CHECK(c.devices.i2c_device == "/dev/i2c-8");
+  CHECK(c.devices.serial_device.find("/dev/serial/by-id/") == 0);
+  CHECK(c.devices.pca9685_address == 0x40);
+  CHECK(c.devices.steering_channel == 0);
+  CHECK(c.devices.throttle_channel == 1);
+  CHECK(c.devices.joystick.manual_button == 4);
+  CHECK(c.pwm.chip.frequency_hz == 50.0);
+  CHECK(c.pwm.actuation.esc.neutral_dwell_s == 0.1);
+  CHECK(c.vehicle.mass_kg == 3.0);
+  CHECK(c.vehicle.sample_time_s == 0.083);  // from control.sample_time_s
+  CHECK(c.vehicle_length_m == 0.5);
+  CHECK(c.lane.count == 2);
+  CHECK(c.lane.convention == estimation::LateralConvention::kModelYLeft);
+  CHECK(c.estimator.lateral_convention == estimation::LateralConvention::kModelYLeft);
+  CHECK(c.control.k0(2) == 2.0002);
+  CHECK(c.control.r == 1.0);
+  CHECK(c.control.exploration.omega_max_rad_s == 30.0);
+  CHECK(c.control.speed_bin_edges_mps == std::vector<double>{0.0, 0.4, 1.0});
+  CHECK(c.schedule.empty());
+  CHECK(c.safety.manoeuvre.gap.headway_s == 0.5);
+  CHECK(c.safety.manoeuvre.lane_count == 2);  // from lane.count
+  CHECK(c.safety.on_fault == runtime::SafetyConfig::OnFault::kHold);
+  CHECK(c.estimator.position_gate_chi2 == 13.8);
+  CHECK(c.telemetry.outputs[3].name == "ADPILOT_GAP");
+  CHECK(c.telemetry.outputs[3].max_rate_hz == 20.0);
+  CHECK(c.telemetry.limits.known_vehicle_ids == std::vector<std::int32_t>{2, 3, 4});
+  CHECK(c.runtime.realtime.policy == runtime::RealtimePolicy::kWarn);
+  CHECK(c.runtime.realtime.fifo_priority == 80);
+  CHECK(c.runtime.realtime.cpu_affinity == std::vector<int>{2});
+  CHECK(c.storage.gains_path == "/var/lib/adpilot/gains.txt");
+  CHECK_FALSE(c.sim.has_value());
+}
+
+TEST_CASE("The simulator's configuration and both scenarios load") {
+  const auto c = runtime::load_daemon_config(kConfigDir + "/sim.yaml");
+  REQUIRE(c.sim.has_value());
+  const auto& s = *c.sim;
+  CHECK(s.plant == model::Discretisation::kZeroOrderHold);
+  CHECK(s.physics_step_s == 0.010375);
+  CHECK(s.seed == 7);
+  CHECK(s.learning_state == runtime::SimConfig::LearningState::kEstimate);
+  CHECK(s.scenario_path == kConfigDir + "/scenarios/learn_and_change.yaml");
+  CHECK(s.duration_s == 30.0);  // the scenario's duration_s overrides sim.duration_s
+  REQUIRE(s.neighbours.size() == 2);
+  CHECK(s.neighbours[1].vehicle_id == 3);
+  CHECK(s.neighbours[1].lane == 1);
+  CHECK(s.neighbours[1].start_position_m == -20.0);
+  REQUIRE(s.requests.size() == 1);
+  CHECK(s.requests[0].request == safety::Request::kChangeLeft);
+  CHECK(s.requests[0].after_learning);
+  CHECK(s.requests[0].time_s == 2.0);
+  CHECK(c.storage.gains_path == "results/sim-gains.txt");
+  CHECK(c.safety.on_fault == runtime::SafetyConfig::OnFault::kExit);
+  CHECK(c.vehicle.speed_mps == 0.3);
+
+  // The abort scenario through an absolute path.
+  test::TempDir dir;
+  const auto text =
+      replace(read(kConfigDir + "/sim.yaml"), "scenario: scenarios/learn_and_change.yaml",
+              "scenario: " + kConfigDir + "/scenarios/abort.yaml");
+  const auto a = runtime::load_daemon_config(dir.write("sim.yaml", text));
+  REQUIRE(a.sim->neighbours.size() == 2);
+  const auto& f = a.sim->neighbours[1];
+  CHECK(f.start_position_m == -1.5);
+  CHECK(f.trigger_lateral_offset_m == 0.05);
+  CHECK(f.speed_profile == std::vector<std::pair<double, double>>{{0.0, 0.3}, {0.5, 0.9}});
+  CHECK(a.sim->duration_s == 25.0);
+}
+
+TEST_CASE("Left-out optional sections and keys take the struct defaults") {
+  const std::string text =
+      "devices: {serial_device: /dev/ttyACM0, i2c_device: /dev/i2c-1}\n"
+      "vehicle: {mass_kg: 3.0, yaw_inertia_kgm2: 0.077, cornering_front_n_per_rad: 5.0,\n"
+      "          cornering_rear_n_per_rad: 5.0, cg_to_front_m: 0.156, cg_to_rear_m: 0.156}\n"
+      "lane: {width_m: 0.3, count: 4}\n"
+      "control: {sample_time_s: 0.05, k0: [0.0047, -0.0447, 2.0002, 0.0002],\n"
+      "          q_diag: [1, 1, 1, 1], r_diag: [2]}\n"
+      "exploration: {amplitude_rad: 0.1, omega_min_rad_s: 0.5, omega_max_rad_s: 30.0, count: 3,"
+      " seed: 4}\n"
+      "storage: {gains_path: gains.txt}\n";
+  test::TempDir dir;
+  const auto c = runtime::load_daemon_config(dir.write("min.yaml", text));
+  const runtime::DaemonConfig d;
+  CHECK(c.devices.pca9685_address == d.devices.pca9685_address);
+  CHECK(c.pwm.actuation.steering.centre_pulse_us == d.pwm.actuation.steering.centre_pulse_us);
+  CHECK(c.vehicle.speed_mps == d.control.cruise_speed_mps);  // nominal speed = cruise speed
+  CHECK(c.vehicle.sample_time_s == 0.05);
+  CHECK(c.control.r == 2.0);
+  CHECK(c.control.learning_samples == d.control.learning_samples);
+  CHECK(c.control.speed_bin_edges_mps == d.control.speed_bin_edges_mps);
+  CHECK(c.safety.manoeuvre.dwell_s == d.safety.manoeuvre.dwell_s);
+  CHECK(c.safety.manoeuvre.lane_count == 4);
+  CHECK(c.telemetry.limits.lane_count == 4);  // max(default 3, lane.count)
+  CHECK(c.telemetry.url == d.telemetry.url);
+  CHECK(c.runtime.realtime.fifo_priority == d.runtime.realtime.fifo_priority);
+  CHECK(c.estimator.fix_stale_limit_us == d.estimator.fix_stale_limit_us);
+  CHECK_FALSE(c.sim.has_value());
+}
+
+namespace {
+struct Broken {
+  const char* file;     // adpilot.yaml | sim.yaml | scenario
+  const char* from;     // text replaced ...
+  const char* to;       // ... by this
+  const char* key;      // the key path the error must name
+  const char* allowed;  // and the allowed range / choices it must state
+  const char* marker;   // text on the expected line (nullptr: `to`)
+};
+// The scenario the scenario cases edit (the abort scenario's neighbours and request).
+const char* kScenario =
+    "neighbours:\n"
+    "  - id: 2\n"
+    "    lane: 0\n"
+    "    start_position_m: 20.0\n"
+    "    speed_profile: [[0.0, 0.3]]\n"
+    "  - id: 3\n"
+    "    lane: 1\n"
+    "    start_position_m: -1.5\n"
+    "    speed_profile: [[0.0, 0.3], [0.5, 0.9]]\n"
+    "    trigger_lateral_offset_m: 0.05\n"
+    "requests:\n"
+    "  - {time_s: 2.0, request: left, after_learning: true}\n";
+}  // namespace
+
+TEST_CASE("Broken configurations name file, line, key and allowed range") {
+  const Broken cases[] = {
+      {"adpilot.yaml", "  hedgehog_address: 0 ", "  colour: red\n  hedgehog_address: 0 ",
+       "devices.colour", "unknown key (known: serial_device", "colour: red"},
+      {"adpilot.yaml", "  serial_baud: 115200", "  serial_baud: fast", "devices.serial_baud",
+       "[1200, 4000000]", nullptr},
+      {"adpilot.yaml", "pca9685_address: 0x40", "pca9685_address: 0x78", "devices.pca9685_address",
+       "[3, 119]", nullptr},
+      {"adpilot.yaml", "throttle_channel: 1 ", "throttle_channel: 0 ", "devices.throttle_channel",
+       "[0, 15]", nullptr},
+      {"adpilot.yaml", "    estop_button: 1 ", "    estop_button: 4 ",
+       "devices.joystick.estop_button", "distinct buttons 0..31", nullptr},
+      {"adpilot.yaml", "frequency_hz: 50.0", "frequency_hz: 2000.0", "pwm.chip.frequency_hz",
+       "prescale range 3..255", nullptr},
+      {"adpilot.yaml", "limit_deg: 30.0", "limit_deg: 45.0", "pwm.steering.limit_deg", "(0, 30]",
+       nullptr},
+      {"adpilot.yaml", "neutral_dwell_s: 0.1 ", "neutral_dwell_s: 0.01 ", "pwm.esc.neutral_dwell_s",
+       ">= 0.06", nullptr},
+      {"adpilot.yaml", "  mass_kg: 3.0 ", "  mass_kg: 0.0 ", "vehicle.mass_kg", "[0.05, 5000]",
+       nullptr},
+      {"adpilot.yaml", "  cg_to_rear_m: 0.156 ", "  cg_to_rear_m: [1] ", "vehicle.cg_to_rear_m",
+       "is not a finite number; cg_to_rear_m = nan is outside [0.001, 10]", nullptr},
+      {"adpilot.yaml", "max_age_us: 200000 ", "max_age_us: soon ", "safety.gap.max_age_us",
+       "'soon' is not an integer; max_age_us must be in (0, 10000000] us", nullptr},
+      {"adpilot.yaml", "start_lane: 0 ", "start_lane: 2 ", "lane.start_lane", "[0, 1]", nullptr},
+      {"adpilot.yaml", "convention: model_y_left ", "convention: left ", "lane.convention",
+       "model_y_left, report_eq3", nullptr},
+      {"adpilot.yaml", "sample_time_s: 0.083 ", "sample_time_s: 2 ", "control.sample_time_s",
+       "[0.001, 1]", nullptr},
+      {"adpilot.yaml", "speed_bin_edges_mps: [0.0, 0.4, 1.0]",
+       "speed_bin_edges_mps: [0.0, 0.4, 0.3]", "control.speed_bin_edges_mps", "strictly increasing",
+       nullptr},
+      {"adpilot.yaml", "speed_bin_edges_mps: [0.0, 0.4, 1.0]", "speed_bin_edges_mps: [0.0, 0.4]",
+       "control.speed_bin_edges_mps", "covers cruise_speed_mps and follow_speed_mps", nullptr},
+      {"adpilot.yaml", "follow_speed_mps: 0.5 ", "follow_speed_mps: 1.5 ",
+       "control.follow_speed_mps", "[0.01, 1]", nullptr},
+      {"adpilot.yaml", "omega_max_rad_s: 30.0 ", "omega_max_rad_s: 40.0 ",
+       "exploration.omega_max_rad_s", "pi/t_s = 37.85", nullptr},
+      {"adpilot.yaml", "schedule: []", "schedule:\n  - {time_s: 1.0, request: up}",
+       "schedule[0].request", "left, right, cancel", "  - {time_s: 1.0"},
+      {"adpilot.yaml", "headway_s: 0.5 ", "headway_s: 12 ", "safety.gap.headway_s", "[0, 10] s",
+       nullptr},
+      {"adpilot.yaml", "converged_x1_m: 0.03 ", "converged_x1_m: 0.2 ",
+       "safety.manoeuvre.converged_x1_m", "lane.width_m / 2", nullptr},
+      {"adpilot.yaml", "on_fault: hold ", "on_fault: crash ", "safety.on_fault", "hold, exit",
+       nullptr},
+      {"adpilot.yaml", "position_std_m: 0.02 ", "position_std_m: 2.0 ", "estimator.position_std_m",
+       "(0, 1] m", nullptr},
+      {"adpilot.yaml", "name: ADPILOT_GAP, max_rate_hz: 20.0", "name: ADPILOT_GAP, max_rate_hz: -1",
+       "telemetry.outputs.gap_status.max_rate_hz", "[0, 1e6]", nullptr},
+      {"adpilot.yaml", "lane_count: 3 ", "lane_count: 1 ", "telemetry.limits.lane_count",
+       "[2, 127]", nullptr},
+      {"adpilot.yaml", "fifo_priority: 80 ", "fifo_priority: 120 ", "runtime.fifo_priority",
+       "[0, 99]", nullptr},
+      {"adpilot.yaml", "realtime_policy: warn ", "realtime_policy: maybe ",
+       "runtime.realtime_policy", "enforce, warn", nullptr},
+      {"adpilot.yaml", "gains_path: /var/lib/adpilot/gains.txt", "gains_path: \"\"",
+       "storage.gains_path", "must not be empty", nullptr},
+      {"sim.yaml", "physics_step_s: 0.010375 ", "physics_step_s: 0.01 ", "sim.physics_step_s",
+       "sample_time_s / n for an integer n", nullptr},
+      {"sim.yaml", "physics_step_s: 0.010375 ", "physics_step_s: 0.1 ", "sim.physics_step_s",
+       "[1e-05, 0.083]", nullptr},
+      {"sim.yaml", "learning_state: estimate ", "learning_state: oracle ", "sim.learning_state",
+       "estimate, truth", nullptr},
+      {"scenario", "speed_profile: [[0.0, 0.3], [0.5, 0.9]]",
+       "speed_profile: [[0.0, 0.3], [0.5, 0.9], [0.4, 1.0]]", "neighbours[1].speed_profile[2]",
+       "time_s >= 0 increasing", nullptr},
+      {"scenario", "request: left", "request: straight", "requests[0].request",
+       "left, right, cancel", nullptr},
+      {"scenario", "    lane: 1\n", "    lane: 5\n", "neighbours[1].lane", "[0, 1]", nullptr},
+      {"scenario", "  - id: 3\n", "  - id: 9\n", "neighbours[1].id", "distinct ids of [2, 3, 4]",
+       nullptr},
+      {"scenario", "    trigger_lateral_offset_m: 0.05\n",
+       "    trigger_lateral_offset_m: 0.05\n    speed: 1\n", "neighbours[1].speed",
+       "unknown key (known: id, lane", "    speed: 1"},
+  };
+  REQUIRE(std::size(cases) >= 15);
+  const std::string car = read(kConfigDir + "/adpilot.yaml");
+  const std::string sim = read(kConfigDir + "/sim.yaml");
+  for (const Broken& b : cases) {
+    test::TempDir dir;
+    const std::string file = b.file;
+    std::string edited, path, name;
+    if (file == "scenario") {
+      edited = replace(kScenario, b.from, b.to);
+      name = "broken_scenario.yaml";
+      path = dir.write(name, edited);
+      dir.write("sim.yaml", replace(sim, "scenario: scenarios/learn_and_change.yaml",
+                                    "scenario: " + name));  // relative to the config's directory
+      path = dir.path() + "/sim.yaml";
+    } else {
+      edited = replace(file == "sim.yaml" ? sim : car, b.from, b.to);
+      name = file;
+      path = dir.write(name, edited);
+    }
+    const int line = line_of(edited, b.marker != nullptr ? b.marker : b.to);
+    const std::string e = error_of(path);
+    INFO(b.key << " -> " << e);
+    CHECK_THAT(e, Contains(name + ":" + std::to_string(line) + ": "));
+    CHECK_THAT(e, Contains(b.key));
+    CHECK_THAT(e, Contains(b.allowed));
+  }
+}
+
+TEST_CASE("Missing sections, keys and files are reported") {
+  const std::string car = read(kConfigDir + "/adpilot.yaml");
+  test::TempDir dir;
+  {
+    const auto text = replace(car, "storage:\n", "unused:\n");
+    CHECK_THAT(error_of(dir.write("a.yaml", text)),
+               Contains("a.yaml:" + std::to_string(line_of(text, "unused:")) + ": unused") &&
+                   Contains("unknown section"));
+  }
+  {
+    const auto text = replace(car, "  i2c_device: /dev/i2c-8", "  # no i2c device");
+    CHECK_THAT(error_of(dir.write("b.yaml", text)), Contains("devices.i2c_device: missing key"));
+  }
+  {
+    const auto text = car.substr(0, car.find("storage:\n"));
+    CHECK_THAT(error_of(dir.write("c.yaml", text)), Contains("c.yaml: storage: missing section"));
+  }
+  {
+    const std::string sim = read(kConfigDir + "/sim.yaml");
+    const auto text =
+        replace(sim, "scenario: scenarios/learn_and_change.yaml", "scenario: nowhere.yaml");
+    CHECK_THAT(error_of(dir.write("d.yaml", text)),
+               Contains(dir.path() + "/nowhere.yaml") && Contains("cannot open"));
+  }
+  {
+    // brake_s is not checked without brake_before_reverse, but a non-number is still an error.
+    auto text = replace(car, "brake_before_reverse: true ", "brake_before_reverse: false ");
+    text = replace(text, "brake_s: 0.3 ", "brake_s: long ");
+    CHECK_THAT(error_of(dir.write("e.yaml", text)),
+               Contains("e.yaml:" + std::to_string(line_of(text, "brake_s: long")) +
+                        ": pwm.esc.brake_s: 'long' is not a finite number"));
+  }
+  CHECK_THAT(error_of("/nonexistent/adpilot.yaml"), Contains("cannot open"));
+}
+
+TEST_CASE("describe() reports K0's closed-loop spectral radius per speed bin") {
+  // Known answers: rho(A_d - B_d K0) for the report's K0 on the default car (config/adpilot.yaml)
+  // with the exact ZOH discretisation at t_s = 0.083 s, computed with SciPy 1.17.1 / NumPy 2.4.6
+  // (scipy.linalg.expm of [[Ac, Bc], [0, 0]]·t_s, then max |numpy.linalg.eigvals|):
+  //   V = 0.2 m/s: 0.9999608190, 0.3 m/s: 0.9999410958, 0.7 m/s: 0.9998612939.
+  const auto c = runtime::load_daemon_config(kConfigDir + "/adpilot.yaml");
+  const std::string text = runtime::describe(c);
+  CHECK(rho_at(text, "0.2") == Approx(0.9999608190).margin(2e-10));
+  CHECK(rho_at(text, "0.7") == Approx(0.9998612939).margin(2e-10));
+  CHECK_THAT(text, Contains("/var/lib/adpilot/gains.txt") && Contains("/dev/i2c-8") &&
+                       Contains("0x40") && Contains("h = 0.5 s"));
+
+  // Bins centred on the cruise speed give the report's-car number at 0.3 m/s.
+  test::TempDir dir;
+  const auto edited =
+      replace(read(kConfigDir + "/adpilot.yaml"), "speed_bin_edges_mps: [0.0, 0.4, 1.0]",
+              "speed_bin_edges_mps: [0.2, 0.4, 1.0]");
+  const auto c2 = runtime::load_daemon_config(dir.write("bins.yaml", edited));
+  CHECK(rho_at(runtime::describe(c2), "0.3") == Approx(0.9999410958).margin(2e-10));
+
+  const auto s = runtime::load_daemon_config(kConfigDir + "/sim.yaml");
+  const std::string st = runtime::describe(s);
+  CHECK_THAT(st, Contains("learn_and_change.yaml: 2 neighbours, 1 requests") &&
+                     Contains("results/sim-gains.txt") && Contains("8 per tick"));
+}
