@@ -9,6 +9,7 @@
 #include "adpilot/runtime/daemon_config.hpp"
 
 #include <cmath>
+#include <cstdlib>
 #include <iomanip>
 #include <limits>
 #include <set>
@@ -49,6 +50,21 @@ YAML::Node key_node(const YAML::Node& map, const std::string& key) {
 
 std::string join(const std::string& path, const std::string& key) {
   return path.empty() ? key : path + "." + key;
+}
+
+// An integer scalar; 0x-prefixed hexadecimal is parsed here rather than relying on the yaml-cpp
+// version's stream conversion (I2C addresses are written in hex).
+bool parse_long(const YAML::Node& node, long& v) {
+  if (!node.IsScalar()) {
+    return false;
+  }
+  const std::string& t = node.Scalar();
+  if (t.size() > 2 && t[0] == '0' && (t[1] == 'x' || t[1] == 'X')) {
+    char* end = nullptr;
+    v = std::strtol(t.c_str() + 2, &end, 16);
+    return end != t.c_str() + 2 && *end == '\0';
+  }
+  return YAML::convert<long>::decode(node, v);
 }
 
 bool has(const YAML::Node& map, const std::string& key) {
@@ -160,7 +176,7 @@ class Reader {
                long hi) const {
     const YAML::Node node = value(map, path, key);
     long v = 0;
-    if (!node.IsScalar() || !YAML::convert<long>::decode(node, v)) {
+    if (!parse_long(node, v)) {
       y_.fail(node, join(path, key),
               "'" + (node.IsScalar() ? node.Scalar() : std::string("?")) +
                   "' is not an integer; allowed [" + std::to_string(lo) + ", " +
@@ -186,7 +202,7 @@ class Reader {
     }
     const YAML::Node node = value(map, path, key);
     long v = 0;
-    if (!node.IsScalar() || !YAML::convert<long>::decode(node, v)) {
+    if (!parse_long(node, v)) {
       note_bad(map, path, key, node, "an integer");
       return std::numeric_limits<long>::min();
     }
@@ -264,7 +280,7 @@ class Reader {
     for (std::size_t i = 0; i < node.size(); ++i) {
       const YAML::Node item = node[i];
       long v = 0;
-      if (!item.IsScalar() || !YAML::convert<long>::decode(item, v) || v < lo || v > hi) {
+      if (!parse_long(item, v) || v < lo || v > hi) {
         y_.fail(item, join(path, key) + "[" + std::to_string(i) + "]",
                 "'" + (item.IsScalar() ? item.Scalar() : std::string("?")) +
                     "' is not an integer in the allowed range [" + std::to_string(lo) + ", " +

@@ -188,6 +188,8 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
        "[1200, 4000000]", nullptr},
       {"adpilot.yaml", "pca9685_address: 0x40", "pca9685_address: 0x78", "devices.pca9685_address",
        "[3, 119]", nullptr},
+      {"adpilot.yaml", "pca9685_address: 0x40", "pca9685_address: 0xZZ", "devices.pca9685_address",
+       "not an integer; allowed [3, 119]", nullptr},
       {"adpilot.yaml", "throttle_channel: 1 ", "throttle_channel: 0 ", "devices.throttle_channel",
        "[0, 15]", nullptr},
       {"adpilot.yaml", "    estop_button: 1 ", "    estop_button: 4 ",
