@@ -1,1 +1,1 @@
-target_sources(adpilot_core PRIVATE lateral.cpp)
+target_sources(adpilot_core PRIVATE lateral.cpp single_track.cpp)
