@@ -8,6 +8,7 @@
 
 #include "adpilot/runtime/config_error.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/safety/gap_checker.hpp"
 #include "support/temp_dir.hpp"
 
 using namespace adpilot;
@@ -345,4 +346,48 @@ TEST_CASE("describe() reports K0's closed-loop spectral radius per speed bin") {
   const std::string st = runtime::describe(s);
   CHECK_THAT(st, Contains("learn_and_change.yaml: 2 neighbours, 1 requests") &&
                      Contains("results/sim-gains.txt") && Contains("8 per tick"));
+}
+
+TEST_CASE("The abort scenario's follower closes the gap below S_FT only after the change starts") {
+  // Second method for the hand computation in config/scenarios/abort.yaml: integrate the loaded
+  // speed profile numerically (1 ms steps) against an ego at the cruise speed.
+  test::TempDir dir;
+  const auto text =
+      replace(read(kConfigDir + "/sim.yaml"), "scenario: scenarios/learn_and_change.yaml",
+              "scenario: " + kConfigDir + "/scenarios/abort.yaml");
+  const auto c = runtime::load_daemon_config(dir.write("sim.yaml", text));
+  const auto& follower = c.sim->neighbours[1];
+  REQUIRE(follower.lane == 1);
+  const auto& gap = c.safety.manoeuvre.gap;
+  const double ego_speed = c.control.cruise_speed_mps;
+  const auto speed_at = [&](double t) {
+    const auto& p = follower.speed_profile;
+    if (t <= p.front().first) {
+      return p.front().second;
+    }
+    for (std::size_t i = 1; i < p.size(); ++i) {
+      if (t <= p[i].first) {
+        const double f = (t - p[i - 1].first) / (p[i].first - p[i - 1].first);
+        return p[i - 1].second + f * (p[i].second - p[i - 1].second);
+      }
+    }
+    return p.back().second;
+  };
+  // The two ends of the gap at the request (see the scenario's comment): 1.5 m if the ego had
+  // cruised from t = 0, ~1.14 m with the ESC's arming and the speed lag.
+  for (const auto& [g0, expected_s] : {std::pair<double, double>{1.5, 0.5 + 0.40 / 0.6},
+                                       std::pair<double, double>{1.14, 0.5 + 0.04 / 0.6}}) {
+    // Safe to start: the follower cruises at the ego's speed until the trigger.
+    CHECK(g0 - safety::safe_distance_m(gap, speed_at(0.0)) >= c.safety.manoeuvre.start_margin_m);
+    double g = g0, violated_at = -1.0;
+    const double dt = 1e-3;
+    for (int k = 0; k < 5000 && violated_at < 0.0; ++k) {
+      const double t = k * dt;
+      if (g < safety::safe_distance_m(gap, speed_at(t))) {
+        violated_at = t;
+      }
+      g -= 0.5 * (speed_at(t) + speed_at(t + dt) - 2.0 * ego_speed) * dt;  // trapezoid
+    }
+    CHECK(violated_at == Approx(expected_s).margin(2e-3));
+  }
 }
