@@ -1,1 +1,1 @@
-target_sources(adpilot_core PRIVATE lane_change.cpp)
+target_sources(adpilot_core PRIVATE lane_change.cpp vehicle.cpp marvelmind_encoder.cpp)

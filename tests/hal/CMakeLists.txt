@@ -3,7 +3,8 @@
 adpilot_add_test(test_hal
   ${CMAKE_CURRENT_SOURCE_DIR}/byte_stream_test.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/joystick_test.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/serial_port_test.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/serial_port_test.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/pty_test.cpp)
 # openpty() lives in libutil (part of glibc >= 2.34, a separate library on focal's 2.31).
 target_link_libraries(test_hal PRIVATE util)
 include(${CMAKE_CURRENT_SOURCE_DIR}/i2c.cmake OPTIONAL)

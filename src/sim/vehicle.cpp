@@ -1,0 +1,89 @@
+// The simulated car: cached exact (or Euler) lateral model, kinematic X, lagged speed.
+#include "adpilot/sim/vehicle.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace adpilot::sim {
+
+SimVehicle::SimVehicle(const model::LateralParams& car, model::Discretisation plant,
+                       double speed_time_constant_s)
+    : car_(car), plant_(plant), speed_time_constant_s_(speed_time_constant_s) {
+  model::LateralParams check = car;
+  check.speed_mps = 1.0;  // validate the physical parameters at a legal speed and step
+  check.sample_time_s = 0.01;
+  if (const std::string e = model::validate(check); !e.empty()) {
+    throw std::invalid_argument("sim vehicle: " + e);
+  }
+  if (!(speed_time_constant_s > 0.0) || !std::isfinite(speed_time_constant_s)) {
+    throw std::invalid_argument("sim vehicle: speed_time_constant_s must be > 0");
+  }
+}
+
+void SimVehicle::reset(double x_m, double y_m, double heading_rad, double speed_mps) noexcept {
+  state_ = VehicleState{};
+  state_.x_m = x_m;
+  state_.y_m = y_m;
+  state_.heading_rad = heading_rad;
+  state_.speed_mps = speed_mps;
+  longitudinal_accel_mps2_ = 0.0;
+  lateral_accel_mps2_ = 0.0;
+}
+
+const model::LateralModel& SimVehicle::model_for(double speed_mps, double dt_s) {
+  for (const CacheEntry& e : cache_) {
+    if (e.used && e.speed_mps == speed_mps && e.dt_s == dt_s) {
+      return e.model;
+    }
+  }
+  CacheEntry& slot = cache_[next_slot_];
+  next_slot_ = (next_slot_ + 1) % cache_.size();
+  model::LateralParams p = car_;
+  p.speed_mps = speed_mps;
+  p.sample_time_s = dt_s;
+  slot.model = model::discrete_lateral_model(p, plant_);
+  slot.speed_mps = speed_mps;
+  slot.dt_s = dt_s;
+  slot.used = true;
+  ++model_computations_;
+  return slot.model;
+}
+
+void SimVehicle::step(double steering_rad, double commanded_speed_mps, double dt_s) {
+  if (!(dt_s > 0.0)) {
+    return;
+  }
+  const double v = state_.speed_mps;
+  const double psi0 = state_.heading_rad;
+  const double y_rate0 = state_.y_rate_mps;
+  if (v >= kMinLateralSpeedMps) {
+    const model::LateralModel& m = model_for(v, dt_s);
+    Eigen::Vector4d x(state_.y_m, state_.y_rate_mps, state_.heading_rad, state_.yaw_rate_radps);
+    const Eigen::Vector4d next = m.a * x + m.b * steering_rad;  // eq. (2) / its exact ZOH form
+    state_.y_m = next(0);
+    state_.y_rate_mps = next(1);
+    state_.heading_rad = next(2);
+    state_.yaw_rate_radps = next(3);
+  } else {
+    state_.y_rate_mps = 0.0;
+    state_.yaw_rate_radps = 0.0;
+  }
+  state_.x_m += v * std::cos(psi0) * dt_s;
+  // Exact step of τ·V̇ = V_cmd − V over dt with the command held.
+  const double decay = std::exp(-dt_s / speed_time_constant_s_);
+  double v_next = commanded_speed_mps + (v - commanded_speed_mps) * decay;
+  if (std::abs(v_next - commanded_speed_mps) < 1e-9) {
+    v_next = commanded_speed_mps;  // settle exactly: a constant speed keeps the model cached
+  }
+  state_.speed_mps = v_next;
+  longitudinal_accel_mps2_ = (v_next - v) / dt_s;
+  lateral_accel_mps2_ = (state_.y_rate_mps - y_rate0) / dt_s;
+}
+
+Eigen::Vector4d SimVehicle::lateral_state(double centre_y_m) const noexcept {
+  return Eigen::Vector4d(state_.y_m - centre_y_m, state_.y_rate_mps, state_.heading_rad,
+                         state_.yaw_rate_radps);
+}
+
+}  // namespace adpilot::sim
