@@ -44,6 +44,22 @@ int SystemdNotifier::watchdog() {
   return sd_notify(0, "WATCHDOG=1");
 }
 
+int SystemdNotifier::watchdog_if_due(std::int64_t now_us) {
+  if (watchdog_timeout_us_ == 0) {
+    return 0;
+  }
+  const auto gap_us = static_cast<std::int64_t>(watchdog_timeout_us_ / 4);
+  if (pinged_ && now_us - last_ping_us_ < gap_us) {
+    return 0;
+  }
+  const int r = watchdog();
+  if (r > 0) {  // a failed ping is retried on the next tick
+    pinged_ = true;
+    last_ping_us_ = now_us;
+  }
+  return r;
+}
+
 int SystemdNotifier::stopping() {
   return sd_notify(0, "STOPPING=1");
 }

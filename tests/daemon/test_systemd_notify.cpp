@@ -218,3 +218,54 @@ TEST_CASE("systemd notifier: the loop's WATCHDOG=1 and STATUS= do not allocate",
   CHECK(matched == 400);
   CHECK(allocations == 0);
 }
+
+TEST_CASE("systemd notifier: the loop's rate-limited ping sends once per quarter timeout",
+          "[systemd]") {
+  EnvGuard env;
+  adpilot::test::TempDir dir;
+  const std::string path = dir.path() + "/notify.sock";
+  NotifySocket sock(path);
+  EnvGuard::set("NOTIFY_SOCKET", path);
+
+  SECTION("no watchdog configured: never sends") {
+    SystemdNotifier notifier;
+    CHECK(notifier.watchdog_if_due(0) == 0);
+    CHECK(notifier.watchdog_if_due(10000000) == 0);
+    CHECK(sock.next() == "<none>");
+  }
+  SECTION("WatchdogSec=1s, a 100 Hz loop for 2 s: pings at 0, 250, ..., 1750 ms") {
+    EnvGuard::set("WATCHDOG_USEC", "1000000");
+    SystemdNotifier notifier;
+    const std::int64_t start_us = 5000000;  // any monotonic origin
+    std::vector<std::int64_t> sent_at_ms;
+    sent_at_ms.reserve(200);  // the test's own bookkeeping must not allocate under the counter
+    std::size_t allocations = 0;
+    {
+      adpilot::test::AllocationCounter counter;
+      for (int tick = 0; tick < 200; ++tick) {
+        const std::int64_t now_us = start_us + tick * 10000;
+        if (notifier.watchdog_if_due(now_us) > 0) {
+          sent_at_ms.push_back((now_us - start_us) / 1000);
+        }
+      }
+      allocations = counter.count();
+    }
+    CHECK(allocations == 0);
+    CHECK(sent_at_ms == std::vector<std::int64_t>{0, 250, 500, 750, 1000, 1250, 1500, 1750});
+    for (std::size_t i = 0; i < sent_at_ms.size(); ++i) {
+      CHECK(sock.next() == "WATCHDOG=1");
+    }
+    CHECK(sock.next() == "<none>");
+  }
+  SECTION("a failed ping is retried on the next tick") {
+    EnvGuard::set("WATCHDOG_USEC", "1000000");
+    SystemdNotifier notifier;
+    EnvGuard::set("NOTIFY_SOCKET", dir.path() + "/gone.sock");
+    CHECK(notifier.watchdog_if_due(0) < 0);
+    EnvGuard::set("NOTIFY_SOCKET", path);
+    CHECK(notifier.watchdog_if_due(10000) > 0);  // not held back by the failed attempt
+    CHECK(notifier.watchdog_if_due(20000) == 0);
+    CHECK(sock.next() == "WATCHDOG=1");
+    CHECK(sock.next() == "<none>");
+  }
+}

@@ -45,6 +45,14 @@ class SystemdNotifier {
   // "WATCHDOG=1". RT-safe (no allocation, a literal string; three system calls): call it from
   // the control loop when the loop is healthy, at least every watchdog_ping_interval_us().
   int watchdog();
+  // The loop's rate-limited ping: sends WATCHDOG=1 when there is a watchdog and at least
+  // watchdog_timeout_us() / 4 has passed since the last ping sent here (the first call always
+  // sends), so a 50-200 Hz loop pings at about 4 per timeout instead of every tick (one ping
+  // costs a socket, a sendmsg and a close: ~60 us on the loaded CI machine). `now_us` is
+  // CLOCK_MONOTONIC in microseconds (the loop timer's clock). Returns 0 when nothing was due or
+  // there is no watchdog, otherwise what watchdog() returned. RT-safe (no allocation).
+  int watchdog_if_due(std::int64_t now_us);
+
   // "STOPPING=1": orderly shutdown has begun.
   int stopping();
   // "STATUS=<printf text>", formatted into the fixed buffer (no heap allocation for ordinary
@@ -56,6 +64,8 @@ class SystemdNotifier {
 
  private:
   std::uint64_t watchdog_timeout_us_ = 0;
+  bool pinged_ = false;
+  std::int64_t last_ping_us_ = 0;
   char status_buffer_[kStatusCapacity] = {};
 };
 
