@@ -1,1 +1,2 @@
-target_sources(adpilot_core PRIVATE exploration.cpp state_feedback_learner.cpp state_feedback_learner_4x1.cpp)
+target_sources(adpilot_core PRIVATE exploration.cpp state_feedback_learner.cpp state_feedback_learner_4x1.cpp
+  output_feedback_learner.cpp output_feedback_learner_1x1.cpp)

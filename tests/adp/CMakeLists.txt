@@ -1,1 +1,2 @@
 adpilot_add_test(test_adp test_state_feedback_learner.cpp test_exploration.cpp)
+adpilot_add_test(test_adp_output_feedback test_output_feedback_learner.cpp)
