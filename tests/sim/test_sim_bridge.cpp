@@ -448,3 +448,71 @@ TEST_CASE("configuration errors are refused before anything runs", "[sim][bridge
   cfg.sim->physics_step_s = 0.1;
   CHECK_THROWS_AS(SimBridge(cfg), std::invalid_argument);
 }
+
+TEST_CASE("V2V neighbours: one message per car and period, sent by that car",
+          "[sim][bridge][lcm]") {
+  DaemonConfig cfg = make_config();
+  adpilot::runtime::ScriptedNeighbour a, c;
+  a.vehicle_id = 2;
+  a.speed_profile = {{0.0, 0.4}};
+  c.vehicle_id = 4;
+  c.lane = 0;
+  c.start_position_m = 3.0;
+  cfg.sim->neighbours = {a, c};
+  lcm::LCM lcm("memq://");
+  REQUIRE(lcm.good());
+  NeighbourLog log;
+  lcm_subscribe(lcm.getUnderlyingLCM(), "ADPILOT_NEIGHBOURS", &NeighbourLog::on, &log);
+  auto delivered = [&]() -> std::uint64_t {
+    while (lcm.handleTimeout(0) > 0) {
+    }
+    return log.messages.size();
+  };
+  adpilot::runtime::SimBridgeOptions o;
+  o.neighbour_sender = adpilot::runtime::NeighbourSender::kV2V;
+  SimBridge b(cfg, &lcm, delivered, o);
+  for (int k = 0; k < 6; ++k) {
+    sleep_for(b, 83'000'000);
+  }
+  // 0.498 s: periods at 0, 0.1, ..., 0.4 → 5 periods × 2 cars.
+  REQUIRE(log.messages.size() == 10);
+  for (std::size_t i = 0; i < log.messages.size(); ++i) {
+    const auto& m = log.messages[i];
+    CHECK(m.source == adpilot::neighbours_t::SOURCE_V2V);
+    CHECK(m.count == 1);
+    CHECK(m.sender_id == m.vehicles[0].vehicle_id);
+    const double t = 0.1 * static_cast<double>(i / 2);
+    if (m.sender_id == 2) {
+      CHECK(m.vehicles[0].position_m == Approx(0.4 * t).margin(1e-12));
+    } else {
+      CHECK(m.sender_id == 4);
+      CHECK(m.vehicles[0].position_m == 3.0);  // empty profile: parked
+      CHECK(m.vehicles[0].speed_mps == 0.0);
+    }
+  }
+  CHECK(b.neighbours()[0].position_m == Approx(0.4 * 0.498).margin(1e-12));
+}
+
+TEST_CASE("real-time pacing changes only the wall-clock speed, not the run", "[sim][bridge]") {
+  DaemonConfig cfg = make_config();
+  cfg.sim->position_noise_m = 0.005;
+  auto run = [&](double factor) {
+    adpilot::runtime::SimBridgeOptions o;
+    o.realtime_factor = factor;
+    SimBridge b(cfg, nullptr, {}, o);
+    mm::Parser parser;
+    Collect sink;
+    for (int k = 0; k < 12; ++k) {
+      sleep_for(b, 83'000'000);
+      drain(b, parser, sink);
+    }
+    return sink.positions;
+  };
+  const auto fast = run(0.0), paced = run(20.0);  // 1 s of simulation in ~50 ms
+  REQUIRE(fast.size() == paced.size());
+  for (std::size_t i = 0; i < fast.size(); ++i) {
+    CHECK(fast[i].x_m == paced[i].x_m);
+    CHECK(fast[i].y_m == paced[i].y_m);
+    CHECK(fast[i].device_time_us == paced[i].device_time_us);
+  }
+}
