@@ -1,0 +1,392 @@
+// adpilot follow: the report's car-following experiments (§2.5, Figs. 22–29) in simulation —
+// Algorithm 6 training on a circle, then the circle, mixed-road, platoon, oscillating-leader and
+// friction-change tests.
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+
+#include "adpilot/args.hpp"
+#include "adpilot/command.hpp"
+#include "adpilot/follow/simulation.hpp"
+#include "adpilot/json.hpp"
+
+namespace adpilot::cli {
+namespace {
+
+using follow::FollowerController;
+using follow::PolicyIterationOptions;
+using follow::PolicyIterationResult;
+using follow::Trace;
+
+constexpr double kReportJInitial = 622.6262;
+constexpr double kReportJLearned = 43.6067;
+constexpr int kReportIterations = 20;
+
+struct Learned {
+  follow::TrainingData data;
+  PolicyIterationResult pi;
+};
+
+PolicyIterationResult relearn(const follow::TrainingData& d, double q_scale) {
+  PolicyIterationOptions o;
+  o.q = q_scale * follow::Matrix6d::Identity();
+  PolicyIterationResult r = follow::learn_policy(d.policy_data, o);
+  if (!r.ok) {
+    throw std::runtime_error("policy iteration (Q = " + json::number(q_scale) +
+                             " I6) failed: " + r.message);
+  }
+  return r;
+}
+
+Learned train(const follow::TrainingOptions& t, double q_scale, Trace* trace) {
+  Learned l;
+  l.data = follow::collect_training_data(t, trace);
+  if (!l.data.ok) {
+    throw std::runtime_error("training data collection failed: " + l.data.message);
+  }
+  l.pi = relearn(l.data, q_scale);
+  return l;
+}
+
+FollowerController initial_controller(const follow::TrainingData& d,
+                                      const follow::SpacingPolicy& s) {
+  return FollowerController(d.feedforward.model, s, d.initial);
+}
+
+FollowerController learned_controller(const follow::TrainingData& d, const follow::SpacingPolicy& s,
+                                      const PolicyIterationResult& r) {
+  return FollowerController(d.feedforward.model, s, r.mu);
+}
+
+follow::RunResult run_or_throw(const follow::LeaderTrack& leader, const FollowerController& c,
+                               const follow::RunOptions& o, Trace* trace, const char* what) {
+  follow::RunResult r = follow::run_platoon(leader, c, o, trace);
+  if (!r.ok) {
+    throw std::runtime_error(std::string(what) + ": " + r.message);
+  }
+  return r;
+}
+
+std::string metrics_json(const follow::FollowerMetrics& m) {
+  json::Object o;
+  o.num("J", m.cost).num("z_norm_eq80", m.z_norm_report).num("z_norm_l2", m.z_norm_l2);
+  o.num("input_energy", m.input_energy).num("max_abs_z", m.max_abs_z);
+  std::vector<double> mx(m.max_abs_error.data(), m.max_abs_error.data() + 6);
+  std::vector<double> fe(m.final_error.data(), m.final_error.data() + 6);
+  o.raw("max_abs_e", json::array(mx)).raw("final_e", json::array(fe));
+  return o.done();
+}
+
+std::string training_json(const Learned& l) {
+  json::Object o;
+  const auto& ff = l.data.feedforward;
+  o.num("phase_one_intervals", ff.intervals).num("phase_one_rank", ff.rank);
+  o.num("phase_one_condition", ff.condition).num("phase_one_residual_rms", ff.residual_rms);
+  o.raw("W_f", json::matrix(ff.model.wf)).raw("W_g", json::matrix(ff.model.wg));
+  o.num("phase_two_intervals", l.data.policy_data.intervals());
+  o.num("phase_two_unknowns", l.pi.unknowns).num("phase_two_rank", l.pi.rank);
+  o.num("phase_two_condition", l.pi.condition);
+  o.num("iterations", l.pi.iterations).boolean("converged", l.pi.converged);
+  o.raw("mu_norms", json::array(l.pi.mu_norms)).raw("rho_norms", json::array(l.pi.rho_norms));
+  std::vector<double> changes(l.pi.mu_changes.begin() + (l.pi.mu_changes.empty() ? 0 : 1),
+                              l.pi.mu_changes.end());
+  o.raw("mu_changes", json::array(changes));
+  return o.done();
+}
+
+void write_csv(const std::string& path, const Trace& t) {
+  std::ofstream f(path);
+  if (!f) {
+    throw std::runtime_error(path + ": cannot open for writing");
+  }
+  f << std::setprecision(10);
+  for (std::size_t i = 0; i < t.columns.size(); ++i)
+    f << (i ? "," : "") << t.columns[i];
+  f << "\n";
+  for (const auto& row : t.rows) {
+    for (std::size_t i = 0; i < row.size(); ++i)
+      f << (i ? "," : "") << row[i];
+    f << "\n";
+  }
+  if (!f) {
+    throw std::runtime_error(path + ": write failed");
+  }
+}
+
+// Two traces of the same length side by side, the second's columns prefixed.
+Trace merge(const Trace& a, const Trace& b, const std::string& prefix) {
+  Trace m = a;
+  for (std::size_t i = 1; i < b.columns.size(); ++i)
+    m.columns.push_back(prefix + b.columns[i]);
+  for (std::size_t r = 0; r < m.rows.size() && r < b.rows.size(); ++r) {
+    m.rows[r].insert(m.rows[r].end(), b.rows[r].begin() + 1, b.rows[r].end());
+  }
+  return m;
+}
+
+struct Common {
+  follow::TrainingOptions training;
+  bool json = false;
+  std::string csv;
+};
+
+// circle (Fig. 24) and mixed (Fig. 25): initial vs learned controller on one road.
+int road_test(const Common& c, bool mixed) {
+  const Learned l = train(c.training, 10.0, nullptr);
+  const auto& sp = c.training.spacing;
+  const follow::LeaderTrack leader =
+      mixed
+          ? follow::LeaderTrack(follow::mixed_road_path(), follow::SpeedProfile{20.0})
+          : follow::LeaderTrack(follow::circle_path(50.0, 50.0, 51.6), follow::SpeedProfile{20.0});
+  follow::RunOptions o;
+  o.duration_s = mixed ? 60.0 : 10.0;
+  o.plant = c.training.plant;
+  Trace ti, tl;
+  const auto ri =
+      run_or_throw(leader, initial_controller(l.data, sp), o, &ti, "initial controller");
+  const auto rl =
+      run_or_throw(leader, learned_controller(l.data, sp, l.pi), o, &tl, "learned controller");
+  double steer_hat = 0.0, slip_hat = 0.0, steer = 0.0, slip = 0.0;
+  const double w = 20.0 / 51.6;
+  l.data.feedforward.model.feedforward(20.0, w, &steer_hat, &slip_hat);
+  model::reduced_steady_state(model::reduced_coefficients(c.training.plant.params), 20.0, w, &steer,
+                              &slip);
+  if (!c.csv.empty()) {
+    write_csv(c.csv, merge(tl, ti, "init_"));
+  }
+  const double ji = ri.followers[0].cost, jl = rl.followers[0].cost;
+  if (c.json) {
+    json::Object obj;
+    obj.str("scenario", mixed ? "mixed" : "circle");
+    obj.num("J_initial", ji).num("J_learned", jl).num("iterations", l.pi.iterations);
+    obj.boolean("converged", l.pi.converged);
+    obj.raw("report", json::Object()
+                          .num("J_initial", mixed ? NAN : kReportJInitial)
+                          .num("J_learned", mixed ? NAN : kReportJLearned)
+                          .num("iterations", kReportIterations)
+                          .done());
+    obj.raw("feedforward_at_20mps_r51.6", json::Object()
+                                              .num("u2d_learned", steer_hat)
+                                              .num("u2d_model", steer)
+                                              .num("beta_d_learned", slip_hat)
+                                              .num("beta_d_model", slip)
+                                              .done());
+    obj.raw("initial", metrics_json(ri.followers[0])).raw("learned", metrics_json(rl.followers[0]));
+    obj.raw("training", training_json(l));
+    std::cout << obj.done() << "\n";
+  } else {
+    std::cout << (mixed ? "mixed road (Fig. 25), 60 s" : "circle r = 51.6 m (Fig. 24), 10 s")
+              << ", v_L = 20 m/s, Q = 10 I6, R = I2\n";
+    std::cout << "  J initial   " << ji << (mixed ? "" : "   (report 622.6262)") << "\n";
+    std::cout << "  J learned   " << jl << (mixed ? "" : "   (report 43.6067)") << "\n";
+    std::cout << "  iterations  " << l.pi.iterations
+              << (l.pi.converged ? " (converged)" : " (NOT converged)") << "   (report 20)\n";
+    std::cout << "  u2d, beta_d learned " << steer_hat << ", " << slip_hat << "  model (38) "
+              << steer << ", " << slip << "\n";
+    std::cout << "  max |z| initial " << ri.followers[0].max_abs_z << " m, learned "
+              << rl.followers[0].max_abs_z << " m\n";
+  }
+  return 0;
+}
+
+int platoon(const Common& c) {
+  follow::TrainingData data = follow::collect_training_data(c.training, nullptr);
+  if (!data.ok)
+    throw std::runtime_error("training data collection failed: " + data.message);
+  const follow::LeaderTrack leader(follow::circle_path(50.0, 50.0, 51.6),
+                                   follow::SpeedProfile{20.0});
+  follow::RunOptions o;
+  o.duration_s = 20.0;
+  o.followers = 7;
+  o.plant = c.training.plant;
+  Trace table;
+  table.columns = {"Q", "vehicle", "z_norm_eq80", "z_norm_l2"};
+  json::Object obj;
+  obj.str("scenario", "platoon").num("vehicles", 7);
+  std::string per_q = "[";
+  bool all_stable = true;
+  if (!c.json)
+    std::cout << "platoon of 7 on the circle r = 51.6 m, 20 s, (79)-(80)\n";
+  for (const double q : {0.1, 1.0, 10.0, 100.0}) {
+    const PolicyIterationResult r = relearn(data, q);
+    o.q = q * follow::Matrix6d::Identity();
+    const auto run = run_or_throw(leader, learned_controller(data, c.training.spacing, r), o,
+                                  nullptr, "platoon");
+    std::vector<double> n80, nl2;
+    bool s80 = true, sl2 = true;
+    for (std::size_t i = 0; i < run.followers.size(); ++i) {
+      n80.push_back(run.followers[i].z_norm_report);
+      nl2.push_back(run.followers[i].z_norm_l2);
+      if (i > 0 && n80[i] > n80[i - 1])
+        s80 = false;
+      if (i > 0 && nl2[i] > nl2[i - 1])
+        sl2 = false;
+      table.rows.push_back({q, double(i + 1), n80[i], nl2[i]});
+    }
+    all_stable = all_stable && s80 && sl2;
+    per_q += (per_q.size() > 1 ? "," : "") + json::Object()
+                                                 .num("Q", q)
+                                                 .num("iterations", r.iterations)
+                                                 .boolean("converged", r.converged)
+                                                 .raw("z_norm_eq80", json::array(n80))
+                                                 .raw("z_norm_l2", json::array(nl2))
+                                                 .boolean("string_stable_eq80", s80)
+                                                 .boolean("string_stable_l2", sl2)
+                                                 .done();
+    if (!c.json) {
+      std::cout << "  Q = " << q << " I6 (" << r.iterations << " iterations): eq. (80) norms";
+      for (double v : n80)
+        std::cout << " " << v;
+      std::cout << (s80 && sl2 ? "  string stable" : "  NOT string stable") << "\n";
+    }
+  }
+  obj.raw("results", per_q + "]").boolean("string_stable", all_stable);
+  if (!c.csv.empty())
+    write_csv(c.csv, table);
+  if (c.json)
+    std::cout << obj.done() << "\n";
+  return 0;
+}
+
+int oscillating(const Common& c) {
+  follow::TrainingData data = follow::collect_training_data(c.training, nullptr);
+  if (!data.ok)
+    throw std::runtime_error("training data collection failed: " + data.message);
+  const follow::LeaderTrack leader(follow::circle_path(50.0, 50.0, 101.6),
+                                   follow::SpeedProfile{10.0, 10.0, 2.0});
+  follow::RunOptions o;
+  o.duration_s = 20.0;
+  o.lane_offset_m = 0.0;
+  o.plant = c.training.plant;
+  json::Object obj;
+  obj.str("scenario", "oscillating");
+  Trace merged;
+  if (!c.json)
+    std::cout << "circle r = 101.6 m, v_L = 10 + 10 sin 2t, 20 s\n";
+  for (const double q : {0.5, 10.0}) {
+    const PolicyIterationResult r = relearn(data, q);
+    o.q = q * follow::Matrix6d::Identity();
+    Trace t;
+    const auto run =
+        run_or_throw(leader, learned_controller(data, c.training.spacing, r), o, &t, "oscillating");
+    merged = merged.columns.empty() ? t : merge(merged, t, "q10_");
+    obj.raw(q == 0.5 ? "Q0.5" : "Q10", metrics_json(run.followers[0]));
+    if (!c.json) {
+      const auto& m = run.followers[0];
+      std::cout << "  Q = " << q << " I6: l2 |z| " << m.z_norm_l2 << ", max |z| " << m.max_abs_z
+                << " m, int |u_e|^2 " << m.input_energy << "\n";
+    }
+  }
+  if (!c.csv.empty())
+    write_csv(c.csv, merged);
+  if (c.json)
+    std::cout << obj.done() << "\n";
+  return 0;
+}
+
+int friction(const Common& c) {
+  const Learned l = train(c.training, 10.0, nullptr);
+  const follow::LeaderTrack leader(follow::circle_path(50.0, 50.0, 100.0),
+                                   follow::SpeedProfile{20.0});
+  follow::RunOptions o;
+  o.duration_s = 90.0;
+  o.plant = c.training.plant;
+  o.friction_schedule = {{0.0, 0.9}, {30.0, 0.7}, {60.0, 0.5}};
+  PolicyIterationOptions pi;
+  Trace t;
+  const auto r = follow::run_friction(leader, learned_controller(l.data, c.training.spacing, l.pi),
+                                      c.training, pi, o, &t);
+  if (!r.ok)
+    throw std::runtime_error("friction scenario: " + r.message);
+  if (!c.csv.empty())
+    write_csv(c.csv, t);
+  json::Object obj;
+  obj.str("scenario", "friction");
+  std::string segs = "[";
+  for (const auto& s : r.segments) {
+    segs += (segs.size() > 1 ? "," : "") + json::Object()
+                                               .num("start_s", s.start_s)
+                                               .num("friction_scale", s.friction_scale)
+                                               .num("relearned_at_s", s.relearned_at_s)
+                                               .num("iterations", s.iterations)
+                                               .boolean("converged", s.converged)
+                                               .raw("relearned", metrics_json(s.after_update))
+                                               .raw("fixed", metrics_json(s.same_window_no_update))
+                                               .done();
+    if (!c.json) {
+      std::cout << "  mu x " << s.friction_scale << " from " << s.start_s << " s: re-learned at "
+                << s.relearned_at_s << " s (" << s.iterations << " iterations); J after update "
+                << s.after_update.cost << " vs fixed controller " << s.same_window_no_update.cost
+                << "\n";
+    }
+  }
+  obj.raw("segments", segs + "]");
+  if (c.json)
+    std::cout << obj.done() << "\n";
+  return 0;
+}
+
+int run_follow(const std::vector<std::string>& args) {
+  ArgParser p(
+      "adpilot follow", "--scenario NAME [--json] [--csv FILE] [--seed N]",
+      "The report's car-following experiments (part 3, Algorithm 6) in simulation. Each\n"
+      "scenario first collects training data on a circle of r = 100 m at 20 m/s (0.5 s\n"
+      "phase one, 10 s phase two, eq. (77) exploration) and learns the feedforward and\n"
+      "the feedback policy; the follower is the CommonRoad single-track model, vehicle 1.\n"
+      "Scenarios:\n"
+      "  circle       r = 51.6 m, v_L = 20 m/s: J of the initial and the learned controller\n"
+      "  mixed        the mixed road of Fig. 25 (radii 101.6 m and 51.6 m, 300 m straights)\n"
+      "  platoon      seven followers, l2 string stability (79)-(80) for Q = 0.1, 1, 10, 100 I6\n"
+      "  oscillating  v_L = 10 + 10 sin 2t on r = 101.6 m, Q = 0.5 I6 vs 10 I6\n"
+      "  friction     mu x 0.9 -> 0.7 -> 0.5 (t = 0, 30, 60 s) with re-learning");
+  p.add_option("--scenario", "NAME",
+               "circle | mixed | platoon | oscillating | friction (required)");
+  p.add_flag("--json", "print one JSON object instead of the summary");
+  p.add_option("--csv", "FILE", "write the run's time series (platoon: the norm table)");
+  p.add_option("--seed", "N", "exploration seed (default 2024)");
+  p.add_flag("--input-limits", "apply CommonRoad's acceleration and steering-angle limits");
+  if (!p.parse(args)) {
+    return 0;
+  }
+  if (!p.positionals().empty()) {
+    throw UsageError("unexpected argument '" + p.positionals()[0] + "'");
+  }
+  if (!p.value("--scenario")) {
+    throw UsageError("--scenario is required (circle, mixed, platoon, oscillating, friction)");
+  }
+  Common c;
+  c.json = p.has("--json");
+  c.csv = p.value("--csv").value_or("");
+  if (p.value("--seed")) {
+    const long seed = parse_long("--seed", *p.value("--seed"));
+    if (seed < 0)
+      throw UsageError("--seed must be >= 0");
+    c.training.seed = static_cast<std::uint64_t>(seed);
+  }
+  c.training.plant.input_limits = p.has("--input-limits");
+  const std::string s = *p.value("--scenario");
+  try {
+    if (s == "circle")
+      return road_test(c, false);
+    if (s == "mixed")
+      return road_test(c, true);
+    if (s == "platoon")
+      return platoon(c);
+    if (s == "oscillating")
+      return oscillating(c);
+    if (s == "friction")
+      return friction(c);
+  } catch (const std::runtime_error& e) {
+    std::cerr << "adpilot follow: error: " << e.what() << "\n";
+    return 1;
+  }
+  throw UsageError("unknown scenario '" + s +
+                   "' (expected circle, mixed, platoon, oscillating or friction)");
+}
+
+const Registration kRegistration{
+    "follow", "car following and platooning (Algorithm 6) in simulation", &run_follow};
+
+}  // namespace
+}  // namespace adpilot::cli

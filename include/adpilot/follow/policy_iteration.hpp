@@ -1,0 +1,92 @@
+// Phase two of Algorithm 6: data-driven policy iteration, eqs. (63)–(75). Per sampling interval
+// [t_p, t_p+1] the data are Φ_V at both ends and integrals of Φ_α Φ_αᵀ, Φ_α u_eᵀ, e eᵀ, and of
+// the initial policy α_1 (which need not lie in the span of Φ_α: the first evaluation uses its
+// recorded values). The learning is off-policy: (66) holds for whatever input was applied, so
+// the behaviour during collection only needs to excite the system. With these integrals Θ_i and
+// Γ_i of (72) follow for any Q, R and any iterate μ_i without re-simulating.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "adpilot/follow/basis.hpp"
+
+namespace adpilot::follow {
+
+using PolicyWeights = Eigen::Matrix<double, kFeatureAlpha, 2>;  // μ of (68): α = μᵀ Φ_α
+using ValueWeights = Eigen::Matrix<double, kFeatureValue, 1>;   // ρ of (68): V = ρᵀ Φ_V
+using AlphaGram = Eigen::Matrix<double, kFeatureAlpha, kFeatureAlpha>;
+using AlphaInput = Eigen::Matrix<double, kFeatureAlpha, 2>;
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
+
+// Integrals over one interval, accumulated substep by substep (trapezoid in the state; the input
+// is held over a substep, as a sampled controller applies it). add_substep() is RT-safe.
+class PolicyIntervalAccumulator {
+ public:
+  void begin(const FeatureValue& phi_value_start);
+  // One substep [t, t + dt]: Φ_α, e and α_1 at both ends; u_e = u − û_d held over it.
+  void add_substep(double dt_s, const FeatureAlpha& phi0, const FeatureAlpha& phi1,
+                   const ErrorState& e0, const ErrorState& e1, const FollowInput& u_e_held,
+                   const FollowInput& alpha1_0, const FollowInput& alpha1_1);
+
+  FeatureValue phi_value_start = FeatureValue::Zero();
+  AlphaGram phi_phi = AlphaGram::Zero();                    // ∫ Φ_α Φ_αᵀ dt
+  AlphaInput phi_ue = AlphaInput::Zero();                   // ∫ Φ_α u_eᵀ dt
+  AlphaInput phi_alpha1 = AlphaInput::Zero();               // ∫ Φ_α α_1ᵀ dt
+  Matrix6d ee = Matrix6d::Zero();                           // ∫ e eᵀ dt
+  Eigen::Matrix2d alpha1_alpha1 = Eigen::Matrix2d::Zero();  // ∫ α_1 α_1ᵀ dt
+  double duration_s = 0.0;
+};
+
+// Stored intervals (storage reserved at construction).
+class PolicyIterationData {
+ public:
+  explicit PolicyIterationData(int max_intervals);
+  // Closes `acc` with Φ_V at the interval's end. False when full or not finite.
+  bool add_interval(const PolicyIntervalAccumulator& acc, const FeatureValue& phi_value_end);
+  int intervals() const { return static_cast<int>(phi_v_diff_.size()); }
+  void clear();
+
+  struct Interval {
+    const FeatureValue& phi_v_diff;
+    const PolicyIntervalAccumulator& integrals;
+  };
+  Interval interval(int p) const { return Interval{phi_v_diff_[p], integrals_[p]}; }
+
+ private:
+  int capacity_;
+  std::vector<FeatureValue> phi_v_diff_;
+  std::vector<PolicyIntervalAccumulator> integrals_;
+};
+
+struct PolicyIterationOptions {
+  Matrix6d q = 10.0 * Matrix6d::Identity();  // the report's training Q = 10 I6
+  Eigen::Matrix2d r = Eigen::Matrix2d::Identity();
+  double tolerance = 1e-3;  // stop when ‖μ̂_{i+1} − μ̂_i‖_F < tolerance (Alg. 6 line 17)
+  int max_iterations = 100;
+};
+
+struct PolicyIterationResult {
+  bool ok = false;
+  bool converged = false;
+  std::string message;
+  PolicyWeights mu = PolicyWeights::Zero();  // the last μ̂_{i+1}
+  ValueWeights rho = ValueWeights::Zero();   // the last ρ̂_i
+  int iterations = 0;                        // least-squares solves (74)
+  int rank = 0;                              // of the equilibrated Θ_1
+  int unknowns = kFeatureValue + 2 * kFeatureAlpha;
+  double condition = 0.0;                               // of the equilibrated Θ_1
+  std::vector<double> mu_norms, rho_norms, mu_changes;  // Fig. 23, per iteration
+};
+
+// Validates Q (symmetric positive semi-definite... must be symmetric with a positive diagonal),
+// R (symmetric positive definite); empty when fine.
+std::string validate(const PolicyIterationOptions& o);
+
+// Algorithm 6 lines 13–17: (72) → (74) → (75) until the weights settle. Θ_i is column-equilibrated
+// and solved by a rank-revealing QR. Setup-time code (allocates).
+PolicyIterationResult learn_policy(const PolicyIterationData& data,
+                                   const PolicyIterationOptions& options);
+
+}  // namespace adpilot::follow

@@ -1,0 +1,198 @@
+// Closed-loop car-following simulator for the report's §2.5: the follower is the CommonRoad
+// single-track model (vehicle set 1) with the steering angle as input, the leader drives a Path
+// kinematically; Algorithm 6's data collection (phase one with u_exp,1, phase two with
+// û_d + α_1 + ψ, eq. (77)), single-follower and platoon runs with the cost J and the string-
+// stability norms (79)–(80), and friction changes with re-learning. Offline code: it allocates
+// (traces, data), but the controller it calls is the RT-safe one of controller.hpp.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "adpilot/follow/controller.hpp"
+#include "adpilot/follow/path.hpp"
+#include "adpilot/model/single_track.hpp"
+
+namespace adpilot::follow {
+
+struct PlantOptions {
+  model::SingleTrackParams params = model::vehicle_parameters_1();
+  // CommonRoad's acceleration constraint (a ≤ a_max·v_switch/v) and |δ| ≤ 0.91 rad. Off by
+  // default: the report's reduced model (34) has no limits, and its own exploration (77)
+  // (u1 up to ~8 m/s² RMS) would be clipped one-sidedly at 2.7 m/s² above 20 m/s.
+  bool input_limits = false;
+  // Load transfer (u1·h in the axle loads, h = h_s) as the package computes it. Off by default:
+  // the report's model (34) has constant λ_i, θ_i, i.e. the ST model with u1·h = 0 (Appendix A,
+  // carfollow.md §1.2), and Φ_f, Φ_g span exactly that model. With it on, the exploration's u1
+  // changes the front axle load by up to ~30 % and the phase-one fit is biased (measured with the
+  // default training: û_2,d 3 % low, β̂_d 14 % high at 20 m/s, r = 51.6 m).
+  bool load_transfer = false;
+  double friction_scale = 1.0;  // μ = scale·μ_vehicle1 (Fig. 29's "0.9 × 1.04")
+};
+
+// The follower plant: the ST model with x3 := δ (the report's u2 is the steering angle) and
+// u1 = a; the full ST right-hand side, i.e. with load transfer and the low-speed switch.
+class FollowerPlant {
+ public:
+  FollowerPlant(const PlantOptions& options, const VehicleState& initial);
+  void set_friction_scale(double scale);
+  // Holds u over dt; RK4 with enough substeps for the stiffness (|λ1| + |θ2|)/|v| at low speed.
+  void step(const FollowInput& u, double dt_s);
+  VehicleState state() const;
+  // u after the optional limits (what the car actually got).
+  FollowInput applied(const FollowInput& u) const;
+
+ private:
+  PlantOptions options_;
+  model::SingleTrackParams params_;
+  model::SingleTrackState x_;
+};
+
+// v_L(t) = mean + amplitude·sin(ω t) (Fig. 28: 10 + 10 sin 2t), with a and travelled distance.
+struct SpeedProfile {
+  double mean_mps = 20.0;
+  double amplitude_mps = 0.0;
+  double angular_frequency_radps = 0.0;
+  double speed(double t_s) const;
+  double accel(double t_s) const;
+  double distance(double t_s) const;
+};
+
+class LeaderTrack {
+ public:
+  LeaderTrack(Path path, SpeedProfile speed, double start_s_m = 0.0);
+  // Kinematic leader on the path: φ = tangent, ω = v κ, β = 0.
+  LeaderState at(double t_s) const;
+  const Path& path() const { return path_; }
+
+ private:
+  Path path_;
+  SpeedProfile speed_;
+  double start_s_m_;
+};
+
+// Eq. (77): [u(t)]_j = c_j Σ_{l=1..N} sin(w_{j,l} t), w_{j,l} ~ U[−w_max, w_max], from a seeded
+// SplitMix64 (math/random.hpp), so runs are identical on every platform.
+class SumOfSines {
+ public:
+  SumOfSines(const Eigen::Vector2d& amplitude, int terms, double max_frequency_radps,
+             std::uint64_t seed);
+  FollowInput operator()(double t_s) const;
+
+ private:
+  Eigen::Vector2d amplitude_;
+  std::vector<double> w_[2];
+};
+
+// A table of samples for --csv and the plot script.
+struct Trace {
+  std::vector<std::string> columns;
+  std::vector<std::vector<double>> rows;
+  int every_steps = 10;  // one row per this many simulation steps
+};
+
+struct TrainingOptions {
+  double radius_m = 100.0;  // data collection on a circle of r = 100 m at 20 m/s (§2.5.1)
+  double leader_speed_mps = 20.0;
+  double lane_offset_m = 3.2;  // the follower starts one lane further in
+  double phase_one_s = 0.5;
+  double phase_two_s = 10.0;
+  double interval_s = 0.01;                         // t_{k+1} − t_k = t_{p+1} − t_p
+  double step_s = 0.001;                            // simulation step (control held over it)
+  Eigen::Vector2d phase_one_amplitude{0.1, 0.001};  // c1, c2
+  Eigen::Vector2d phase_two_amplitude{0.5, 0.02};   // m1, m2
+  int sine_terms = 500;
+  double max_frequency_radps = 250.0;
+  std::uint64_t seed = 2024;
+  double initial_gain_per_s = 0.5;         // k of the feedback-linearising α_1
+  double phase_one_svd_threshold = 1e-10;  // FeedforwardLearner::solve()
+  SpacingPolicy spacing;
+  PlantOptions plant;
+};
+
+// Empty when the options are usable, else a message naming the bad field.
+std::string validate(const TrainingOptions& o);
+
+struct TrainingData {
+  bool ok = false;
+  std::string message;
+  FeedforwardFit feedforward;
+  FeedbackLinearisation initial;
+  PolicyIterationData policy_data{1};
+  double end_time_s = 0.0;
+};
+
+// Algorithm 6 lines 1–12 on a fresh circle run (the follower starts lane_offset_m inside the
+// leader's lane at the desired spacing): phase one with u_exp,1 alone, then phase two with
+// û_d + α_1 + ψ. The learning itself is learn_policy(data.policy_data, ...).
+TrainingData collect_training_data(const TrainingOptions& o, Trace* trace = nullptr);
+
+// The same collection on a running car (re-learning): `behaviour` keeps driving during both
+// phases with the exploration added; the new û_d and α_1 come from the new phase-one fit.
+TrainingData collect_on_the_fly(const TrainingOptions& o, const LeaderTrack& leader,
+                                FollowerPlant& plant, double* t_s,
+                                const FollowerController& behaviour, Trace* trace = nullptr);
+
+// Per-follower figures of one closed-loop run.
+struct FollowerMetrics {
+  double cost = 0.0;           // J = ∫ eᵀQe + u_eᵀRu_e dt over the run
+  double z_norm_report = 0.0;  // eq. (80) as printed: ∫ √(zᵀz) dt
+  double z_norm_l2 = 0.0;      // the ℓ2 norm √(∫ zᵀz dt)
+  double input_energy = 0.0;   // ∫ u_eᵀ u_e dt
+  double max_abs_z = 0.0;      // max_t |z|
+  ErrorState final_error = ErrorState::Zero();
+  ErrorState max_abs_error = ErrorState::Zero();
+};
+
+struct RunOptions {
+  double duration_s = 10.0;
+  double step_s = 0.001;
+  int followers = 1;
+  double lane_offset_m = 3.2;  // the platoon starts one lane further in (left of the heading)
+  PlantOptions plant;
+  Matrix6d q = 10.0 * Matrix6d::Identity();
+  Eigen::Matrix2d r = Eigen::Matrix2d::Identity();
+  // Friction changes (time, scale) applied during the run (sorted by time).
+  std::vector<std::pair<double, double>> friction_schedule;
+};
+
+struct RunResult {
+  bool ok = false;
+  std::string message;
+  std::vector<FollowerMetrics> followers;
+};
+
+// A platoon of `followers` identical cars behind the leader, each following its predecessor's
+// broadcast state (V2V) with `controller`; follower 1 starts lane_offset_m to the left of its
+// equilibrium point, every other one at the equilibrium behind its predecessor (so only the
+// first one starts with an error: the disturbance whose propagation (79) measures).
+// The predecessor's curvature is the one it was given (the leader's path curvature).
+RunResult run_platoon(const LeaderTrack& leader, const FollowerController& controller,
+                      const RunOptions& o, Trace* trace = nullptr);
+
+struct FrictionSegment {
+  double start_s = 0.0, end_s = 0.0, friction_scale = 1.0;
+  double relearned_at_s = -1.0;           // < 0: no update in this segment
+  FollowerMetrics after_update;           // over [relearned_at_s, end_s]
+  FollowerMetrics same_window_no_update;  // the fixed controller over the same window
+  int iterations = 0;
+  bool converged = false;
+};
+
+struct FrictionResult {
+  bool ok = false;
+  std::string message;
+  std::vector<FrictionSegment> segments;
+};
+
+// Fig. 29: circle, constant leader speed, friction changes; at each change Algorithm 6 is run
+// again on the next phase_one_s + phase_two_s of driving (exploration added to the running
+// controller) and the controller is replaced. A second run keeps the initial controller.
+FrictionResult run_friction(const LeaderTrack& leader, const FollowerController& initial,
+                            const TrainingOptions& training, const PolicyIterationOptions& pi,
+                            const RunOptions& o, Trace* trace = nullptr);
+
+}  // namespace adpilot::follow

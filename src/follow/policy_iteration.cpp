@@ -1,0 +1,178 @@
+// Phase two of Algorithm 6: data-driven policy iteration, eqs. (63)–(75).
+#include "adpilot/follow/policy_iteration.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+#include <Eigen/SVD>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace adpilot::follow {
+
+void PolicyIntervalAccumulator::begin(const FeatureValue& phi_value_start_in) {
+  phi_value_start = phi_value_start_in;
+  phi_phi.setZero();
+  phi_ue.setZero();
+  phi_alpha1.setZero();
+  ee.setZero();
+  alpha1_alpha1.setZero();
+  duration_s = 0.0;
+}
+
+void PolicyIntervalAccumulator::add_substep(double dt_s, const FeatureAlpha& phi0,
+                                            const FeatureAlpha& phi1, const ErrorState& e0,
+                                            const ErrorState& e1, const FollowInput& u_e_held,
+                                            const FollowInput& alpha1_0,
+                                            const FollowInput& alpha1_1) {
+  const double h = 0.5 * dt_s;
+  phi_phi.noalias() += h * (phi0 * phi0.transpose() + phi1 * phi1.transpose());
+  phi_ue.noalias() += h * (phi0 + phi1) * u_e_held.transpose();
+  phi_alpha1.noalias() += h * (phi0 * alpha1_0.transpose() + phi1 * alpha1_1.transpose());
+  ee.noalias() += h * (e0 * e0.transpose() + e1 * e1.transpose());
+  alpha1_alpha1.noalias() +=
+      h * (alpha1_0 * alpha1_0.transpose() + alpha1_1 * alpha1_1.transpose());
+  duration_s += dt_s;
+}
+
+PolicyIterationData::PolicyIterationData(int max_intervals) : capacity_(max_intervals) {
+  if (max_intervals < 1) {
+    throw std::invalid_argument("PolicyIterationData needs max_intervals >= 1");
+  }
+  phi_v_diff_.reserve(static_cast<std::size_t>(max_intervals));
+  integrals_.reserve(static_cast<std::size_t>(max_intervals));
+}
+
+bool PolicyIterationData::add_interval(const PolicyIntervalAccumulator& acc,
+                                       const FeatureValue& phi_value_end) {
+  if (intervals() >= capacity_ || !phi_value_end.allFinite() || !acc.phi_phi.allFinite() ||
+      !acc.phi_ue.allFinite() || !acc.phi_alpha1.allFinite() || !acc.ee.allFinite() ||
+      !acc.alpha1_alpha1.allFinite() || !acc.phi_value_start.allFinite()) {
+    return false;
+  }
+  phi_v_diff_.push_back(phi_value_end - acc.phi_value_start);
+  integrals_.push_back(acc);
+  return true;
+}
+
+void PolicyIterationData::clear() {
+  phi_v_diff_.clear();
+  integrals_.clear();
+}
+
+std::string validate(const PolicyIterationOptions& o) {
+  if (!o.q.allFinite() || !o.r.allFinite())
+    return "Q and R must be finite";
+  if (!o.q.isApprox(o.q.transpose(), 1e-12))
+    return "Q must be symmetric";
+  if (!o.r.isApprox(o.r.transpose(), 1e-12))
+    return "R must be symmetric";
+  Eigen::SelfAdjointEigenSolver<Matrix6d> eq(o.q);
+  if (!(eq.eigenvalues().minCoeff() > 0.0))
+    return "Q must be positive definite";
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> er(o.r);
+  if (!(er.eigenvalues().minCoeff() > 0.0))
+    return "R must be positive definite";
+  if (!std::isfinite(o.tolerance) || !(o.tolerance > 0.0))
+    return "tolerance must be > 0";
+  if (o.max_iterations < 1 || o.max_iterations > 1000)
+    return "max_iterations must be in 1..1000";
+  return "";
+}
+
+PolicyIterationResult learn_policy(const PolicyIterationData& data,
+                                   const PolicyIterationOptions& options) {
+  PolicyIterationResult result;
+  const std::string bad = validate(options);
+  if (!bad.empty()) {
+    result.message = bad;
+    return result;
+  }
+  const int rows = data.intervals();
+  const int nv = kFeatureValue;
+  const int na = kFeatureAlpha;
+  const int cols = nv + 2 * na;
+  if (rows < cols) {
+    result.message = "phase two needs at least " + std::to_string(cols) +
+                     " intervals (the unknowns of (71)), got " + std::to_string(rows);
+    return result;
+  }
+  const Eigen::Matrix2d& r = options.r;
+  Eigen::MatrixXd theta(rows, cols);
+  Eigen::VectorXd gamma(rows);
+  Eigen::VectorXd scale(cols);
+  PolicyWeights mu = PolicyWeights::Zero();
+  bool first = true;  // iteration 1 evaluates the recorded initial policy α_1
+
+  for (int it = 0; it < options.max_iterations; ++it) {
+    // (72): Θ_i and Γ_i.
+    for (int p = 0; p < rows; ++p) {
+      const auto iv = data.interval(p);
+      const PolicyIntervalAccumulator& in = iv.integrals;
+      AlphaInput int_nu;  // ∫ Φ_α ν̂_iᵀ dt with ν̂_i = u_e − α̂_i
+      double alpha_cost;  // ∫ α̂_iᵀ R α̂_i dt
+      if (first) {
+        int_nu = in.phi_ue - in.phi_alpha1;
+        alpha_cost = (r * in.alpha1_alpha1).trace();
+      } else {
+        const AlphaInput g_mu = in.phi_phi * mu;
+        int_nu = in.phi_ue - g_mu;
+        alpha_cost = (r * (mu.transpose() * g_mu)).trace();
+      }
+      theta.block(p, 0, 1, nv) = iv.phi_v_diff.transpose();
+      // 2∫(ν̂ᵀR) ⊗ Φ_αᵀ dt: block j is 2 Σ_l R_lj ∫ ν̂_l Φ_αᵀ dt.
+      const AlphaInput weighted = 2.0 * int_nu * r;
+      theta.block(p, nv, 1, na) = weighted.col(0).transpose();
+      theta.block(p, nv + na, 1, na) = weighted.col(1).transpose();
+      gamma(p) = -(options.q * in.ee).trace() - alpha_cost;
+    }
+    for (int j = 0; j < cols; ++j) {
+      const double n = theta.col(j).norm();
+      scale(j) = n > 0.0 ? 1.0 / n : 1.0;
+    }
+    const Eigen::MatrixXd ts = theta * scale.asDiagonal();
+    Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(ts);
+    qr.setThreshold(1e-13);
+    if (first) {
+      result.rank = static_cast<int>(qr.rank());
+      const Eigen::VectorXd sv = ts.jacobiSvd().singularValues();
+      result.condition = sv(sv.size() - 1) > 0.0 ? sv(0) / sv(sv.size() - 1)
+                                                 : std::numeric_limits<double>::infinity();
+    }
+    if (qr.rank() < cols) {
+      result.message = "Assumption 2 fails: Θ has rank " + std::to_string(qr.rank()) + " < " +
+                       std::to_string(cols) + " (more or richer exploration needed)";
+      result.iterations = it;
+      return result;
+    }
+    const Eigen::VectorXd x = scale.asDiagonal() * qr.solve(gamma);  // (74)
+    if (!x.allFinite()) {
+      result.message = "policy iteration produced non-finite weights";
+      result.iterations = it;
+      return result;
+    }
+    PolicyWeights next;
+    next.col(0) = x.segment(nv, na);
+    next.col(1) = x.segment(nv + na, na);
+    result.rho = x.head(nv);
+    result.iterations = it + 1;
+    result.mu_norms.push_back(next.norm());
+    result.rho_norms.push_back(result.rho.norm());
+    const double change = first ? std::numeric_limits<double>::infinity() : (next - mu).norm();
+    result.mu_changes.push_back(change);
+    mu = next;
+    first = false;
+    if (change < options.tolerance) {
+      result.converged = true;
+      break;
+    }
+  }
+  result.mu = mu;
+  result.ok = true;
+  if (!result.converged) {
+    result.message = "max_iterations reached before ‖μ_{i+1} − μ_i‖ < tolerance";
+  }
+  return result;
+}
+
+}  // namespace adpilot::follow

@@ -1,0 +1,574 @@
+// Closed-loop car-following simulator: Algorithm 6 data collection, platoon runs, friction
+// changes with re-learning (report §2.5).
+#include "adpilot/follow/simulation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "adpilot/math/random.hpp"
+
+namespace adpilot::follow {
+
+namespace {
+
+model::SingleTrackState to_st(const VehicleState& s, double steering_rad) {
+  model::SingleTrackState x;
+  x << s.x_m, s.y_m, steering_rad, s.speed_mps, s.yaw_rad, s.yaw_rate_radps, s.slip_rad;
+  return x;
+}
+
+bool finite(const VehicleState& s) {
+  return std::isfinite(s.x_m) && std::isfinite(s.y_m) && std::isfinite(s.yaw_rad) &&
+         std::isfinite(s.speed_mps) && std::isfinite(s.yaw_rate_radps) && std::isfinite(s.slip_rad);
+}
+
+// The follower one lane to the left of its equilibrium point behind `leader` (e = 0).
+VehicleState place_behind(const LeaderState& leader, const FollowerController& c,
+                          double lane_offset_m) {
+  double steer = 0.0, slip = 0.0;
+  if (!c.feedforward_model().feedforward(leader.speed_mps, leader.yaw_rate_radps, &steer, &slip)) {
+    slip = 0.0;
+  }
+  VehicleState f = follower_from_errors(leader, ErrorState::Zero(), slip, c.spacing());
+  const double course = f.yaw_rad + f.slip_rad;
+  f.x_m -= lane_offset_m * std::sin(course);
+  f.y_m += lane_offset_m * std::cos(course);
+  return f;
+}
+
+class MetricsAccumulator {
+ public:
+  MetricsAccumulator(const Matrix6d& q, const Eigen::Matrix2d& r) : q_(q), r_(r) {}
+  void add(double dt, const ErrorState& e, const FollowInput& u_e) {
+    const double z2 = e(0) * e(0) + e(1) * e(1);
+    m_.cost += dt * (e.dot(q_ * e) + u_e.dot(r_ * u_e));
+    m_.z_norm_report += dt * std::sqrt(z2);
+    l2_ += dt * z2;
+    m_.z_norm_l2 = std::sqrt(l2_);
+    m_.input_energy += dt * u_e.squaredNorm();
+    m_.max_abs_z = std::max(m_.max_abs_z, std::sqrt(z2));
+    m_.max_abs_error = m_.max_abs_error.cwiseMax(e.cwiseAbs());
+    m_.final_error = e;
+  }
+  const FollowerMetrics& metrics() const { return m_; }
+
+ private:
+  Matrix6d q_;
+  Eigen::Matrix2d r_;
+  FollowerMetrics m_;
+  double l2_ = 0.0;
+};
+
+void push_row(Trace* trace, std::vector<double> row) {
+  if (trace) {
+    trace->rows.push_back(std::move(row));
+  }
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+FollowerPlant::FollowerPlant(const PlantOptions& options, const VehicleState& initial)
+    : options_(options), params_(options.params) {
+  if (*model::validate(options.params) != '\0') {
+    throw std::invalid_argument(std::string("plant parameters: ") +
+                                model::validate(options.params));
+  }
+  if (!finite(initial)) {
+    throw std::invalid_argument("initial follower state must be finite");
+  }
+  if (!options.input_limits) {
+    // Open the package's acceleration constraint (speed limits and a_max) wide.
+    params_.accel_max_mps2 = 1e9;
+    params_.switching_speed_mps = 1e9;
+    params_.speed_min_mps = -1e9;
+    params_.speed_max_mps = 1e9;
+  }
+  if (!options.load_transfer) {
+    params_.cg_height_m = 0.0;
+  }
+  set_friction_scale(options.friction_scale);
+  x_ = to_st(initial, 0.0);
+}
+
+void FollowerPlant::set_friction_scale(double scale) {
+  if (!std::isfinite(scale) || !(scale > 0.0)) {
+    throw std::invalid_argument("friction scale must be finite and > 0");
+  }
+  params_.friction = options_.params.friction * scale;
+}
+
+FollowInput FollowerPlant::applied(const FollowInput& u) const {
+  FollowInput a = u;
+  if (options_.input_limits) {
+    a(0) = model::constrain_acceleration(params_, x_(3), a(0));
+    a(1) = std::clamp(a(1), params_.steering_min_rad, params_.steering_max_rad);
+  }
+  return a;
+}
+
+void FollowerPlant::step(const FollowInput& u_in, double dt_s) {
+  const FollowInput u = applied(u_in);
+  x_(2) = u(1);  // the steering angle is the input (x3 := δ, ẋ3 unused)
+  const model::SingleTrackInput st_u(0.0, u(0));
+  const auto c = model::reduced_coefficients(params_);
+  const double v = std::max(std::abs(x_(3)), params_.low_speed_threshold_mps);
+  const double stiffness = (std::abs(c.lambda1) + std::abs(c.theta2)) / v;
+  const int n = std::max(1, static_cast<int>(std::ceil(dt_s * stiffness / 1.5)));
+  const double h = dt_s / n;
+  for (int i = 0; i < n; ++i) {
+    const auto k1 = model::single_track_derivative(params_, x_, st_u);
+    const auto k2 = model::single_track_derivative(params_, x_ + 0.5 * h * k1, st_u);
+    const auto k3 = model::single_track_derivative(params_, x_ + 0.5 * h * k2, st_u);
+    const auto k4 = model::single_track_derivative(params_, x_ + h * k3, st_u);
+    x_ += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+    x_(2) = u(1);
+  }
+}
+
+VehicleState FollowerPlant::state() const {
+  VehicleState s;
+  s.x_m = x_(0);
+  s.y_m = x_(1);
+  s.speed_mps = x_(3);
+  s.yaw_rad = x_(4);
+  s.yaw_rate_radps = x_(5);
+  s.slip_rad = x_(6);
+  return s;
+}
+
+// ---------------------------------------------------------------------------------------------
+double SpeedProfile::speed(double t) const {
+  return mean_mps + amplitude_mps * std::sin(angular_frequency_radps * t);
+}
+double SpeedProfile::accel(double t) const {
+  return amplitude_mps * angular_frequency_radps * std::cos(angular_frequency_radps * t);
+}
+double SpeedProfile::distance(double t) const {
+  if (angular_frequency_radps == 0.0) {
+    return mean_mps * t;
+  }
+  return mean_mps * t +
+         amplitude_mps / angular_frequency_radps * (1.0 - std::cos(angular_frequency_radps * t));
+}
+
+LeaderTrack::LeaderTrack(Path path, SpeedProfile speed, double start_s_m)
+    : path_(std::move(path)), speed_(speed), start_s_m_(start_s_m) {
+  if (!std::isfinite(speed.mean_mps) || !std::isfinite(speed.amplitude_mps) ||
+      !std::isfinite(speed.angular_frequency_radps) || !std::isfinite(start_s_m)) {
+    throw std::invalid_argument("leader speed profile must be finite");
+  }
+}
+
+LeaderState LeaderTrack::at(double t) const {
+  const PathPose p = path_.pose_at(start_s_m_ + speed_.distance(t));
+  LeaderState l;
+  l.x_m = p.x_m;
+  l.y_m = p.y_m;
+  l.yaw_rad = p.heading_rad;
+  l.speed_mps = speed_.speed(t);
+  l.yaw_rate_radps = l.speed_mps * p.curvature_1pm;
+  l.slip_rad = 0.0;
+  l.accel_mps2 = speed_.accel(t);
+  l.curvature_1pm = p.curvature_1pm;
+  return l;
+}
+
+// ---------------------------------------------------------------------------------------------
+SumOfSines::SumOfSines(const Eigen::Vector2d& amplitude, int terms, double max_frequency_radps,
+                       std::uint64_t seed)
+    : amplitude_(amplitude) {
+  if (terms < 1 || !std::isfinite(max_frequency_radps) || !(max_frequency_radps > 0.0) ||
+      !amplitude.allFinite()) {
+    throw std::invalid_argument("exploration needs terms >= 1, finite amplitudes, w_max > 0");
+  }
+  math::Random rng(seed);
+  for (auto& w : w_) {
+    w.resize(static_cast<std::size_t>(terms));
+    for (double& wl : w) {
+      wl = rng.uniform(-max_frequency_radps, max_frequency_radps);
+    }
+  }
+}
+
+FollowInput SumOfSines::operator()(double t) const {
+  FollowInput u;
+  for (int j = 0; j < 2; ++j) {
+    double s = 0.0;
+    for (double w : w_[j]) {
+      s += std::sin(w * t);
+    }
+    u(j) = amplitude_(j) * s;
+  }
+  return u;
+}
+
+// ---------------------------------------------------------------------------------------------
+std::string validate(const TrainingOptions& o) {
+  auto pos = [](double v) { return std::isfinite(v) && v > 0.0; };
+  if (!pos(o.radius_m))
+    return "training radius must be > 0";
+  if (!pos(o.leader_speed_mps))
+    return "training leader speed must be > 0";
+  if (!std::isfinite(o.lane_offset_m))
+    return "lane offset must be finite";
+  if (!pos(o.interval_s) || !pos(o.step_s))
+    return "interval and step must be > 0";
+  const double ratio = o.interval_s / o.step_s;
+  if (std::abs(ratio - std::round(ratio)) > 1e-9 || ratio < 1.0)
+    return "interval must be a whole number of steps";
+  if (!pos(o.phase_one_s) || !pos(o.phase_two_s))
+    return "phase durations must be > 0";
+  if (!o.phase_one_amplitude.allFinite() || !o.phase_two_amplitude.allFinite())
+    return "exploration amplitudes must be finite";
+  if (o.sine_terms < 1 || o.sine_terms > 100000)
+    return "sine terms must be in 1..100000";
+  if (!pos(o.max_frequency_radps))
+    return "maximum exploration frequency must be > 0";
+  if (!pos(o.initial_gain_per_s))
+    return "initial controller gain must be > 0";
+  if (!pos(o.spacing.standstill_m) || !pos(o.spacing.headway_s))
+    return "spacing policy needs d_s > 0 and t_s > 0";
+  return "";
+}
+
+namespace {
+
+// Phase one and phase two on (leader, plant) from *t. `behaviour` null: phase one with the
+// exploration alone and phase two with the new û_d + α_1 (Algorithm 6 from scratch).
+TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, FollowerPlant& plant,
+                     double* t, const FollowerController* behaviour, Trace* trace) {
+  TrainingData data;
+  const std::string bad = validate(o);
+  if (!bad.empty()) {
+    data.message = bad;
+    return data;
+  }
+  const int steps_per_interval = static_cast<int>(std::lround(o.interval_s / o.step_s));
+  const double dt = o.step_s;
+  const SumOfSines explore1(o.phase_one_amplitude, o.sine_terms, o.max_frequency_radps, o.seed);
+  const SumOfSines explore2(o.phase_two_amplitude, o.sine_terms, o.max_frequency_radps,
+                            o.seed ^ 0x5DEECE66DULL);
+  if (trace && trace->columns.empty()) {
+    trace->columns = {"t", "phase", "xL", "yL", "xF", "yF", "vF", "u1", "u2"};
+  }
+  auto record = [&](int step, int phase, const LeaderState& l, const VehicleState& f,
+                    const FollowInput& u) {
+    if (trace && step % trace->every_steps == 0) {
+      push_row(trace, {*t, double(phase), l.x_m, l.y_m, f.x_m, f.y_m, f.speed_mps, u(0), u(1)});
+    }
+  };
+
+  // Phase one: (52)–(58) on intervals of steps_per_interval steps.
+  const int k1 = static_cast<int>(std::lround(o.phase_one_s / o.interval_s));
+  FeedforwardLearner ff(k1);
+  int step = 0;
+  for (int k = 0; k < k1; ++k) {
+    VehicleState s0 = plant.state();
+    const Eigen::Vector2d start(s0.yaw_rate_radps, s0.slip_rad);
+    FeedforwardRow integral = FeedforwardRow::Zero();
+    for (int j = 0; j < steps_per_interval; ++j, ++step) {
+      const LeaderState l = leader.at(*t);
+      FollowInput u = explore1(*t);
+      if (behaviour) {
+        const ControlOutput c = behaviour->compute(l, s0);
+        if (!c.ok) {
+          data.message = "behaviour controller failed during phase one";
+          return data;
+        }
+        u += c.u;
+      }
+      u = plant.applied(u);
+      record(step, 1, l, s0, u);
+      plant.step(u, dt);
+      *t += dt;
+      const VehicleState s1 = plant.state();
+      if (!finite(s1)) {
+        data.message = "follower state became non-finite during phase one";
+        return data;
+      }
+      // δ is held over the step, the states vary: trapezoid with the held δ at both ends.
+      integral += 0.5 * dt *
+                  (feedforward_regressor(s0.speed_mps, s0.yaw_rate_radps, s0.slip_rad, u(1)) +
+                   feedforward_regressor(s1.speed_mps, s1.yaw_rate_radps, s1.slip_rad, u(1)));
+      s0 = s1;
+    }
+    ff.add_interval(Eigen::Vector2d(s0.yaw_rate_radps, s0.slip_rad) - start, integral);
+  }
+  data.feedforward = ff.solve(o.phase_one_svd_threshold);
+  if (!data.feedforward.ok) {
+    data.message = data.feedforward.message;
+    return data;
+  }
+  data.initial = FeedbackLinearisation{data.feedforward.model, o.initial_gain_per_s};
+  const FollowerController initial(data.feedforward.model, o.spacing, data.initial);
+
+  // Phase two: the integrals of (72) for every interval.
+  const int p_count = static_cast<int>(std::lround(o.phase_two_s / o.interval_s));
+  data.policy_data = PolicyIterationData(p_count);
+  PolicyIntervalAccumulator acc;
+  LeaderState l0 = leader.at(*t);
+  VehicleState s0 = plant.state();
+  ControlOutput c0 = initial.compute(l0, s0);
+  for (int p = 0; p < p_count; ++p) {
+    if (!c0.ok) {
+      data.message = "initial controller failed during phase two";
+      return data;
+    }
+    acc.begin(phi_value(c0.e, l0.speed_mps));
+    for (int j = 0; j < steps_per_interval; ++j, ++step) {
+      FollowInput u = explore2(*t);
+      if (behaviour) {
+        const ControlOutput b = behaviour->compute(l0, s0);
+        if (!b.ok) {
+          data.message = "behaviour controller failed during phase two";
+          return data;
+        }
+        u += b.u;
+      } else {
+        u += c0.u;  // û_d + α_1 + ψ (Alg. 6 line 12)
+      }
+      u = plant.applied(u);
+      record(step, 2, l0, s0, u);
+      plant.step(u, dt);
+      *t += dt;
+      const LeaderState l1 = leader.at(*t);
+      const VehicleState s1 = plant.state();
+      const ControlOutput c1 = initial.compute(l1, s1);
+      if (!finite(s1) || !c1.ok) {
+        data.message = "follower state became non-finite during phase two";
+        return data;
+      }
+      acc.add_substep(dt, phi_alpha(c0.e, l0.speed_mps), phi_alpha(c1.e, l1.speed_mps), c0.e, c1.e,
+                      u - c0.u_d, c0.u_e, c1.u_e);
+      l0 = l1;
+      s0 = s1;
+      c0 = c1;
+    }
+    data.policy_data.add_interval(acc, phi_value(c0.e, l0.speed_mps));
+  }
+  data.end_time_s = *t;
+  data.ok = true;
+  return data;
+}
+
+}  // namespace
+
+TrainingData collect_training_data(const TrainingOptions& o, Trace* trace) {
+  const std::string bad = validate(o);
+  if (!bad.empty()) {
+    TrainingData d;
+    d.message = bad;
+    return d;
+  }
+  const LeaderTrack leader(circle_path(50.0, 50.0, o.radius_m), SpeedProfile{o.leader_speed_mps});
+  const LeaderState l0 = leader.at(0.0);
+  // Start on the equilibrium point of the model-free geometry (β_d = 0), one lane inside.
+  VehicleState f = follower_from_errors(l0, ErrorState::Zero(), 0.0, o.spacing);
+  const double course = f.yaw_rad + f.slip_rad;
+  f.x_m -= o.lane_offset_m * std::sin(course);
+  f.y_m += o.lane_offset_m * std::cos(course);
+  f.yaw_rate_radps = l0.yaw_rate_radps;
+  FollowerPlant plant(o.plant, f);
+  double t = 0.0;
+  return collect(o, leader, plant, &t, nullptr, trace);
+}
+
+TrainingData collect_on_the_fly(const TrainingOptions& o, const LeaderTrack& leader,
+                                FollowerPlant& plant, double* t_s,
+                                const FollowerController& behaviour, Trace* trace) {
+  return collect(o, leader, plant, t_s, &behaviour, trace);
+}
+
+// ---------------------------------------------------------------------------------------------
+RunResult run_platoon(const LeaderTrack& leader, const FollowerController& controller,
+                      const RunOptions& o, Trace* trace) {
+  RunResult result;
+  if (o.followers < 1 || o.followers > 64) {
+    result.message = "followers must be in 1..64";
+    return result;
+  }
+  if (!std::isfinite(o.duration_s) || !(o.duration_s > 0.0) || !std::isfinite(o.step_s) ||
+      !(o.step_s > 0.0)) {
+    result.message = "duration and step must be finite and > 0";
+    return result;
+  }
+  const int n = o.followers;
+  std::vector<FollowerPlant> plants;
+  std::vector<MetricsAccumulator> metrics(static_cast<std::size_t>(n),
+                                          MetricsAccumulator(o.q, o.r));
+  std::vector<FollowInput> last_u(static_cast<std::size_t>(n), FollowInput::Zero());
+  LeaderState pred = leader.at(0.0);
+  for (int i = 0; i < n; ++i) {
+    const VehicleState f = place_behind(pred, controller, i == 0 ? o.lane_offset_m : 0.0);
+    plants.emplace_back(o.plant, f);
+    LeaderState next;
+    static_cast<VehicleState&>(next) = f;
+    next.curvature_1pm = pred.curvature_1pm;
+    pred = next;
+  }
+  if (trace) {
+    trace->columns = {"t", "xL", "yL"};
+    for (int i = 1; i <= n; ++i) {
+      for (const char* c : {"x", "y", "z1", "z2", "e3", "e4", "e5", "e6", "ue1", "ue2"}) {
+        trace->columns.push_back(std::string(c) + std::to_string(i));
+      }
+    }
+  }
+  const int steps = static_cast<int>(std::lround(o.duration_s / o.step_s));
+  std::size_t next_change = 0;
+  std::vector<ControlOutput> outs(static_cast<std::size_t>(n));
+  for (int k = 0; k < steps; ++k) {
+    const double t = k * o.step_s;
+    while (next_change < o.friction_schedule.size() &&
+           o.friction_schedule[next_change].first <= t) {
+      for (auto& p : plants)
+        p.set_friction_scale(o.friction_schedule[next_change].second);
+      ++next_change;
+    }
+    const LeaderState lead = leader.at(t);
+    LeaderState l = lead;
+    for (int i = 0; i < n; ++i) {
+      const VehicleState s = plants[i].state();
+      outs[i] = controller.compute(l, s);
+      if (!outs[i].ok) {
+        result.message = "controller failed (non-finite state or singular ĝ) for follower " +
+                         std::to_string(i + 1) + " at t = " + std::to_string(t) + " s";
+        return result;
+      }
+      metrics[i].add(o.step_s, outs[i].e, outs[i].u_e);
+      // The next car hears this one (V2V): its state, last acceleration and the curvature.
+      LeaderState next;
+      static_cast<VehicleState&>(next) = s;
+      next.accel_mps2 = last_u[i](0);
+      next.curvature_1pm = l.curvature_1pm;
+      l = next;
+    }
+    if (trace && k % trace->every_steps == 0) {
+      std::vector<double> row = {t, lead.x_m, lead.y_m};
+      for (int i = 0; i < n; ++i) {
+        const VehicleState s = plants[i].state();
+        row.push_back(s.x_m);
+        row.push_back(s.y_m);
+        for (int j = 0; j < 6; ++j)
+          row.push_back(outs[i].e(j));
+        row.push_back(outs[i].u_e(0));
+        row.push_back(outs[i].u_e(1));
+      }
+      push_row(trace, std::move(row));
+    }
+    for (int i = 0; i < n; ++i) {
+      last_u[i] = plants[i].applied(outs[i].u);
+      plants[i].step(outs[i].u, o.step_s);
+      if (!finite(plants[i].state())) {
+        result.message =
+            "follower " + std::to_string(i + 1) + " diverged at t = " + std::to_string(t) + " s";
+        return result;
+      }
+    }
+  }
+  for (const auto& m : metrics)
+    result.followers.push_back(m.metrics());
+  result.ok = true;
+  return result;
+}
+
+// ---------------------------------------------------------------------------------------------
+FrictionResult run_friction(const LeaderTrack& leader, const FollowerController& initial,
+                            const TrainingOptions& training, const PolicyIterationOptions& pi,
+                            const RunOptions& o, Trace* trace) {
+  FrictionResult result;
+  if (o.friction_schedule.empty()) {
+    result.message = "friction schedule is empty";
+    return result;
+  }
+  const double learn_span = training.phase_one_s + training.phase_two_s;
+  // Two cars on the same road: `adaptive` re-learns, `fixed` keeps the initial controller.
+  const LeaderState l0 = leader.at(0.0);
+  FollowerPlant adaptive(o.plant, place_behind(l0, initial, 0.0));
+  FollowerPlant fixed(o.plant, place_behind(l0, initial, 0.0));
+  FollowerController current = initial;
+  if (trace) {
+    trace->columns = {"t", "mu_scale", "z1", "z2", "e3", "e4", "e5", "e6", "fixed_z1", "fixed_z2"};
+  }
+  for (std::size_t seg = 0; seg < o.friction_schedule.size(); ++seg) {
+    FrictionSegment s;
+    s.start_s = o.friction_schedule[seg].first;
+    s.end_s =
+        seg + 1 < o.friction_schedule.size() ? o.friction_schedule[seg + 1].first : o.duration_s;
+    s.friction_scale = o.friction_schedule[seg].second;
+    adaptive.set_friction_scale(s.friction_scale);
+    fixed.set_friction_scale(s.friction_scale);
+    double t = s.start_s;
+    MetricsAccumulator after(o.q, o.r), same(o.q, o.r);
+    bool updated = false;
+    // The fixed car drives the collection window too, without exploration.
+    auto drive_fixed = [&](double from, double to, MetricsAccumulator* m) {
+      for (double tt = from; tt < to - 0.5 * o.step_s; tt += o.step_s) {
+        const ControlOutput c = initial.compute(leader.at(tt), fixed.state());
+        if (!c.ok)
+          return false;
+        if (m)
+          m->add(o.step_s, c.e, c.u_e);
+        fixed.step(c.u, o.step_s);
+      }
+      return true;
+    };
+    if (s.start_s + learn_span < s.end_s) {
+      TrainingData d = collect_on_the_fly(training, leader, adaptive, &t, current, nullptr);
+      if (!d.ok) {
+        result.message = "re-learning at t = " + std::to_string(s.start_s) + " s: " + d.message;
+        return result;
+      }
+      const PolicyIterationResult r = learn_policy(d.policy_data, pi);
+      if (!r.ok) {
+        result.message = "re-learning at t = " + std::to_string(s.start_s) + " s: " + r.message;
+        return result;
+      }
+      current = FollowerController(d.feedforward.model, initial.spacing(), r.mu);
+      s.relearned_at_s = t;
+      s.iterations = r.iterations;
+      s.converged = r.converged;
+      updated = true;
+      if (!drive_fixed(s.start_s, t, nullptr)) {
+        result.message = "fixed controller failed";
+        return result;
+      }
+    } else if (!drive_fixed(s.start_s, t, nullptr)) {
+      result.message = "fixed controller failed";
+      return result;
+    }
+    int k = 0;
+    for (; t < s.end_s - 0.5 * o.step_s; t += o.step_s, ++k) {
+      const LeaderState l = leader.at(t);
+      const ControlOutput c = current.compute(l, adaptive.state());
+      const ControlOutput cf = initial.compute(l, fixed.state());
+      if (!c.ok || !cf.ok) {
+        result.message = "controller failed at t = " + std::to_string(t) + " s";
+        return result;
+      }
+      if (updated) {
+        after.add(o.step_s, c.e, c.u_e);
+        same.add(o.step_s, cf.e, cf.u_e);
+      }
+      if (trace && k % trace->every_steps == 0) {
+        push_row(trace, {t, s.friction_scale, c.e(0), c.e(1), c.e(2), c.e(3), c.e(4), c.e(5),
+                         cf.e(0), cf.e(1)});
+      }
+      adaptive.step(c.u, o.step_s);
+      fixed.step(cf.u, o.step_s);
+      if (!finite(adaptive.state()) || !finite(fixed.state())) {
+        result.message = "a follower diverged at t = " + std::to_string(t) + " s";
+        return result;
+      }
+    }
+    s.after_update = after.metrics();
+    s.same_window_no_update = same.metrics();
+    result.segments.push_back(s);
+  }
+  result.ok = true;
+  return result;
+}
+
+}  // namespace adpilot::follow
