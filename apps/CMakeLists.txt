@@ -7,3 +7,9 @@ add_executable(adpilot adpilot/main.cpp adpilot/command.cpp adpilot/args.cpp adp
 target_include_directories(adpilot PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(adpilot PRIVATE adpilot::core)
 adpilot_set_warnings(adpilot)
+
+# adpilotd: the daemon (car and --sim).
+add_executable(adpilotd adpilotd/main.cpp adpilot/args.cpp)
+target_include_directories(adpilotd PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(adpilotd PRIVATE adpilot::core)
+adpilot_set_warnings(adpilotd)

@@ -63,7 +63,7 @@ sim:
   measurement_noise_std: 0.0   # added to the states the learner sees (m, m/s, rad, rad/s)
   # Daemon simulator only (config/adpilot.yaml has no sim section).
   physics_step_s: 0.010375     # t_s / 8; t_s / physics_step_s must be an integer
-  speed_time_constant_s: 0.2   # first-order lag of the speed behind the ESC command; [0, 10]
+  speed_time_constant_s: 0.1   # first-order lag of the speed behind the ESC command; [0, 10]
   initial_x1_m: 0.0            # start offset from the start lane's centre; [-width, width]
   initial_heading_rad: 0.0     # [-pi/2, pi/2]
   position_rate_hz: 16.0       # simulated Marvelmind fixes; [0.1, 1000]
@@ -71,7 +71,14 @@ sim:
   position_noise_m: 0.0        # 1 sigma; 0 = exact (still quantised to mm); [0, 1]
   gyro_noise_radps: 0.0        # 1 sigma; [0, 10]
   position_latency_s: 0.0      # age of a fix when its frame is written; [0, 1]
-  learning_state: estimate     # estimate (as on the car) | truth (checks the learning path vs K*)
+  # What the learner is fed: `truth` = the simulated car's true lateral state (checks the whole
+  # learning path through the daemon against K*: recovered to ~1e-13), `estimate` = the Kalman
+  # filter's states from the simulated Marvelmind frames, as on the car. With `estimate` the
+  # learner refuses the data here (final P not positive definite, 3 of 3 attempts, even without
+  # sensor noise): the kinematic filter's x2 = v sin(psi) has no side slip and the 1 mm
+  # quantisation alone is far above what Algorithm 2 tolerates on this car (README, "Learning
+  # on the car"). The daemon then keeps K0 and says why.
+  learning_state: truth        # estimate | truth
   neighbour_rate_hz: 10.0      # neighbour_t publication; [0.1, 1000]
   duration_s: 60.0             # headless run length; the scenario's duration_s overrides it
   scenario: scenarios/learn_and_change.yaml   # relative to this file's directory

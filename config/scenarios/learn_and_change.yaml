@@ -31,4 +31,4 @@ requests:
   - time_s: 2.0
     request: left
     after_learning: true
-duration_s: 30.0
+duration_s: 45.0

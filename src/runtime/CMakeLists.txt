@@ -2,3 +2,4 @@ target_sources(adpilot_core PRIVATE yaml_reader.cpp sim_config.cpp sample_csv.cp
                                    daemon_config.cpp)
 include(${CMAKE_CURRENT_SOURCE_DIR}/daemon_parts.cmake OPTIONAL)
 include(${CMAKE_CURRENT_SOURCE_DIR}/systemd_notify.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/daemon.cmake)

@@ -83,6 +83,8 @@ void Controller::set_applied_steering(double steering_rad) noexcept {
 
 const actuation::ActuatorOutput& Controller::hold_neutral(double dt_s) noexcept {
   out_.actuator = actuator_.hold_neutral(dt_s);
+  settled_speed_mps_ = 0.0;
+  speed_settled_since_us_ = -1;
   out_.command = actuation::DriveCommand{};
   pending_.valid = false;
   return out_.actuator;
@@ -315,7 +317,10 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
 
   const bool holding_lane = man.phase == safety::Phase::kKeepLane ||
                             man.phase == safety::Phase::kFollowLane;
-  const bool steady = std::abs(pose.speed_mps - v_target) <= kSteadySpeedToleranceMps;
+  const bool steady = speed_settled_since_us_ >= 0 &&
+                      in.now_us - speed_settled_since_us_ >=
+                          static_cast<std::int64_t>(kSpeedSettleS * 1e6) &&
+                      std::abs(settled_speed_mps_ - v_target) < 1e-9;
   const bool collecting = learns_[bin] && engaged_ && !out_.manual && faults == 0 &&
                           holding_lane && !man.transitioned() &&
                           previous_manoeuvre.target_lane == target_lane && steady &&
@@ -386,6 +391,10 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   }
   out_.command = cmd;
   out_.actuator = actuator_.update(cmd, in.dt_s);
+  if (out_.actuator.speed_mps != settled_speed_mps_ || out_.actuator.neutral) {
+    settled_speed_mps_ = out_.actuator.speed_mps;
+    speed_settled_since_us_ = out_.actuator.neutral ? -1 : in.now_us;
+  }
   // Until the shell reports the quantised value, the applied steering is the actuator's.
   const double applied =
       actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;

@@ -5,3 +5,5 @@ target_sources(adpilot_core PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/daemon.cpp)
 target_sources(adpilot_core PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/hardware_bridge.cpp)
+target_sources(adpilot_core PRIVATE
+  ${CMAKE_CURRENT_LIST_DIR}/sim_run.cpp)

@@ -664,6 +664,9 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
       reason = "tick limit reached";
       break;
     }
+    if (begin_observer_) {
+      begin_observer_(*this);
+    }
     const std::int64_t now_ns = clock.now_ns();
     const std::int64_t now_us = now_ns / 1000;
     const std::int64_t epoch_us = bridge_.epoch_us(now_ns);

@@ -1043,6 +1043,17 @@ void read_sim(const Reader& r, DaemonConfig& c) {
 
 }  // namespace
 
+void load_scenario(const std::string& path, DaemonConfig& config) {
+  if (!config.sim) {
+    throw ConfigError(config.source_path + ": no `sim:` section, so no scenario can be loaded");
+  }
+  SimConfig sim = *config.sim;
+  sim.neighbours.clear();
+  sim.requests.clear();
+  read_scenario(config, path, sim);
+  config.sim = sim;
+}
+
 DaemonConfig load_daemon_config(const std::string& path) {
   const YamlReader y(path);
   const Reader r(y);

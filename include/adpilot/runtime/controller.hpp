@@ -8,8 +8,11 @@
 //
 // Decisions the report leaves open, taken here:
 // - Learning happens while the car holds a lane (keep or follow, engaged, no fault, not
-//   manual), at a steady speed (|v − v_target| <= 0.05 m/s) in the bin of the target speed; a
-//   sample is the transition between two consecutive such ticks about the same lane centre.
+//   manual), at a steady speed, in the bin of the target speed; a sample is the transition
+//   between two consecutive such ticks about the same lane centre. "Steady" is judged from the
+//   actuator's (slewed) speed target having held its value for kSpeedSettleS, not from the
+//   speed estimate: eqs. (1)–(2) change with V_x, and a noisy estimate would either never look
+//   steady or let acceleration data in.
 //   Exploration η is added only while the car's bin is collecting.
 // - u_k in a sample is the steering actually applied (after the actuator's clamp and slew and
 //   the PCA9685's count quantisation, reported back by the shell through set_applied_steering),
@@ -132,7 +135,7 @@ class Controller {
   static constexpr int kMaxBins = 16;
   static constexpr int kMaxLearningAttempts = 3;
   static constexpr std::int64_t kAutoReengageUs = 1'000'000;
-  static constexpr double kSteadySpeedToleranceMps = 0.05;
+  static constexpr double kSpeedSettleS = 2.0;
 
   using Learner = adp::StateFeedbackLearner<4, 1>;
 
@@ -200,6 +203,8 @@ class Controller {
   std::array<long, kMaxBins> explore_k_{};  // exploration step counter per bin
   Pending pending_;
   double applied_u_rad_ = 0.0;
+  double settled_speed_mps_ = 0.0;  // the actuator's speed target being timed
+  std::int64_t speed_settled_since_us_ = -1;
   bool engaged_ = false;
   bool was_engaged_ = false;
   std::int64_t faults_clear_since_us_ = -1;

@@ -137,6 +137,11 @@ class Daemon {
   void set_tick_observer(std::function<void(const Daemon&)> observer) {
     observer_ = std::move(observer);
   }
+  // Called on the loop thread when a tick's work begins (after the sleep), so a test can bracket
+  // exactly the loop's own work (e.g. count its heap allocations).
+  void set_tick_begin_observer(std::function<void(const Daemon&)> observer) {
+    begin_observer_ = std::move(observer);
+  }
 
  private:
   class Sink;  // Marvelmind samples → estimator
@@ -192,6 +197,7 @@ class Daemon {
   safety::Phase last_phase_ = safety::Phase::kKeepLane;
   bool last_engaged_ = false;
   std::function<void(const Daemon&)> observer_;
+  std::function<void(const Daemon&)> begin_observer_;
   // Logger thread.
   telemetry::SpscRing<DaemonEvent, 256> events_;
   std::function<void(const std::string&)> log_;

@@ -170,6 +170,11 @@ struct DaemonConfig {
 // `neighbours:` and `requests:` are loaded into `sim`; its errors name that file.
 DaemonConfig load_daemon_config(const std::string& path);
 
+// Replaces the simulator's neighbours, requests (and duration, when the file has one) with
+// those of the scenario file at `path` (adpilotd --sim --scenario). Throws ConfigError naming
+// that file, line and key; or when `config` has no `sim:` section.
+void load_scenario(const std::string& path, DaemonConfig& config);
+
 // One human-readable summary of what the configuration will do (for --check-config), including
 // the closed-loop spectral radius of K0 on the nominal model of the configured car at each bin's
 // speed (reported, not enforced: the model is nominal, the learner needs only a stabilising K0).

@@ -1,0 +1,210 @@
+// adpilotd: the real-time controller daemon — on the car (systemd service) or, with --sim,
+// against the simulated car (pty Marvelmind, mock PCA9685, scripted LCM neighbours).
+#include <lcm/lcm-cpp.hpp>
+
+#include <atomic>
+#include <csignal>
+#include <exception>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "adpilot/args.hpp"
+#include "adpilot/runtime/config_error.hpp"
+#include "adpilot/runtime/daemon.hpp"
+#include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/runtime/hardware_bridge.hpp"
+#include "adpilot/runtime/realtime.hpp"
+#include "adpilot/runtime/sim_run.hpp"
+#include "adpilot/runtime/systemd_notify.hpp"
+#include "adpilot/telemetry/telemetry.hpp"
+
+namespace {
+
+using namespace adpilot;
+
+std::atomic<bool> g_stop{false};
+static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler needs a lock-free flag");
+
+extern "C" void on_signal(int) { g_stop.store(true); }
+
+void install_signals() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGTERM, &sa, nullptr);
+  sigaction(SIGINT, &sa, nullptr);
+}
+
+// systemd notifications from the loop: WATCHDOG=1 at a quarter of WatchdogSec (well inside the
+// half that sd_watchdog_enabled(3) asks for), only while the loop is healthy.
+class SystemdAdapter final : public runtime::ServiceNotifier {
+ public:
+  explicit SystemdAdapter(runtime::MonotonicClock& clock) : clock_(clock) {}
+  void ready() noexcept override { sd_.ready(); }
+  void watchdog() noexcept override {
+    const std::uint64_t interval_ns = sd_.watchdog_timeout_us() * 1000 / 4;
+    if (interval_ns == 0) {
+      return;
+    }
+    const std::int64_t now = clock_.now_ns();
+    if (now - last_ns_ >= static_cast<std::int64_t>(interval_ns)) {
+      sd_.watchdog();
+      last_ns_ = now;
+    }
+  }
+  void status(const char* text) noexcept override { sd_.status("%s", text); }
+  void stopping() noexcept override { sd_.stopping(); }
+
+ private:
+  runtime::SystemdNotifier sd_;
+  runtime::MonotonicClock& clock_;
+  std::int64_t last_ns_ = 0;
+};
+
+int run_car(const runtime::DaemonConfig& config) {
+  // Real-time set-up first (before any thread exists, so mlockall covers everything).
+  runtime::PosixRealtimeSyscalls sys;
+  const runtime::RealtimeReport rt = runtime::apply_realtime_setup(config.runtime.realtime, sys);
+  std::cerr << "real-time set-up:\n" << rt.to_string();
+  lcm::LCM lcm(config.telemetry.url);
+  telemetry::Telemetry telemetry(config.telemetry, lcm);
+  std::string error;
+  if (!lcm.good() || !telemetry.start(&error)) {
+    std::cerr << "telemetry unavailable (the car still drives): "
+              << (lcm.good() ? error : "LCM could not start on " + config.telemetry.url) << "\n";
+  }
+  runtime::HardwareBridge bridge(config);
+  SystemdAdapter notifier(bridge.clock());
+  runtime::Daemon daemon(config, bridge, &telemetry, &notifier);
+  install_signals();
+  runtime::DaemonOptions options;
+  options.stop = &g_stop;
+  const runtime::DaemonResult r = daemon.run(options);
+  telemetry.stop();
+  std::cerr << "adpilotd: " << r.reason << " after " << r.ticks << " ticks; outputs neutral\n";
+  return r.exit_code;
+}
+
+int run_sim(const runtime::DaemonConfig& config, const cli::ArgParser& args) {
+  runtime::SimRunOptions options;
+  if (auto v = args.value("--ticks")) {
+    const long n = cli::parse_long("--ticks", *v);
+    if (n < 1) {
+      throw cli::UsageError("--ticks: at least 1");
+    }
+    options.max_ticks = static_cast<std::uint64_t>(n);
+  }
+  if (auto v = args.value("--realtime-factor")) {
+    options.realtime_factor = cli::parse_double("--realtime-factor", *v);
+    if (options.realtime_factor < 0.0) {
+      throw cli::UsageError("--realtime-factor: 0 (as fast as possible) or more");
+    }
+  }
+  if (auto v = args.value("--lcm-url")) {
+    options.lcm_url = *v;
+  }
+  if (auto v = args.value("--csv")) {
+    options.csv_path = *v;
+  }
+  const bool quiet = args.has("--quiet");
+  options.log = [quiet](const std::string& line) {
+    if (!quiet) {
+      std::cerr << line << "\n";
+    }
+  };
+  options.stop = &g_stop;
+  install_signals();
+  std::cout << "adpilotd --sim: running " << config.source_path << std::endl;  // flushed: READY
+  const runtime::SimRunResult r = runtime::run_simulation(config, options);
+  std::cout << runtime::format_summary(r);
+  if (auto v = args.value("--summary")) {
+    std::ofstream f(*v);
+    f << runtime::format_summary(r);
+  }
+  return r.daemon.exit_code;
+}
+
+}  // namespace
+
+int main(int argc, char* argv[]) {
+  cli::ArgParser args(
+      "adpilotd", "[--config FILE] [--check-config FILE] [--sim [FILE]] [options]",
+      "The adpilot controller daemon: Marvelmind position + IMU -> Kalman filter -> gap checker\n"
+      "and lane-change manoeuvre -> u = -K(speed) x learned by data-driven ADP -> PCA9685\n"
+      "servo/ESC pulses, with LCM telemetry. On the car it runs as the systemd service\n"
+      "adpilotd.service; with --sim it runs unchanged against a simulated car.");
+  args.add_option("--config", "FILE", "configuration (default /etc/adpilot/adpilot.yaml)");
+  args.add_option("--check-config", "FILE", "validate FILE, print what it configures, exit 0/1");
+  args.add_flag("--sim", "simulated car: FILE (positional, default config/sim.yaml) needs sim:");
+  args.add_option("--ticks", "N", "--sim: stop after N ticks (default: sim.duration_s)");
+  args.add_option("--realtime-factor", "F", "--sim: simulated s per wall s, 0 = as fast as possible");
+  args.add_option("--lcm-url", "URL", "--sim: LCM provider instead of telemetry.url (e.g. memq://)");
+  args.add_option("--csv", "FILE", "--sim: per-tick trajectory CSV (tools/plot_daemon_sim.py)");
+  args.add_option("--scenario", "FILE", "--sim: scenario file instead of sim.scenario");
+  args.add_option("--learning-state", "WHICH",
+                  "--sim: learn from the estimator (estimate, as on the car) or the simulated truth");
+  args.add_option("--gains", "FILE", "gain file instead of storage.gains_path");
+  args.add_option("--summary", "FILE", "--sim: also write the summary to FILE");
+  args.add_flag("--quiet", "--sim: do not print the decision log while running");
+  try {
+    const std::vector<std::string> list(argv + 1, argv + argc);
+    if (!args.parse(list)) {
+      return 0;
+    }
+    if (auto file = args.value("--check-config")) {
+      const runtime::DaemonConfig config = runtime::load_daemon_config(*file);
+      std::cout << *file << ": OK\n" << runtime::describe(config);
+      return 0;
+    }
+    const bool sim = args.has("--sim");
+    std::string path = sim ? "config/sim.yaml" : "/etc/adpilot/adpilot.yaml";
+    if (auto v = args.value("--config")) {
+      path = *v;
+    }
+    if (!args.positionals().empty()) {
+      if (args.positionals().size() > 1 || args.has("--config")) {
+        throw cli::UsageError("one configuration file only");
+      }
+      path = args.positionals().front();
+    }
+    runtime::DaemonConfig config = runtime::load_daemon_config(path);
+    if (auto v = args.value("--gains")) {
+      config.storage.gains_path = *v;
+    }
+    const bool sim_only = args.has("--scenario") || args.has("--learning-state") ||
+                          args.has("--ticks") || args.has("--realtime-factor") ||
+                          args.has("--lcm-url") || args.has("--csv") || args.has("--summary") ||
+                          args.has("--quiet");
+    if (!sim && sim_only) {
+      throw cli::UsageError("--scenario, --learning-state, --ticks, --realtime-factor, --lcm-url, "
+                            "--csv, --summary and --quiet need --sim");
+    }
+    if (sim && !config.sim) {
+      throw cli::UsageError(path + " has no `sim:` section: it is a car configuration");
+    }
+    if (auto v = args.value("--scenario")) {
+      runtime::load_scenario(*v, config);
+    }
+    if (auto v = args.value("--learning-state")) {
+      if (*v == "truth") {
+        config.sim->learning_state = runtime::SimConfig::LearningState::kTruth;
+      } else if (*v == "estimate") {
+        config.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
+      } else {
+        throw cli::UsageError("--learning-state: estimate or truth, not '" + *v + "'");
+      }
+    }
+    return sim ? run_sim(config, args) : run_car(config);
+  } catch (const cli::UsageError& e) {
+    std::cerr << "adpilotd: error: " << e.what() << "\n(try adpilotd --help)\n";
+    return 2;
+  } catch (const runtime::ConfigError& e) {
+    std::cerr << "adpilotd: configuration error: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "adpilotd: " << e.what() << "\n";
+    return 1;
+  }
+}
