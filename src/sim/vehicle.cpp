@@ -6,6 +6,46 @@
 #include <string>
 
 namespace adpilot::sim {
+namespace {
+
+using Matrix5d = Eigen::Matrix<double, 5, 5>;
+
+// The scaling-and-squaring Taylor series of model::expm on a fixed-size matrix, so a new
+// (speed, step) pair costs no heap allocation inside the simulated clock's sleep: scale to
+// ‖M/2^s‖₁ <= 0.25, 18 terms (truncation < 1e-28 relative), square s times.
+Matrix5d expm5(const Matrix5d& m) {
+  const double norm = m.cwiseAbs().colwise().sum().maxCoeff();
+  int s = 0;
+  if (norm > 0.25) {
+    s = static_cast<int>(std::ceil(std::log2(norm / 0.25)));
+  }
+  const Matrix5d x = m / std::ldexp(1.0, s);
+  Matrix5d term = Matrix5d::Identity();
+  Matrix5d sum = term;
+  for (int k = 1; k <= 18; ++k) {
+    term = (term * x) / static_cast<double>(k);
+    sum += term;
+  }
+  for (int i = 0; i < s; ++i) {
+    sum = (sum * sum).eval();
+  }
+  return sum;
+}
+
+// Exact ZOH discretisation as model::zoh_lateral_model: exp([[Ac, Bc], [0, 0]]·t_s).
+model::LateralModel zoh_fixed(const model::LateralParams& p) {
+  const model::LateralModel c = model::continuous_lateral_model(p);
+  Matrix5d aug = Matrix5d::Zero();
+  aug.topLeftCorner<4, 4>() = c.a;
+  aug.topRightCorner<4, 1>() = c.b;
+  const Matrix5d e = expm5(aug * p.sample_time_s);
+  model::LateralModel d;
+  d.a = e.topLeftCorner<4, 4>();
+  d.b = e.topRightCorner<4, 1>();
+  return d;
+}
+
+}  // namespace
 
 SimVehicle::SimVehicle(const model::LateralParams& car, model::Discretisation plant,
                        double speed_time_constant_s)
@@ -42,7 +82,8 @@ const model::LateralModel& SimVehicle::model_for(double speed_mps, double dt_s) 
   model::LateralParams p = car_;
   p.speed_mps = speed_mps;
   p.sample_time_s = dt_s;
-  slot.model = model::discrete_lateral_model(p, plant_);
+  slot.model =
+      plant_ == model::Discretisation::kEuler ? model::euler_lateral_model(p) : zoh_fixed(p);
   slot.speed_mps = speed_mps;
   slot.dt_s = dt_s;
   slot.used = true;

@@ -16,6 +16,7 @@
 #include "adpilot/drivers/pca9685.hpp"
 #include "adpilot/runtime/sim_bridge.hpp"
 #include "adpilot/telemetry/messages.hpp"
+#include "support/alloc_guard.hpp"
 #include "support/default_car.hpp"
 
 using adpilot::runtime::DaemonConfig;
@@ -515,4 +516,28 @@ TEST_CASE("real-time pacing changes only the wall-clock speed, not the run", "[s
     CHECK(fast[i].y_m == paced[i].y_m);
     CHECK(fast[i].device_time_us == paced[i].device_time_us);
   }
+}
+
+TEST_CASE("a simulated sleep does not allocate (without LCM neighbours)", "[sim][bridge]") {
+  const DaemonConfig cfg = make_config();
+  SimBridge b(cfg);
+  Pca9685 chip(b.i2c(), cfg.pwm.chip);
+  bring_up(b, chip);
+  REQUIRE(chip.set_pulse_us(cfg.devices.throttle_channel, 1500.0).ok());
+  sleep_for(b, 83'000'000);
+  REQUIRE(chip.set_pulse_us(cfg.devices.throttle_channel, 1640.0).ok());
+  REQUIRE(chip.set_pulse_us(cfg.devices.steering_channel, 1540.0).ok());
+  std::size_t allocations = 0;
+  {
+    adpilot::test::AllocationCounter guard;
+    for (int k = 0; k < 50; ++k) {  // speed still changing: a new model every segment
+      sleep_for(b, 83'000'000);
+      std::uint8_t buf[512];
+      while (b.serial().read(buf, sizeof buf, 0).status == adpilot::hal::ReadStatus::kData) {
+      }
+    }
+    allocations = guard.count();
+  }
+  CHECK(allocations == 0);
+  CHECK(b.vehicle().model_computations() > 100);
 }

@@ -99,3 +99,24 @@ TEST_CASE("at standstill the lateral state holds (the model is singular at V = 0
   CHECK(v.state().x_m == 0.0);
   CHECK(v.model_computations() == 0);
 }
+
+TEST_CASE("every (speed, step) pair matches model::zoh_lateral_model", "[sim][vehicle]") {
+  auto car = adpilot::test::default_car();
+  for (double speed : {0.02, 0.3, 1.0, 3.0}) {
+    for (double dt : {1e-4, 0.003, 0.0104, 0.083}) {
+      SimVehicle v(car, Discretisation::kZeroOrderHold, 0.2);
+      v.reset(0.0, 0.1, -0.05, speed);
+      adpilot::sim::VehicleState s = v.state();
+      s.y_rate_mps = 0.03;
+      s.yaw_rate_radps = -0.2;
+      v.set_state(s);
+      const Eigen::Vector4d x0 = v.lateral_state(0.0);
+      v.step(0.15, speed, dt);
+      car.speed_mps = speed;
+      car.sample_time_s = dt;
+      const auto m = adpilot::model::zoh_lateral_model(car);
+      const Eigen::Vector4d expected = m.a * x0 + m.b * 0.15;
+      CHECK((v.lateral_state(0.0) - expected).cwiseAbs().maxCoeff() < 1e-13);
+    }
+  }
+}

@@ -104,8 +104,7 @@ class SimBridge final : public Bridge {
   bool after_tick(std::uint64_t tick) override;
 
   // Advances the world to `deadline_ns` (what clock().sleep_until_ns does). No-op if not later
-  // than now. Allocates only inside LCM's publish and when the car's speed/step pair is new
-  // (model::expm).
+  // than now. No heap allocation except inside LCM's publish (scripted neighbours).
   void advance_to(std::int64_t deadline_ns);
 
   // --- for tests and the run summary ---------------------------------------------------------

@@ -40,7 +40,7 @@ class SimVehicle {
 
   // Advances dt_s > 0 with steering δ (rad, + = left) and the speed command held over the step.
   // Lateral: x ← A(V)·x + B(V)·δ with V the speed at the start of the step (the discrete model
-  // for (V, dt) is cached; a new pair recomputes it, which allocates inside model::expm).
+  // for (V, dt) is cached; a new pair recomputes it with fixed-size matrices). No allocation.
   // Longitudinal: X += V·cos ψ·dt (ψ at the start of the step); V follows the command with the
   // exact first-order-lag step V ← V_cmd + (V − V_cmd)·exp(−dt/τ).
   void step(double steering_rad, double commanded_speed_mps, double dt_s);
