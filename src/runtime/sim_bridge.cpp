@@ -115,8 +115,8 @@ SimBridge::SimBridge(const DaemonConfig& config, lcm::LCM* lcm,
           "sim.physics_step_s must be in (0, control.sample_time_s]");
   require(sim_.position_rate_hz > 0.0 && sim_.position_rate_hz <= 1000.0,
           "sim.position_rate_hz must be in (0, 1000]");
-  require(sim_.imu_rate_hz >= 0.0 && sim_.imu_rate_hz <= 1000.0,
-          "sim.imu_rate_hz must be in [0, 1000] (0 = no IMU frames)");
+  require(sim_.imu_rate_hz >= 0.0 && sim_.imu_rate_hz <= 10000.0,
+          "sim.imu_rate_hz must be in [0, 10000] (0 = no IMU frames)");
   require(sim_.position_latency_s >= 0.0 && sim_.position_latency_s <= 1.0,
           "sim.position_latency_s must be in [0, 1]");
   require(sim_.position_noise_m >= 0.0 && sim_.gyro_noise_radps >= 0.0,

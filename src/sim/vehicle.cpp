@@ -56,8 +56,8 @@ SimVehicle::SimVehicle(const model::LateralParams& car, model::Discretisation pl
   if (const std::string e = model::validate(check); !e.empty()) {
     throw std::invalid_argument("sim vehicle: " + e);
   }
-  if (!(speed_time_constant_s > 0.0) || !std::isfinite(speed_time_constant_s)) {
-    throw std::invalid_argument("sim vehicle: speed_time_constant_s must be > 0");
+  if (!(speed_time_constant_s >= 0.0) || !std::isfinite(speed_time_constant_s)) {
+    throw std::invalid_argument("sim vehicle: speed_time_constant_s must be >= 0");
   }
 }
 
@@ -112,7 +112,8 @@ void SimVehicle::step(double steering_rad, double commanded_speed_mps, double dt
   }
   state_.x_m += v * std::cos(psi0) * dt_s;
   // Exact step of τ·V̇ = V_cmd − V over dt with the command held.
-  const double decay = std::exp(-dt_s / speed_time_constant_s_);
+  const double decay =
+      speed_time_constant_s_ > 0.0 ? std::exp(-dt_s / speed_time_constant_s_) : 0.0;  // 0: no lag
   double v_next = commanded_speed_mps + (v - commanded_speed_mps) * decay;
   if (std::abs(v_next - commanded_speed_mps) < 1e-9) {
     v_next = commanded_speed_mps;  // settle exactly: a constant speed keeps the model cached

@@ -541,3 +541,23 @@ TEST_CASE("a simulated sleep does not allocate (without LCM neighbours)", "[sim]
   CHECK(allocations == 0);
   CHECK(b.vehicle().model_computations() > 100);
 }
+
+TEST_CASE("the shipped simulator configuration and its scenarios build a bridge", "[sim][bridge]") {
+  for (const char* file : {"/config/sim.yaml"}) {
+    const DaemonConfig cfg =
+        adpilot::runtime::load_daemon_config(std::string(ADPILOT_SOURCE_DIR) + file);
+    REQUIRE(cfg.sim.has_value());
+    SimBridge b(cfg);  // ids, lanes, rates and steps accepted
+    sleep_for(b, static_cast<std::int64_t>(cfg.control.sample_time_s * 1e9));
+    CHECK(b.counters().position_frames >= 1);
+    CHECK(b.neighbours().size() == cfg.sim->neighbours.size());
+  }
+}
+
+TEST_CASE("speed_time_constant_s = 0: the speed follows the command at once", "[sim][vehicle]") {
+  adpilot::sim::SimVehicle v(adpilot::test::default_car(),
+                             adpilot::model::Discretisation::kZeroOrderHold, 0.0);
+  v.reset(0.0, 0.0, 0.0, 0.0);
+  v.step(0.0, 0.4, 0.01);
+  CHECK(v.state().speed_mps == 0.4);
+}

@@ -30,7 +30,8 @@ class SimVehicle {
  public:
   // `car` gives the physical parameters (its speed_mps and sample_time_s are ignored: the
   // vehicle's own speed and the step length are used). Throws std::invalid_argument when the
-  // parameters (at a valid speed) or the time constant (> 0) are invalid.
+  // parameters (at a valid speed) or the time constant (>= 0; 0 = the speed jumps to the
+  // command) are invalid.
   SimVehicle(const model::LateralParams& car, model::Discretisation plant,
              double speed_time_constant_s);
 
