@@ -1,4 +1,5 @@
-// Strict numeric CSV reading and the k,x1..xn,u1..um[,episode] sample layout.
+// Strict numeric CSV reading, the k,x1..xn,u1..um[,episode] sample layout and the
+// k,u1..um,y1..yr[,episode] input/output layout.
 #include "adpilot/runtime/sample_csv.hpp"
 
 #include <cerrno>
@@ -160,6 +161,64 @@ StateSamples state_samples_from_csv(const CsvTable& table, const std::string& pa
       continue;
     }
     s.transitions.push_back({pick(prev, 'x', s.n), pick(prev, 'u', s.m), pick(row, 'x', s.n)});
+  }
+  return s;
+}
+
+IoSamples io_samples_from_csv(const CsvTable& table, const std::string& path) {
+  static const char* kLayout = "k,u1..um,y1..yr[,episode]";
+  std::map<std::string, int> column;
+  for (std::size_t c = 0; c < table.header.size(); ++c) {
+    column[table.header[c]] = static_cast<int>(c);
+  }
+  IoSamples s;
+  while (column.count("u" + std::to_string(s.m + 1)) != 0) {
+    ++s.m;
+  }
+  while (column.count("y" + std::to_string(s.r + 1)) != 0) {
+    ++s.r;
+  }
+  if (column.count("k") == 0) {
+    throw CsvError(path + ":1: missing column 'k' (header must be " + kLayout + ")");
+  }
+  if (s.m == 0 || s.r == 0) {
+    throw CsvError(path + ":1: need columns u1..um and y1..yr (header must be " + kLayout + ")");
+  }
+  const bool has_episode = column.count("episode") != 0;
+  for (std::size_t c = 0; c < table.header.size(); ++c) {
+    const std::string& h = table.header[c];
+    bool known = h == "k" || h == "episode";
+    for (int i = 1; i <= s.m; ++i) {
+      known = known || h == "u" + std::to_string(i);
+    }
+    for (int i = 1; i <= s.r; ++i) {
+      known = known || h == "y" + std::to_string(i);
+    }
+    if (!known) {
+      throw CsvError(path + ":1:" + std::to_string(c + 1) + ": unexpected column '" + h +
+                     "' (header must be " + kLayout + ")");
+    }
+  }
+  const int ck = column["k"];
+  const int ce = has_episode ? column["episode"] : -1;
+  auto pick = [&](const std::vector<double>& row, char prefix, int count) {
+    std::vector<double> v(count);
+    for (int i = 0; i < count; ++i) {
+      v[i] = row[column[std::string(1, prefix) + std::to_string(i + 1)]];
+    }
+    return v;
+  };
+  for (std::size_t r = 0; r < table.rows.size(); ++r) {
+    const auto& row = table.rows[r];
+    IoSamples::Row out{pick(row, 'u', s.m), pick(row, 'y', s.r), false};
+    if (r == 0 || (has_episode && row[ce] != table.rows[r - 1][ce])) {
+      ++s.episodes;
+      out.restart = true;
+    } else if (row[ck] != table.rows[r - 1][ck] + 1.0) {
+      ++s.gaps;
+      out.restart = true;
+    }
+    s.rows.push_back(std::move(out));
   }
   return s;
 }
