@@ -27,7 +27,9 @@ using namespace adpilot;
 std::atomic<bool> g_stop{false};
 static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler needs a lock-free flag");
 
-extern "C" void on_signal(int) { g_stop.store(true); }
+extern "C" void on_signal(int) {
+  g_stop.store(true);
+}
 
 void install_signals() {
   struct sigaction sa {};
@@ -139,12 +141,15 @@ int main(int argc, char* argv[]) {
   args.add_option("--check-config", "FILE", "validate FILE, print what it configures, exit 0/1");
   args.add_flag("--sim", "simulated car: FILE (positional, default config/sim.yaml) needs sim:");
   args.add_option("--ticks", "N", "--sim: stop after N ticks (default: sim.duration_s)");
-  args.add_option("--realtime-factor", "F", "--sim: simulated s per wall s, 0 = as fast as possible");
-  args.add_option("--lcm-url", "URL", "--sim: LCM provider instead of telemetry.url (e.g. memq://)");
+  args.add_option("--realtime-factor", "F",
+                  "--sim: simulated s per wall s, 0 = as fast as possible");
+  args.add_option("--lcm-url", "URL",
+                  "--sim: LCM provider instead of telemetry.url (e.g. memq://)");
   args.add_option("--csv", "FILE", "--sim: per-tick trajectory CSV (tools/plot_daemon_sim.py)");
   args.add_option("--scenario", "FILE", "--sim: scenario file instead of sim.scenario");
-  args.add_option("--learning-state", "WHICH",
-                  "--sim: learn from the estimator (estimate, as on the car) or the simulated truth");
+  args.add_option(
+      "--learning-state", "WHICH",
+      "--sim: learn from the estimator (estimate, as on the car) or the simulated truth");
   args.add_option("--gains", "FILE", "gain file instead of storage.gains_path");
   args.add_option("--summary", "FILE", "--sim: also write the summary to FILE");
   args.add_flag("--quiet", "--sim: do not print the decision log while running");
@@ -178,8 +183,9 @@ int main(int argc, char* argv[]) {
                           args.has("--lcm-url") || args.has("--csv") || args.has("--summary") ||
                           args.has("--quiet");
     if (!sim && sim_only) {
-      throw cli::UsageError("--scenario, --learning-state, --ticks, --realtime-factor, --lcm-url, "
-                            "--csv, --summary and --quiet need --sim");
+      throw cli::UsageError(
+          "--scenario, --learning-state, --ticks, --realtime-factor, --lcm-url, "
+          "--csv, --summary and --quiet need --sim");
     }
     if (sim && !config.sim) {
       throw cli::UsageError(path + " has no `sim:` section: it is a car configuration");

@@ -14,8 +14,7 @@ constexpr double kRadToDeg = 180.0 / kPi;
 constexpr double kDegToRad = kPi / 180.0;
 
 bool finite(const Eigen::Vector4d& v) noexcept {
-  return std::isfinite(v(0)) && std::isfinite(v(1)) && std::isfinite(v(2)) &&
-         std::isfinite(v(3));
+  return std::isfinite(v(0)) && std::isfinite(v(1)) && std::isfinite(v(2)) && std::isfinite(v(3));
 }
 
 Eigen::Matrix4d diagonal(const Eigen::Vector4d& d) {
@@ -307,26 +306,24 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
       estimation::lateral_state(pose, out_.lane_centre_y_m, config_.lane.convention);
   out_.x = lat.x;
   out_.lateral_valid = pose_ok && finite(lat.x);
-  const double v_target = man.driving_type == 2 ? config_.control.follow_speed_mps
-                                                : config_.control.cruise_speed_mps;
+  const double v_target =
+      man.driving_type == 2 ? config_.control.follow_speed_mps : config_.control.cruise_speed_mps;
   out_.speed_bin = static_cast<int>(gains_.bin_of(v_target));
   out_.speed_bin_mps = v_target;
   const auto bin = static_cast<std::size_t>(out_.speed_bin);
   out_.k = gain_for_bin(out_.speed_bin, &out_.k_learned);
   out_.u_feedback_rad = -(out_.k * lat.x)(0, 0);
 
-  const bool holding_lane = man.phase == safety::Phase::kKeepLane ||
-                            man.phase == safety::Phase::kFollowLane;
-  const bool steady = speed_settled_since_us_ >= 0 &&
-                      in.now_us - speed_settled_since_us_ >=
-                          static_cast<std::int64_t>(kSpeedSettleS * 1e6) &&
-                      std::abs(settled_speed_mps_ - v_target) < 1e-9;
-  const bool collecting = learns_[bin] && engaged_ && !out_.manual && faults == 0 &&
-                          holding_lane && !man.transitioned() &&
-                          previous_manoeuvre.target_lane == target_lane && steady &&
-                          out_.lateral_valid;
-  out_.exploration_rad =
-      collecting ? exploration_.value(0, explore_k_[bin]++) : 0.0;
+  const bool holding_lane =
+      man.phase == safety::Phase::kKeepLane || man.phase == safety::Phase::kFollowLane;
+  const bool steady =
+      speed_settled_since_us_ >= 0 &&
+      in.now_us - speed_settled_since_us_ >= static_cast<std::int64_t>(kSpeedSettleS * 1e6) &&
+      std::abs(settled_speed_mps_ - v_target) < 1e-9;
+  const bool collecting = learns_[bin] && engaged_ && !out_.manual && faults == 0 && holding_lane &&
+                          !man.transitioned() && previous_manoeuvre.target_lane == target_lane &&
+                          steady && out_.lateral_valid;
+  out_.exploration_rad = collecting ? exploration_.value(0, explore_k_[bin]++) : 0.0;
   double u = out_.u_feedback_rad + out_.exploration_rad;
   if (out_.lateral_valid && !std::isfinite(u)) {
     faults |= fault::kNonFinite;
@@ -338,8 +335,7 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   // --- data storing and learning (Algorithm 2, step 1-4) --------------------------------------
   Eigen::Vector4d x_learn = lat.x;
   if (config_.sim && config_.sim->learning_state == SimConfig::LearningState::kTruth &&
-      in.truth_valid &&
-      config_.lane.convention == estimation::LateralConvention::kModelYLeft) {
+      in.truth_valid && config_.lane.convention == estimation::LateralConvention::kModelYLeft) {
     x_learn = in.truth_x;
     x_learn(0) -= out_.lane_centre_y_m;
   }
@@ -376,8 +372,8 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   actuation::DriveCommand cmd;
   if (out_.manual) {
     cmd.type = actuation::DrivingType::kLaneChanging;
-    cmd.steering_servo_deg = actuation::servo_deg_from_steering_deg(
-        -js->steering * actuation::kSteeringLimitDeg);
+    cmd.steering_servo_deg =
+        actuation::servo_deg_from_steering_deg(-js->steering * actuation::kSteeringLimitDeg);
     cmd.speed_mps = js->throttle * actuation::spec(cmd.type).speed_max_mps;
     pending_.valid = false;
   } else if (!engaged_) {

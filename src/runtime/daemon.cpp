@@ -63,9 +63,9 @@ const char* request_name(int r) {
 }
 
 std::string faults_text(std::uint32_t bits) {
-  static const char* const names[] = {"position stale", "i2c",          "non-finite",
-                                      "invalid gain",   "overrun streak", "serial",
-                                      "command timeout", "telemetry down"};
+  static const char* const names[] = {
+      "position stale", "i2c",    "non-finite",      "invalid gain",
+      "overrun streak", "serial", "command timeout", "telemetry down"};
   std::string s;
   for (int i = 0; i < 8; ++i) {
     if ((bits & (1u << i)) != 0) {
@@ -212,7 +212,9 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
   sink_ = std::make_unique<Sink>(*this);
 }
 
-Daemon::~Daemon() { stop_threads(); }
+Daemon::~Daemon() {
+  stop_threads();
+}
 
 void Daemon::stop_threads() {
   threads_stop_.store(true);
@@ -351,8 +353,7 @@ void Daemon::drain_inbound(std::int64_t now_epoch_us, OperatorInput* op) noexcep
     return;
   }
   telemetry::Inbound& in = telemetry_->inbound();
-  const std::size_t n =
-      in.drain(now_epoch_us, neighbour_batch_.data(), neighbour_batch_.size());
+  const std::size_t n = in.drain(now_epoch_us, neighbour_batch_.data(), neighbour_batch_.size());
   for (std::size_t i = 0; i < n; ++i) {
     merge_neighbours(neighbour_batch_[i]);
   }
@@ -424,7 +425,8 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   s.lane_centre_y_m = o.lane_centre_y_m;
   s.current_lane = static_cast<std::int8_t>(o.current_lane);
   s.target_lane = static_cast<std::int8_t>(o.manoeuvre.target_lane);
-  s.driving_type = static_cast<std::int8_t>(o.actuator.neutral ? 0 : static_cast<int>(o.command.type));
+  s.driving_type =
+      static_cast<std::int8_t>(o.actuator.neutral ? 0 : static_cast<int>(o.command.type));
   s.manoeuvre = manoeuvre_code(o.manoeuvre.phase, o.engaged || o.manual);
 
   adpilot::actuator_command_t& a = actuator_msg_;
@@ -533,7 +535,8 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   h.i2c_retries_total = static_cast<std::int64_t>(bridge_.i2c_retries());
   h.i2c_errors_total = static_cast<std::int64_t>(pca_.counters().failed_writes);
   h.telemetry_dropped_total =
-      telemetry_ != nullptr ? static_cast<std::int64_t>(telemetry_->publisher().dropped_total()) : 0;
+      telemetry_ != nullptr ? static_cast<std::int64_t>(telemetry_->publisher().dropped_total())
+                            : 0;
   h.inbound_rejected_total =
       telemetry_ != nullptr ? static_cast<std::int64_t>(telemetry_->inbound().rejected_total()) : 0;
   h.active_faults = static_cast<std::int32_t>(o.active_faults);
@@ -701,12 +704,11 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     if (write_outputs(o.actuator)) {
       pwm_failure_streak_ = 0;
       const std::uint16_t counts = pca_.counts_for_pulse_us(o.actuator.steering_pulse_us);
-      const double pulse = drivers::pca9685::counts_to_pulse_us(counts, pca_.prescale(),
-                                                                pca_.oscillator_hz());
+      const double pulse =
+          drivers::pca9685::counts_to_pulse_us(counts, pca_.prescale(), pca_.oscillator_hz());
       const double servo =
           actuation::steering_servo_deg_from_pulse(config_.pwm.actuation.steering, pulse);
-      controller_->set_applied_steering(actuation::steering_deg_from_servo_deg(servo) *
-                                        kDegToRad);
+      controller_->set_applied_steering(actuation::steering_deg_from_servo_deg(servo) * kDegToRad);
     } else {
       ++pwm_failure_streak_;
     }
@@ -715,7 +717,8 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
       unsent_[bin].full = true;
       unsent_[bin].bin = bin;
       for (int i = 0; i < 4; ++i) {
-        unsent_[bin].k[static_cast<std::size_t>(i)] = controller_->bin_status(o.learned_bin).k(0, i);
+        unsent_[bin].k[static_cast<std::size_t>(i)] =
+            controller_->bin_status(o.learned_bin).k(0, i);
       }
     }
     for (Mailbox& m : unsent_) {  // hand over without ever blocking the loop
@@ -732,7 +735,8 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     fill_telemetry(epoch_us, tick);
     if (o.active_faults == 0 || (o.active_faults == fault::kPositionStale && o.manual)) {
       notifier_->watchdog();
-    } else if ((o.active_faults & ~fault::kPositionStale) == 0 && !controller_->filter().initialised()) {
+    } else if ((o.active_faults & ~fault::kPositionStale) == 0 &&
+               !controller_->filter().initialised()) {
       notifier_->watchdog();  // waiting for the first fix is not a hang
     }
     if (observer_) {

@@ -83,10 +83,11 @@ SimRunResult run_simulation(const DaemonConfig& config_in, const SimRunOptions& 
   }
   SimRunResult result;
   result.start_lane = config.lane.start_lane;
-  result.learning_source = config.sim->learning_state == SimConfig::LearningState::kTruth
-                               ? "the simulated car's true lateral state (sim.learning_state: truth)"
-                               : "the estimator's lateral state, as on the car "
-                                 "(sim.learning_state: estimate)";
+  result.learning_source =
+      config.sim->learning_state == SimConfig::LearningState::kTruth
+          ? "the simulated car's true lateral state (sim.learning_state: truth)"
+          : "the estimator's lateral state, as on the car "
+            "(sim.learning_state: estimate)";
 
   lcm::LCM lcm(config.telemetry.url);
   if (!lcm.good()) {
@@ -102,9 +103,7 @@ SimRunResult run_simulation(const DaemonConfig& config_in, const SimRunOptions& 
   bridge_options.realtime_factor = options.realtime_factor;
   SimBridge bridge(
       config, &lcm,
-      [&telemetry] {
-        return telemetry.inbound().stats(telemetry::Input::kNeighbours).received;
-      },
+      [&telemetry] { return telemetry.inbound().stats(telemetry::Input::kNeighbours).received; },
       bridge_options);
 
   Daemon daemon(config, bridge, &telemetry, nullptr);
@@ -136,7 +135,8 @@ SimRunResult run_simulation(const DaemonConfig& config_in, const SimRunOptions& 
     bridge.true_lateral_state(o.lane_centre_y_m, &truth);
     if (o.manoeuvre.phase == safety::Phase::kChangeLane) {
       ++result.change_ticks;
-      result.j_change += truth.dot(q * truth) + config.control.r * o.u_request_rad * o.u_request_rad;
+      result.j_change +=
+          truth.dot(q * truth) + config.control.r * o.u_request_rad * o.u_request_rad;
     }
     if (o.manoeuvre.phase == safety::Phase::kAbort) {
       result.aborted = true;
@@ -148,8 +148,8 @@ SimRunResult run_simulation(const DaemonConfig& config_in, const SimRunOptions& 
       const sim::VehicleState& v = bridge.vehicle_state();
       *csv << bridge.sim_time_s() << ',' << d.counters().ticks << ','
            << static_cast<int>(o.manoeuvre.phase) << ',' << (o.engaged ? 1 : 0) << ','
-           << o.manoeuvre.target_lane << ',' << v.x_m << ',' << v.y_m << ',' << v.heading_rad
-           << ',' << v.speed_mps;
+           << o.manoeuvre.target_lane << ',' << v.x_m << ',' << v.y_m << ',' << v.heading_rad << ','
+           << v.speed_mps;
       for (int i = 0; i < 4; ++i) {
         *csv << ',' << o.x(i);
       }
@@ -234,11 +234,11 @@ std::string format_summary(const SimRunResult& r) {
   os << "learning from: " << r.learning_source << "\n";
   os << "gain schedule (learned K beside the simulated car's model-based optimum K*):\n";
   for (const SimBinReport& b : r.bins) {
-    os << "  bin " << b.bin << " at " << b.speed_mps << " m/s: "
-       << (b.learned ? "learned " : "not learned ") << gain_text(b.k) << "\n"
+    os << "  bin " << b.bin << " at " << b.speed_mps
+       << " m/s: " << (b.learned ? "learned " : "not learned ") << gain_text(b.k) << "\n"
        << "      K* " << gain_text(b.k_star) << ", |K - K*|/|K*| = " << b.relative_error
-       << "; J(K0) = " << b.j_k0 << ", J(K) = " << b.j_k << ", J(K*) = " << b.j_star
-       << "  [" << b.outcome << ", " << b.attempts << " attempts]\n";
+       << "; J(K0) = " << b.j_k0 << ", J(K) = " << b.j_k << ", J(K*) = " << b.j_star << "  ["
+       << b.outcome << ", " << b.attempts << " attempts]\n";
   }
   os << "lane change: " << (r.change_completed ? "completed" : "not completed")
      << (r.aborted ? ", aborted at least once" : "") << "; " << r.change_ticks

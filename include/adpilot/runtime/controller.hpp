@@ -105,9 +105,9 @@ struct ControllerOutput {
   std::int64_t now_us = 0;
   estimation::PoseEstimate pose;
   bool lateral_valid = false;
-  Eigen::Vector4d x = Eigen::Vector4d::Zero();  // lateral error state about the target lane
-  double lane_centre_y_m = 0.0;                 // of the target lane
-  int current_lane = -1;                        // lane nearest the car, -1 unknown
+  Eigen::Vector4d x = Eigen::Vector4d::Zero();       // lateral error state about the target lane
+  double lane_centre_y_m = 0.0;                      // of the target lane
+  int current_lane = -1;                             // lane nearest the car, -1 unknown
   safety::Request request = safety::Request::kNone;  // this tick's request (any source)
   safety::ManoeuvreOutput manoeuvre;
   bool engaged = false;
@@ -118,10 +118,10 @@ struct ControllerOutput {
   int speed_bin = 0;
   double speed_bin_mps = 0.0;
   Eigen::Matrix<double, 1, 4> k = Eigen::Matrix<double, 1, 4>::Zero();  // gain in use
-  bool k_learned = false;     // the bin's own learned gain
+  bool k_learned = false;       // the bin's own learned gain
   double u_feedback_rad = 0.0;  // −K·x
   double exploration_rad = 0.0;
-  double u_request_rad = 0.0;   // clamped sum (before actuation)
+  double u_request_rad = 0.0;  // clamped sum (before actuation)
   actuation::DriveCommand command;
   actuation::ActuatorOutput actuator;
   // Learning.
@@ -159,7 +159,9 @@ class Controller {
   const actuation::ActuatorOutput& hold_neutral(double dt_s) noexcept;
 
   const ControllerOutput& output() const noexcept { return out_; }
-  const BinStatus& bin_status(int bin) const noexcept { return bins_[static_cast<std::size_t>(bin)]; }
+  const BinStatus& bin_status(int bin) const noexcept {
+    return bins_[static_cast<std::size_t>(bin)];
+  }
   int bin_count() const noexcept { return bin_count_; }
   const estimation::PoseFilter& filter() const noexcept { return filter_; }
   const safety::Manoeuvre& manoeuvre() const noexcept { return manoeuvre_; }
@@ -199,7 +201,7 @@ class Controller {
   int bin_count_ = 0;
   std::vector<std::unique_ptr<Learner>> learners_;  // one per bin, allocated at setup
   std::array<BinStatus, kMaxBins> bins_{};
-  std::array<bool, kMaxBins> learns_{};  // the bin collects (learning on, not learned at start)
+  std::array<bool, kMaxBins> learns_{};     // the bin collects (learning on, not learned at start)
   std::array<long, kMaxBins> explore_k_{};  // exploration step counter per bin
   Pending pending_;
   double applied_u_rad_ = 0.0;

@@ -79,10 +79,10 @@ struct DaemonEvent {
 std::string to_string(const DaemonEvent& event);
 
 struct DaemonOptions {
-  std::uint64_t max_ticks = 0;                  // 0 = until stopped
-  const std::atomic<bool>* stop = nullptr;      // set by SIGTERM / SIGINT
+  std::uint64_t max_ticks = 0;              // 0 = until stopped
+  const std::atomic<bool>* stop = nullptr;  // set by SIGTERM / SIGINT
   std::int64_t pwm_bring_up_timeout_us = 2'000'000;
-  int neutral_ticks_on_exit = 3;                // ticks of neutral pulses written before exit
+  int neutral_ticks_on_exit = 3;  // ticks of neutral pulses written before exit
   // Receives every formatted event line (logger thread). Default: stderr.
   std::function<void(const std::string&)> log;
 };
@@ -144,7 +144,7 @@ class Daemon {
   }
 
  private:
-  class Sink;  // Marvelmind samples → estimator
+  class Sink;       // Marvelmind samples → estimator
   struct TimeMap {  // device clock → host monotonic µs (minimum-latency offset)
     bool valid = false;
     std::int64_t offset_us = 0;

@@ -18,7 +18,7 @@
 namespace adpilot::runtime {
 
 struct SimRunOptions {
-  std::uint64_t max_ticks = 0;  // 0: until sim.duration_s
+  std::uint64_t max_ticks = 0;   // 0: until sim.duration_s
   double realtime_factor = 0.0;  // 0 = as fast as possible, 1 = wall-clock speed
   std::string lcm_url;           // empty: telemetry.url of the configuration
   const std::atomic<bool>* stop = nullptr;
@@ -34,10 +34,10 @@ struct SimRunOptions {
 // One speed bin of the gain schedule after the run.
 struct SimBinReport {
   int bin = 0;
-  bool learned = false;         // a gain was accepted in this run or loaded
+  bool learned = false;  // a gain was accepted in this run or loaded
   int attempts = 0;
-  std::string outcome;          // the learner's last message
-  double speed_mps = 0.0;       // the simulated car's speed when it learned (or the bin's)
+  std::string outcome;     // the learner's last message
+  double speed_mps = 0.0;  // the simulated car's speed when it learned (or the bin's)
   Eigen::Matrix<double, 1, 4> k = Eigen::Matrix<double, 1, 4>::Zero();       // in use
   Eigen::Matrix<double, 1, 4> k_star = Eigen::Matrix<double, 1, 4>::Zero();  // model-based
   double relative_error = 0.0;  // ‖K − K*‖ / ‖K*‖
@@ -52,8 +52,8 @@ struct SimRunResult {
   std::vector<SimBinReport> bins;
   std::string learning_source;  // what the learner was fed
   int start_lane = 0, final_target_lane = 0, final_lane = -1;
-  bool change_completed = false;  // reached follow (DECISION_DONE)
-  bool aborted = false;           // some tick was in abort
+  bool change_completed = false;   // reached follow (DECISION_DONE)
+  bool aborted = false;            // some tick was in abort
   std::uint64_t change_ticks = 0;  // ticks spent in change lane
   // Σ xᵀQx + uᵀRu over the change-lane ticks (the measured J of eq. (7), true states).
   double j_change = 0.0;

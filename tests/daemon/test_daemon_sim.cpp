@@ -1,0 +1,383 @@
+// Integration tests of the daemon against the simulated car (issue 5 item 9). The unchanged
+// Daemon loop reads real Marvelmind frames from a pty, writes the mock PCA9685 whose pulses steer
+// the simulated car, and receives the scripted neighbours over LCM (memq:// here, so no network
+// is needed). Runs are bounded (scenario duration or a tick count) and deterministic: the
+// simulator waits for delivery before time moves on, and its noise is seeded.
+#include <catch2/catch.hpp>
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <lcm/lcm-cpp.hpp>
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <string>
+
+#include "adpilot/math/lqr.hpp"
+#include "adpilot/model/lateral.hpp"
+#include "adpilot/runtime/sim_run.hpp"
+#include "adpilot/telemetry/telemetry.hpp"
+#include "support/alloc_guard.hpp"
+#include "support/temp_dir.hpp"
+
+namespace {
+
+using namespace adpilot;
+using runtime::DaemonConfig;
+using runtime::SimRunOptions;
+using runtime::SimRunResult;
+
+const std::string kConfigDir = std::string(ADPILOT_SOURCE_DIR) + "/config";
+
+DaemonConfig sim_config(const std::string& gains_path, const std::string& scenario) {
+  DaemonConfig c = runtime::load_daemon_config(kConfigDir + "/sim.yaml");
+  runtime::load_scenario(kConfigDir + "/scenarios/" + scenario, c);
+  c.storage.gains_path = gains_path;
+  c.telemetry.url = "memq://";
+  c.sim->learning_state = runtime::SimConfig::LearningState::kTruth;
+  return c;
+}
+
+bool log_has(const SimRunResult& r, const std::string& text) {
+  for (const std::string& line : r.log) {
+    if (line.find(text) != std::string::npos) {
+      return true;
+    }
+  }
+  return false;
+}
+
+// The neutral pulses as the PCA9685 emits them: the calibrated neutral rounded to whole counts
+// (4.88 µs at 50 Hz), so within one count of the configuration's value.
+void require_neutral(const DaemonConfig& c, double steering_us, double throttle_us) {
+  const double count_us = drivers::pca9685::count_duration_us(
+      drivers::pca9685::prescale_for(c.pwm.chip.frequency_hz, c.pwm.chip.oscillator_hz),
+      c.pwm.chip.oscillator_hz);
+  REQUIRE(std::abs(steering_us - c.pwm.actuation.steering.centre_pulse_us) <= count_us);
+  REQUIRE(std::abs(throttle_us - c.pwm.actuation.esc.neutral_pulse_us) <= count_us);
+}
+
+// K* of the simulated car at `speed_mps` by model-based policy iteration (Algorithm 1), the
+// independent truth for the data-driven learner inside the daemon.
+Eigen::Matrix<double, 1, 4> k_star(const DaemonConfig& c, double speed_mps) {
+  model::LateralParams p = c.vehicle;
+  p.speed_mps = speed_mps;
+  p.sample_time_s = c.control.sample_time_s;
+  const model::LateralModel m = model::zoh_lateral_model(p);
+  Eigen::MatrixXd q = Eigen::MatrixXd::Identity(4, 4);
+  Eigen::MatrixXd r = Eigen::MatrixXd::Identity(1, 1);
+  math::PolicyIterationOptions o;
+  o.epsilon = 1e-13;
+  o.max_iterations = 200;
+  const auto pi = math::policy_iteration(m.a, m.b, q, r, c.control.k0, o);
+  REQUIRE(math::dare_residual(m.a, m.b, q, r, pi.p) < 1e-8);
+  return Eigen::Matrix<double, 1, 4>(pi.k);
+}
+
+}  // namespace
+
+TEST_CASE("the daemon learns K* of the simulated car in 100 steps and then changes lane",
+          "[daemon][sim]") {
+  test::TempDir dir;
+  const DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  REQUIRE(c.control.learning_samples == 100);
+  const SimRunResult r = runtime::run_simulation(c, SimRunOptions{});
+  INFO(runtime::format_summary(r));
+  REQUIRE(r.daemon.exit_code == 0);
+  REQUIRE(r.bins.size() >= 1);
+  const runtime::SimBinReport& b0 = r.bins[0];
+  REQUIRE(b0.learned);
+  REQUIRE(b0.attempts == 1);
+  // The simulated car ran at the speed its quantised throttle pulse gives (0.2903 m/s for a
+  // 0.3 m/s request: one PCA9685 count is 0.035 m/s of this ESC calibration); K* there.
+  REQUIRE(b0.speed_mps == Approx(0.3).margin(0.02));
+  const Eigen::Matrix<double, 1, 4> ks = k_star(c, b0.speed_mps);
+  // Noise-free data from the exact ZOH plant with the applied (quantised) steering: the learner
+  // inside the daemon recovers K* to round-off (measured 5e-14).
+  REQUIRE((b0.k - ks).norm() / ks.norm() < 1e-8);
+  REQUIRE(b0.j_k < b0.j_k0);
+  REQUIRE(log_has(r, "learning in speed bin 0: ok"));
+  REQUIRE(log_has(r, "request change_left: accepted"));
+  REQUIRE(r.change_completed);
+  REQUIRE_FALSE(r.aborted);
+  REQUIRE(r.final_target_lane == 1);
+  REQUIRE(r.final_lane == 1);
+  // After the change the car follows at 0.5 m/s (driving type 2) and learns that bin too.
+  REQUIRE(r.bins.size() >= 2);
+  REQUIRE(r.bins[1].learned);
+  const Eigen::Matrix<double, 1, 4> ks1 = k_star(c, r.bins[1].speed_mps);
+  REQUIRE((r.bins[1].k - ks1).norm() / ks1.norm() < 1e-8);
+  REQUIRE(r.sim.serial_delivery_timeouts == 0);
+  REQUIRE(r.sim.neighbour_delivery_timeouts == 0);
+  require_neutral(c, r.final_steering_pulse_us, r.final_throttle_pulse_us);
+}
+
+TEST_CASE("the lane change aborts when the target-lane follower closes the gap mid-change",
+          "[daemon][sim]") {
+  test::TempDir dir;
+  const DaemonConfig c = sim_config(dir.path() + "/gains.txt", "abort.yaml");
+  const SimRunResult r = runtime::run_simulation(c, SimRunOptions{});
+  INFO(runtime::format_summary(r));
+  REQUIRE(r.daemon.exit_code == 0);
+  REQUIRE(r.bins[0].learned);
+  REQUIRE(log_has(r, "request change_left: accepted"));
+  REQUIRE(r.aborted);
+  REQUIRE(log_has(r, "(abort: ft_gap)"));
+  REQUIRE_FALSE(r.change_completed);
+  REQUIRE(r.final_target_lane == 0);  // back in the original lane
+  REQUIRE(r.final_lane == 0);
+  // The follower speeded up only after the car had left its lane centre (the scenario's
+  // trigger), so the change had started and was running when the gap closed.
+  REQUIRE(r.sim.trigger_time_ns > 0);
+  REQUIRE(r.change_ticks > 0);
+}
+
+namespace {
+
+// A bridge around the simulator whose serial input can be cut (the Marvelmind modem unplugged,
+// or the beacons losing the hedgehog): everything else goes through unchanged.
+class CuttableBridge final : public runtime::Bridge {
+ public:
+  explicit CuttableBridge(runtime::SimBridge& sim) : sim_(sim), stream_(*this) {}
+  runtime::MonotonicClock& clock() override { return sim_.clock(); }
+  std::int64_t epoch_us(std::int64_t ns) const override { return sim_.epoch_us(ns); }
+  hal::ByteStream& serial() override { return stream_; }
+  hal::I2cBus& i2c() override { return sim_.i2c(); }
+  bool true_lateral_state(double y, Eigen::Vector4d* x) const override {
+    return sim_.true_lateral_state(y, x);
+  }
+  bool after_tick(std::uint64_t tick) override { return sim_.after_tick(tick); }
+  bool cut = false;
+
+ private:
+  class Stream final : public hal::ByteStream {
+   public:
+    explicit Stream(CuttableBridge& b) : b_(b) {}
+    hal::ReadResult read(std::uint8_t* data, std::size_t capacity,
+                         int timeout_ms) noexcept override {
+      if (b_.cut) {
+        return {};  // kTimeout: nothing arrives
+      }
+      return b_.sim_.serial().read(data, capacity, timeout_ms);
+    }
+
+   private:
+    CuttableBridge& b_;
+  };
+  runtime::SimBridge& sim_;
+  Stream stream_;
+};
+
+}  // namespace
+
+TEST_CASE("outputs go neutral within the stale limit after position data stops",
+          "[daemon][sim][failsafe]") {
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  const bool exit_on_fault = GENERATE(false, true);
+  c.safety.on_fault =
+      exit_on_fault ? runtime::SafetyConfig::OnFault::kExit : runtime::SafetyConfig::OnFault::kHold;
+  lcm::LCM lcm("memq://");
+  REQUIRE(lcm.good());
+  telemetry::Telemetry telemetry(c.telemetry, lcm);
+  REQUIRE(telemetry.start());
+  runtime::SimBridge sim(c, &lcm, [&telemetry] {
+    return telemetry.inbound().stats(telemetry::Input::kNeighbours).received;
+  });
+  CuttableBridge bridge(sim);
+  runtime::Daemon daemon(c, bridge, &telemetry, nullptr);
+  constexpr std::uint64_t kCutTick = 60;  // engaged and driving at 0.3 m/s by then
+  const auto stale_ticks = static_cast<std::uint64_t>(
+      std::ceil(static_cast<double>(c.safety.position_stale_us) / 1e6 / c.control.sample_time_s));
+  std::uint64_t neutral_tick = 0;
+  bool driving_before_cut = false;
+  daemon.set_tick_observer([&](const runtime::Daemon& d) {
+    const std::uint64_t t = d.counters().ticks;
+    const double throttle = sim.pca().pulse_us(c.devices.throttle_channel);
+    if (t == kCutTick) {
+      driving_before_cut =
+          d.controller().output().engaged && throttle > c.pwm.actuation.esc.neutral_pulse_us + 20.0;
+      bridge.cut = true;
+    }
+    if (t > kCutTick && neutral_tick == 0 &&
+        std::abs(throttle - c.pwm.actuation.esc.neutral_pulse_us) < 5.0 &&
+        std::abs(sim.pca().pulse_us(c.devices.steering_channel) -
+                 c.pwm.actuation.steering.centre_pulse_us) < 5.0) {
+      neutral_tick = t;
+    }
+  });
+  runtime::DaemonOptions o;
+  o.max_ticks = kCutTick + 3 * stale_ticks;
+  std::vector<std::string> log;
+  o.log = [&log](const std::string& line) { log.push_back(line); };
+  const runtime::DaemonResult r = daemon.run(o);
+  telemetry.stop();
+  REQUIRE(driving_before_cut);
+  REQUIRE(neutral_tick > kCutTick);
+  // Stated bound: neutral on the first tick whose fix is older than safety.position_stale_us
+  // (300 ms = 4 ticks at 83 ms), counted from the last fix read before the cut.
+  REQUIRE(neutral_tick - kCutTick <= stale_ticks + 1);
+  bool fault_logged = false;
+  for (const std::string& line : log) {
+    fault_logged = fault_logged || line.find("FAULT position stale") != std::string::npos;
+  }
+  REQUIRE(fault_logged);
+  require_neutral(c, sim.pca().pulse_us(c.devices.steering_channel),
+                  sim.pca().pulse_us(c.devices.throttle_channel));
+  if (exit_on_fault) {
+    REQUIRE(r.exit_code == 3);  // systemd's Restart=on-failure takes it from here
+  } else {
+    REQUIRE(r.exit_code == 0);
+    REQUIRE(r.ticks == kCutTick + 3 * stale_ticks);  // held neutral until the tick limit
+  }
+}
+
+TEST_CASE("a stop request (SIGTERM's flag) ends the run with neutral outputs",
+          "[daemon][sim][failsafe]") {
+  test::TempDir dir;
+  const DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  std::atomic<bool> stop{false};
+  SimRunOptions o;
+  o.stop = &stop;
+  double throttle_at_stop = 0.0;
+  o.on_tick = [&](const runtime::Daemon& d, runtime::SimBridge& sim) {
+    if (d.counters().ticks == 80) {
+      throttle_at_stop = sim.pca().pulse_us(c.devices.throttle_channel);
+      stop.store(true);
+    }
+  };
+  const SimRunResult r = runtime::run_simulation(c, o);
+  REQUIRE(throttle_at_stop > c.pwm.actuation.esc.neutral_pulse_us + 20.0);  // it was driving
+  REQUIRE(r.daemon.exit_code == 0);
+  REQUIRE(r.daemon.reason.find("signal") != std::string::npos);
+  REQUIRE(r.daemon.ticks == 80);  // the flag is read at the top of the next tick
+  require_neutral(c, r.final_steering_pulse_us, r.final_throttle_pulse_us);
+}
+
+TEST_CASE("adpilotd --sim exits 0 with neutral outputs on SIGTERM", "[daemon][sim][process]") {
+  test::TempDir dir;
+  const std::string bin = std::string(ADPILOT_BINARY_DIR) + "/apps/adpilotd";
+  const std::string summary = dir.path() + "/summary.txt";
+  int out[2];
+  REQUIRE(pipe(out) == 0);
+  const pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    dup2(out[1], STDOUT_FILENO);
+    close(out[0]);
+    close(out[1]);
+    const std::string gains = dir.path() + "/gains.txt";
+    const std::string config = kConfigDir + "/sim.yaml";
+    // Real time so that the signal lands while the car is driving.
+    execl(bin.c_str(), bin.c_str(), "--sim", config.c_str(), "--lcm-url", "memq://", "--gains",
+          gains.c_str(), "--realtime-factor", "1", "--quiet", "--summary", summary.c_str(),
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  close(out[1]);
+  // Wait for the daemon to say it is running (its first line), then send SIGTERM.
+  std::string first;
+  char ch = 0;
+  while (read(out[0], &ch, 1) == 1 && ch != '\n') {
+    first += ch;
+  }
+  REQUIRE(first.find("running") != std::string::npos);
+  REQUIRE(kill(pid, SIGTERM) == 0);
+  std::string rest;
+  char buf[4096];
+  ssize_t n = 0;
+  while ((n = read(out[0], buf, sizeof buf)) > 0) {
+    rest.append(buf, static_cast<std::size_t>(n));
+  }
+  close(out[0]);
+  int status = 0;
+  REQUIRE(waitpid(pid, &status, 0) == pid);
+  INFO(rest);
+  REQUIRE(WIFEXITED(status));
+  REQUIRE(WEXITSTATUS(status) == 0);
+  REQUIRE(rest.find("stop requested (signal)") != std::string::npos);
+  REQUIRE(rest.find("outputs at exit: steering 1498 us, throttle 1498 us") != std::string::npos);
+}
+
+TEST_CASE("learned gains survive a restart, and the next run starts with them",
+          "[daemon][sim][gains]") {
+  test::TempDir dir;
+  const std::string gains = dir.path() + "/gains.txt";
+  const DaemonConfig c = sim_config(gains, "learn_and_change.yaml");
+  SimRunOptions first_run;
+  first_run.max_ticks = 160;  // learning in bin 0 ends at tick 142
+  const SimRunResult a = runtime::run_simulation(c, first_run);
+  REQUIRE(a.bins[0].learned);
+  REQUIRE(a.counters.gains_saved >= 1);
+
+  SimRunOptions second_run;
+  second_run.max_ticks = 160;
+  const SimRunResult b = runtime::run_simulation(c, second_run);
+  INFO(runtime::format_summary(b));
+  REQUIRE(log_has(b, "gains loaded from " + gains + " (1 learned bins)"));
+  REQUIRE_FALSE(log_has(b, "learning in speed bin 0"));  // nothing to learn again
+  REQUIRE(b.bins[0].learned);
+  REQUIRE(b.bins[0].k == a.bins[0].k);  // 17 significant digits round-trip exactly
+  // ... and with the learned gain from the first tick the change starts right away.
+  REQUIRE(log_has(b, "request change_left: accepted"));
+}
+
+TEST_CASE("a corrupt gain file is reported and ignored, then replaced by a valid one",
+          "[daemon][sim][gains]") {
+  test::TempDir dir;
+  const std::string gains = dir.path() + "/gains.txt";
+  {
+    std::ofstream f(gains);
+    f << "adpilot-gains\nversion=1\ngain_size=4\nbin.0=1,2,3\ncrc32=0xdeadbeef\n";
+  }
+  const DaemonConfig c = sim_config(gains, "learn_and_change.yaml");
+  SimRunOptions o;
+  o.max_ticks = 160;
+  const SimRunResult r = runtime::run_simulation(c, o);
+  REQUIRE(log_has(r, "gain file IGNORED, using K0: " + gains));
+  REQUIRE(r.bins[0].learned);  // learnt from scratch
+  runtime::GainStore check(gains, c.control.speed_bin_edges_mps,
+                           std::vector<double>(c.control.k0.data(), c.control.k0.data() + 4));
+  REQUIRE(check.load().status == runtime::GainLoadResult::Status::kLoaded);
+  REQUIRE(check.is_learned(0));
+}
+
+TEST_CASE("the loop makes no heap allocation per tick after start-up", "[daemon][sim][rt]") {
+  test::TempDir dir;
+  const DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  // The counter sees allocations on the loop thread (proved on one tick below); the simulator's
+  // own work (LCM publish, expm for a new speed) happens during the sleep, outside the bracket.
+  std::unique_ptr<test::AllocationCounter> counter;
+  std::size_t in_ticks = 0;
+  std::uint64_t ticks = 0;
+  std::size_t probe = 0;
+  bool learning_tick_seen = false, change_seen = false;
+  SimRunOptions o;
+  o.on_tick_begin = [&](const runtime::Daemon&, runtime::SimBridge&) {
+    counter = std::make_unique<test::AllocationCounter>();
+  };
+  o.on_tick = [&](const runtime::Daemon& d, runtime::SimBridge&) {
+    const runtime::ControllerOutput& out = d.controller().output();
+    learning_tick_seen = learning_tick_seen || out.learning_event;
+    change_seen = change_seen || out.manoeuvre.phase == safety::Phase::kChangeLane;
+    if (d.counters().ticks == 5) {
+      std::vector<double> v;  // the probe: must be seen (a new/delete pair may be elided)
+      v.reserve(8);
+      probe = counter->count();
+    } else if (d.counters().ticks > 1) {
+      in_ticks += counter->count();
+      ++ticks;
+    }
+    counter.reset();
+  };
+  const SimRunResult r = runtime::run_simulation(c, o);
+  REQUIRE(probe == 1);
+  REQUIRE(learning_tick_seen);  // the ticks included policy iteration ...
+  REQUIRE(change_seen);         // ... and the lane change
+  REQUIRE(ticks > 500);
+  REQUIRE(in_ticks == 0);
+  REQUIRE(r.counters.events_dropped == 0);
+}
