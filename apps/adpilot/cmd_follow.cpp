@@ -28,9 +28,13 @@ struct Learned {
   PolicyIterationResult pi;
 };
 
+bool g_policy_constant = true;  // set once from --drop-policy-constant before any learning
+double g_step_s = 0.0005;
+
 PolicyIterationResult relearn(const follow::TrainingData& d, double q_scale) {
   PolicyIterationOptions o;
   o.q = q_scale * follow::Matrix6d::Identity();
+  o.policy_constant = g_policy_constant;
   PolicyIterationResult r = follow::learn_policy(d.policy_data, o);
   if (!r.ok) {
     throw std::runtime_error("policy iteration (Q = " + json::number(q_scale) +
@@ -140,6 +144,7 @@ int road_test(const Common& c, bool mixed) {
           ? follow::LeaderTrack(follow::mixed_road_path(), follow::SpeedProfile{20.0})
           : follow::LeaderTrack(follow::circle_path(50.0, 50.0, 51.6), follow::SpeedProfile{20.0});
   follow::RunOptions o;
+  o.step_s = g_step_s;
   o.duration_s = mixed ? 60.0 : 10.0;
   o.plant = c.training.plant;
   Trace ti, tl;
@@ -197,6 +202,7 @@ int platoon(const Common& c) {
   const follow::LeaderTrack leader(follow::circle_path(50.0, 50.0, 51.6),
                                    follow::SpeedProfile{20.0});
   follow::RunOptions o;
+  o.step_s = g_step_s;
   o.duration_s = 20.0;
   o.followers = 7;
   o.plant = c.training.plant;
@@ -256,6 +262,7 @@ int oscillating(const Common& c) {
   const follow::LeaderTrack leader(follow::circle_path(50.0, 50.0, 101.6),
                                    follow::SpeedProfile{10.0, 10.0, 2.0});
   follow::RunOptions o;
+  o.step_s = g_step_s;
   o.duration_s = 20.0;
   o.lane_offset_m = 0.0;
   o.plant = c.training.plant;
@@ -290,10 +297,12 @@ int friction(const Common& c) {
   const follow::LeaderTrack leader(follow::circle_path(50.0, 50.0, 100.0),
                                    follow::SpeedProfile{20.0});
   follow::RunOptions o;
+  o.step_s = g_step_s;
   o.duration_s = 90.0;
   o.plant = c.training.plant;
   o.friction_schedule = {{0.0, 0.9}, {30.0, 0.7}, {60.0, 0.5}};
   PolicyIterationOptions pi;
+  pi.policy_constant = g_policy_constant;
   Trace t;
   const auto r = follow::run_friction(leader, learned_controller(l.data, c.training.spacing, l.pi),
                                       c.training, pi, o, &t);
@@ -346,6 +355,11 @@ int run_follow(const std::vector<std::string>& args) {
   p.add_option("--csv", "FILE", "write the run's time series (platoon: the norm table)");
   p.add_option("--seed", "N", "exploration seed (default 2024)");
   p.add_flag("--input-limits", "apply CommonRoad's acceleration and steering-angle limits");
+  p.add_flag("--load-transfer", "simulate the package's load transfer (u1 h terms)");
+  p.add_flag("--drop-policy-constant",
+             "learn alpha without the constant basis function of Phi_alpha");
+  p.add_option("--start-speed", "V", "follower speed at the start of training, m/s (default 10)");
+  p.add_option("--step", "S", "simulation step of the test runs, s (default 0.0005)");
   if (!p.parse(args)) {
     return 0;
   }
@@ -365,6 +379,19 @@ int run_follow(const std::vector<std::string>& args) {
     c.training.seed = static_cast<std::uint64_t>(seed);
   }
   c.training.plant.input_limits = p.has("--input-limits");
+  c.training.plant.load_transfer = p.has("--load-transfer");
+  g_policy_constant = !p.has("--drop-policy-constant");
+  if (p.value("--start-speed")) {
+    c.training.follower_initial_speed_mps =
+        parse_double("--start-speed", *p.value("--start-speed"));
+    if (!(c.training.follower_initial_speed_mps > 0.0))
+      throw UsageError("--start-speed must be > 0");
+  }
+  if (p.value("--step")) {
+    g_step_s = parse_double("--step", *p.value("--step"));
+    if (!(g_step_s > 0.0) || g_step_s > 0.01)
+      throw UsageError("--step must be in (0, 0.01]");
+  }
   const std::string s = *p.value("--scenario");
   try {
     if (s == "circle")

@@ -86,7 +86,7 @@ ControlOutput FollowerController::compute(const LeaderState& leader,
   if (!feedforward_.feedforward(leader.speed_mps, leader.yaw_rate_radps, &steer_d, &slip_d)) {
     return out;
   }
-  out.u_d = FollowInput(0.0, steer_d);  // (61): u_1,d = 0
+  out.u_d = FollowInput(accel_feedforward_ ? leader.accel_mps2 : 0.0, steer_d);  // (61)
   out.desired_slip_rad = slip_d;
   out.e = tracking_errors(leader, follower, slip_d, spacing_, &out.geometry);
   out.u_e = feedback(leader, follower, out.e, out.geometry, out.u_d);

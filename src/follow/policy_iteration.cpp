@@ -130,22 +130,37 @@ PolicyIterationResult learn_policy(const PolicyIterationData& data,
       const double n = theta.col(j).norm();
       scale(j) = n > 0.0 ? 1.0 / n : 1.0;
     }
-    const Eigen::MatrixXd ts = theta * scale.asDiagonal();
+    Eigen::MatrixXd ts = theta * scale.asDiagonal();
+    if (!options.policy_constant) {
+      // Drop the columns of the constant basis function (index na − 1 in both input blocks);
+      // they are re-inserted as zeros below.
+      ts.col(nv + na - 1).setZero();
+      ts.col(nv + 2 * na - 1).setZero();
+    }
     Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(ts);
     qr.setThreshold(1e-13);
+    const int needed = options.policy_constant ? cols : cols - 2;
+    if (first) {
+      const Eigen::VectorXd sv = Eigen::BDCSVD<Eigen::MatrixXd>(ts).singularValues();
+      result.condition =
+          sv(needed - 1) > 0.0 ? sv(0) / sv(needed - 1) : std::numeric_limits<double>::infinity();
+    }
     if (first) {
       result.rank = static_cast<int>(qr.rank());
-      const Eigen::VectorXd sv = ts.jacobiSvd().singularValues();
-      result.condition = sv(sv.size() - 1) > 0.0 ? sv(0) / sv(sv.size() - 1)
-                                                 : std::numeric_limits<double>::infinity();
+      result.unknowns = needed;
     }
-    if (qr.rank() < cols) {
+    if (qr.rank() < needed) {
       result.message = "Assumption 2 fails: Θ has rank " + std::to_string(qr.rank()) + " < " +
-                       std::to_string(cols) + " (more or richer exploration needed)";
+                       std::to_string(needed) + " (more or richer exploration needed)";
       result.iterations = it;
       return result;
     }
-    const Eigen::VectorXd x = scale.asDiagonal() * qr.solve(gamma);  // (74)
+    Eigen::VectorXd x = qr.solve(gamma);  // (74)
+    if (!options.policy_constant) {
+      x(nv + na - 1) = 0.0;  // a zero column gets a zero weight from the pivoted QR
+      x(nv + 2 * na - 1) = 0.0;
+    }
+    x = scale.asDiagonal() * x;
     if (!x.allFinite()) {
       result.message = "policy iteration produced non-finite weights";
       result.iterations = it;

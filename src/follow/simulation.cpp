@@ -370,6 +370,9 @@ TrainingData collect_training_data(const TrainingOptions& o, Trace* trace) {
   f.x_m -= o.lane_offset_m * std::sin(course);
   f.y_m += o.lane_offset_m * std::cos(course);
   f.yaw_rate_radps = l0.yaw_rate_radps;
+  if (o.follower_initial_speed_mps > 0.0) {
+    f.speed_mps = o.follower_initial_speed_mps;
+  }
   FollowerPlant plant(o.plant, f);
   double t = 0.0;
   return collect(o, leader, plant, &t, nullptr, trace);

@@ -51,6 +51,12 @@ class FollowerController {
   FollowInput feedback(const LeaderState& leader, const VehicleState& follower, const ErrorState& e,
                        const LookAhead& geometry, const FollowInput& u_d) const;
 
+  // Adds the leader's broadcast acceleration to u_1,d. Off by default: (37)–(38) assume
+  // b_L = 0 and give u_1,d = 0; with a fast-varying leader speed (Fig. 28's 10 + 10 sin 2t peaks
+  // at 20 m/s²) the feedback alone lags by several m/s.
+  void set_leader_accel_feedforward(bool on) { accel_feedforward_ = on; }
+  bool leader_accel_feedforward() const { return accel_feedforward_; }
+
   bool learned() const { return learned_; }
   const PolicyWeights& weights() const { return mu_; }
   const LateralModelEstimate& feedforward_model() const { return feedforward_; }
@@ -62,6 +68,7 @@ class FollowerController {
   FeedbackLinearisation initial_;
   PolicyWeights mu_ = PolicyWeights::Zero();
   bool learned_ = false;
+  bool accel_feedforward_ = false;
 };
 
 // The feedback-linearising input u (not u − û_d) for the initial controller. RT-safe.

@@ -65,6 +65,10 @@ struct PolicyIterationOptions {
   Eigen::Matrix2d r = Eigen::Matrix2d::Identity();
   double tolerance = 1e-3;  // stop when ‖μ̂_{i+1} − μ̂_i‖_F < tolerance (Alg. 6 line 17)
   int max_iterations = 100;
+  // The report's Φ_α ends with a constant 1. With the feedforward exact, α*(0) = 0 and the
+  // constant only picks up approximation error, which shifts the closed loop's equilibrium off
+  // e = 0 (measured: ~0.25 m steady spacing error on the circle). false drops it (μ̂ row 42 = 0).
+  bool policy_constant = true;
 };
 
 struct PolicyIterationResult {

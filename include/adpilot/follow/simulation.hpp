@@ -98,6 +98,9 @@ struct TrainingOptions {
   double radius_m = 100.0;  // data collection on a circle of r = 100 m at 20 m/s (§2.5.1)
   double leader_speed_mps = 20.0;
   double lane_offset_m = 3.2;  // the follower starts one lane further in
+  // The follower's speed at the start (<= 0: the leader's). A different start speed spreads the
+  // phase-two data over speeds, which separates e_4 from e_4/(v_L − e_4) in Φ_α.
+  double follower_initial_speed_mps = 10.0;
   double phase_one_s = 0.5;
   double phase_two_s = 10.0;
   double interval_s = 0.01;                         // t_{k+1} − t_k = t_{p+1} − t_p
@@ -149,7 +152,7 @@ struct FollowerMetrics {
 
 struct RunOptions {
   double duration_s = 10.0;
-  double step_s = 0.001;
+  double step_s = 0.0005;  // high-Q policies need < 1 ms (sampled-data stability)
   int followers = 1;
   double lane_offset_m = 3.2;  // the platoon starts one lane further in (left of the heading)
   PlantOptions plant;
