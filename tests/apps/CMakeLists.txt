@@ -2,3 +2,6 @@
 adpilot_add_test(test_cli test_cli.cpp)
 add_dependencies(test_cli adpilot)
 target_compile_definitions(test_cli PRIVATE ADPILOT_CLI="$<TARGET_FILE:adpilot>")
+adpilot_add_test(test_cli_output_feedback test_cli_output_feedback.cpp)
+add_dependencies(test_cli_output_feedback adpilot)
+target_compile_definitions(test_cli_output_feedback PRIVATE ADPILOT_CLI="$<TARGET_FILE:adpilot>")
