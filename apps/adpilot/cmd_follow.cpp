@@ -320,14 +320,17 @@ int friction(const Common& c) {
                                                .num("relearned_at_s", s.relearned_at_s)
                                                .num("iterations", s.iterations)
                                                .boolean("converged", s.converged)
+                                               .boolean("replaced", s.relearn_message.empty())
+                                               .str("relearn_message", s.relearn_message)
                                                .raw("relearned", metrics_json(s.after_update))
                                                .raw("fixed", metrics_json(s.same_window_no_update))
                                                .done();
     if (!c.json) {
       std::cout << "  mu x " << s.friction_scale << " from " << s.start_s << " s: re-learned at "
-                << s.relearned_at_s << " s (" << s.iterations << " iterations); J after update "
-                << s.after_update.cost << " vs fixed controller " << s.same_window_no_update.cost
-                << "\n";
+                << s.relearned_at_s << " s (" << s.iterations << " iterations"
+                << (s.relearn_message.empty() ? ", replaced" : ", kept: " + s.relearn_message)
+                << "); J after update " << s.after_update.cost << " vs fixed controller "
+                << s.same_window_no_update.cost << "\n";
     }
   }
   obj.raw("segments", segs + "]");

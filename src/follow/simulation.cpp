@@ -302,7 +302,12 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
     return data;
   }
   data.initial = FeedbackLinearisation{data.feedforward.model, o.initial_gain_per_s};
-  const FollowerController initial(data.feedforward.model, o.spacing, data.initial);
+  // Re-learning starts policy iteration from the running (learned, admissible) policy with the
+  // new feedforward; from scratch, α_1 is the feedback linearisation with the new estimates.
+  const FollowerController initial =
+      behaviour && behaviour->learned()
+          ? FollowerController(data.feedforward.model, o.spacing, behaviour->weights())
+          : FollowerController(data.feedforward.model, o.spacing, data.initial);
 
   // Phase two: the integrals of (72) for every interval.
   const int p_count = static_cast<int>(std::lround(o.phase_two_s / o.interval_s));
@@ -525,15 +530,15 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
         return result;
       }
       const PolicyIterationResult r = learn_policy(d.policy_data, pi);
-      if (!r.ok) {
-        result.message = "re-learning at t = " + std::to_string(s.start_s) + " s: " + r.message;
-        return result;
-      }
-      current = FollowerController(d.feedforward.model, initial.spacing(), r.mu);
       s.relearned_at_s = t;
       s.iterations = r.iterations;
       s.converged = r.converged;
       updated = true;
+      if (r.ok && r.converged) {
+        current = FollowerController(d.feedforward.model, initial.spacing(), r.mu);
+      } else {
+        s.relearn_message = r.message.empty() ? "not converged" : r.message;
+      }
       if (!drive_fixed(s.start_s, t, nullptr)) {
         result.message = "fixed controller failed";
         return result;

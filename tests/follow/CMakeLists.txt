@@ -1,3 +1,4 @@
 # test_follow: geometry (39)-(43), basis functions, paths, phase-one feedforward, phase-two policy
 # iteration and the closed-loop scenarios of Algorithm 6.
-adpilot_add_test(test_follow ${CMAKE_CURRENT_SOURCE_DIR}/test_geometry.cpp)
+adpilot_add_test(test_follow ${CMAKE_CURRENT_SOURCE_DIR}/test_geometry.cpp
+                           ${CMAKE_CURRENT_SOURCE_DIR}/test_learning.cpp)

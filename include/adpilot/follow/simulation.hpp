@@ -134,7 +134,9 @@ struct TrainingData {
 TrainingData collect_training_data(const TrainingOptions& o, Trace* trace = nullptr);
 
 // The same collection on a running car (re-learning): `behaviour` keeps driving during both
-// phases with the exploration added; the new û_d and α_1 come from the new phase-one fit.
+// phases with the exploration added; û_d comes from the new phase-one fit, and α_1 is the
+// behaviour's learned policy (or, if it is not a learned one, the feedback linearisation with
+// the new estimates).
 TrainingData collect_on_the_fly(const TrainingOptions& o, const LeaderTrack& leader,
                                 FollowerPlant& plant, double* t_s,
                                 const FollowerController& behaviour, Trace* trace = nullptr);
@@ -183,6 +185,7 @@ struct FrictionSegment {
   FollowerMetrics same_window_no_update;  // the fixed controller over the same window
   int iterations = 0;
   bool converged = false;
+  std::string relearn_message;  // why the controller was kept (empty when it was replaced)
 };
 
 struct FrictionResult {
@@ -193,7 +196,9 @@ struct FrictionResult {
 
 // Fig. 29: circle, constant leader speed, friction changes; at each change Algorithm 6 is run
 // again on the next phase_one_s + phase_two_s of driving (exploration added to the running
-// controller) and the controller is replaced. A second run keeps the initial controller.
+// controller) and the controller is replaced — only if the least squares had full rank and the
+// iteration converged; otherwise the running controller is kept and relearn_message says why.
+// A second car keeps the initial controller throughout.
 FrictionResult run_friction(const LeaderTrack& leader, const FollowerController& initial,
                             const TrainingOptions& training, const PolicyIterationOptions& pi,
                             const RunOptions& o, Trace* trace = nullptr);
