@@ -241,10 +241,13 @@ int platoon(const Common& c) {
                                                  .boolean("string_stable_l2", sl2)
                                                  .done();
     if (!c.json) {
-      std::cout << "  Q = " << q << " I6 (" << r.iterations << " iterations): eq. (80) norms";
+      std::cout << "  Q = " << q << " I6 (" << r.iterations << " iterations)\n    eq. (80) ∫|z|dt:";
       for (double v : n80)
         std::cout << " " << v;
-      std::cout << (s80 && sl2 ? "  string stable" : "  NOT string stable") << "\n";
+      std::cout << (s80 ? "   (79) holds" : "   (79) fails") << "\n    l2 √∫|z|²dt:   ";
+      for (double v : nl2)
+        std::cout << " " << v;
+      std::cout << (sl2 ? "   (79) holds" : "   (79) fails") << "\n";
     }
   }
   obj.raw("results", per_q + "]").boolean("string_stable", all_stable);
