@@ -211,6 +211,17 @@ TEST_CASE("adpilot sim lane-change --output-feedback --json reports K beside K*T
   CHECK(number("J_K") == Approx(number("J_K_star_Theta")).epsilon(1e-6));
 }
 
+TEST_CASE("adpilot bench --output-feedback times the learner on the simulator's CSV") {
+  adpilot::test::TempDir dir;
+  const std::string csv = training_csv(dir);
+  const auto r = run("bench " + csv + " --output-feedback --k0 " + list(car_truth().k0_tilde) +
+                     " --repeat 3 --json");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Contains("\"samples\":98") && Contains("\"ok\":true") &&
+                        Contains("\"us_per_learning\":"));
+}
+
 TEST_CASE("Bad output-feedback input gives a one-line error and exit code 1 or 2") {
   adpilot::test::TempDir dir;
   std::ostringstream still;  // no exploration: u and y constant, rank (30) fails
