@@ -2,7 +2,10 @@
 // (math::policy_iteration_output, the DARE with CᵀQC) mapped to z by the Θ of eq. (25)
 // (math::state_reconstruction): K̃* = K*Θ, P̃* = ΘᵀP*Θ; and the SciPy values of
 // reference/adp.md §2.2 for the one-output benchmark plant.
+#include <algorithm>
 #include <catch2/catch.hpp>
+#include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 

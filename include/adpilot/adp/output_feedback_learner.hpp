@@ -68,10 +68,11 @@ class OutputFeedbackLearner {
   };
 
   // Defaults for output feedback, measured on the simulated car (100 samples, exploration
-  // 0.2 rad): the quadratic features of z are far worse conditioned than those of x, because
-  // y_{k−1} and y_{k−2} are nearly equal at 12 Hz (equilibrated cond 2.4e10 against 1e4 for x,
-  // rank found at 1e-12; data without exploration give cond 2.5e18, so 1e-13 still separates
-  // them by five orders), and ‖P̃_j − P̃_{j−1}‖ stalls at ≈1e-6 for ‖P̃‖ ≈ 73.
+  // 0.2 rad): the quadratic features of z are far worse conditioned than those of x, largely
+  // because y_{k−1} and y_{k−2} differ little at 12 Hz (cond(V_N) = 53, squared by the quadratic
+  // features): equilibrated cond 2.4e10 against 1e4 for x, full rank found only below 1e-12,
+  // while data without exploration give cond 2.5e18, so 1e-13 still separates the two by five
+  // orders. ‖P̃_j − P̃_{j−1}‖_F stalls at ≈1e-6 for ‖P̃‖_F ≈ 73, hence epsilon 1e-5.
   static LearnerOptions default_options() noexcept {
     LearnerOptions o;
     o.epsilon = 1e-5;
