@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -16,6 +17,7 @@
 #include "adpilot/hal/linux/linux_i2c_bus.hpp"
 #include "adpilot/hal/mock/mock_pca9685.hpp"
 #include "adpilot/json.hpp"
+#include "adpilot/runtime/daemon_config.hpp"
 
 namespace adpilot::cli {
 namespace {
@@ -77,15 +79,19 @@ std::string register_name(std::uint8_t reg) {
 }
 
 int run_pwm(const std::vector<std::string>& args) {
-  ArgParser p("adpilot pwm",
-              "[--mock] [--bus N] [--addr A] [--freq HZ] [--osc HZ] [--set CH=US ...] "
-              "[--sweep CH] [--neutral] [--off] [--json]",
-              "Bench tool for the PCA9685 PWM board. Brings the chip up (all outputs off, MODE2\n"
-              "OUTDRV, sleep, prescale, wake, 500 us, restart, read-back), then sets pulses.\n"
-              "The chip keeps emitting the last pulses after the tool exits; --off stops them\n"
-              "(ALL_LED_OFF_H full-off, no bring-up, no sleep). On the AGX Xavier the header\n"
-              "pins 3/5 are /dev/i2c-8 (bus 1 has the on-module power monitors at 0x40/0x41).");
+  ArgParser p(
+      "adpilot pwm",
+      "[--mock] [--config FILE] [--bus N] [--addr A] [--freq HZ] [--osc HZ] [--set CH=US ...] "
+      "[--sweep CH] [--neutral] [--off] [--json]",
+      "Bench tool for the PCA9685 PWM board. Brings the chip up (all outputs off, MODE2\n"
+      "OUTDRV, sleep, prescale, wake, 500 us, restart, read-back), then sets pulses.\n"
+      "The chip keeps emitting the last pulses after the tool exits; --off stops them\n"
+      "(ALL_LED_OFF_H full-off, no bring-up, no sleep). On the AGX Xavier the header\n"
+      "pins 3/5 are /dev/i2c-8 (bus 1 has the on-module power monitors at 0x40/0x41).");
   p.add_flag("--mock", "use the MockPca9685 register model: print register writes and pulses");
+  p.add_option("--config", "FILE",
+               "take the I2C device, address, frame rate, oscillator, channels and neutral "
+               "pulses from adpilotd's configuration (ExecStopPost of adpilotd.service)");
   p.add_option("--bus", "N", "I2C bus number, /dev/i2c-N (default 8)");
   p.add_option("--addr", "A", "7-bit address, decimal or 0x.. (default 0x40)");
   p.add_option("--freq", "HZ", "frame rate (default 50)");
@@ -120,7 +126,20 @@ int run_pwm(const std::vector<std::string>& args) {
     throw UsageError("--off cannot be combined with --set, --sweep or --neutral");
   }
 
+  std::optional<runtime::DaemonConfig> daemon;
+  if (auto v = p.value("--config")) {
+    for (const char* o : {"--bus", "--addr", "--freq", "--osc", "--channels", "--neutral-us"}) {
+      if (p.has(o)) {
+        throw UsageError(std::string("--config already gives what ") + o + " sets");
+      }
+    }
+    daemon = runtime::load_daemon_config(*v);
+  }
   hal::linux_::LinuxI2cBusConfig bus_config;
+  if (daemon) {
+    bus_config.device_path = daemon->devices.i2c_device;
+    bus_config.address = daemon->devices.pca9685_address;
+  }
   if (auto v = p.value("--bus")) {
     const long bus = parse_long("--bus", *v);
     if (bus < 0 || bus > 255) {
@@ -137,6 +156,9 @@ int run_pwm(const std::vector<std::string>& args) {
     bus_config.address = static_cast<std::uint8_t>(a);
   }
   drivers::Pca9685Config config;
+  if (daemon) {
+    config = daemon->pwm.chip;
+  }
   if (auto v = p.value("--freq")) {
     config.frequency_hz = parse_double("--freq", *v);
   }
@@ -149,7 +171,12 @@ int run_pwm(const std::vector<std::string>& args) {
     throw UsageError(e.what());
   }
   std::vector<ChannelSet> plan;
-  if (p.has("--neutral")) {
+  if (p.has("--neutral") && daemon) {
+    // The car's own neutral: servo centre (trim) and ESC neutral from the calibration.
+    plan.push_back(
+        {daemon->devices.steering_channel, daemon->pwm.actuation.steering.centre_pulse_us});
+    plan.push_back({daemon->devices.throttle_channel, daemon->pwm.actuation.esc.neutral_pulse_us});
+  } else if (p.has("--neutral")) {
     const double neutral_us = parse_pulse("--neutral-us", p.value("--neutral-us").value_or("1500"));
     const std::string list = p.value("--channels").value_or("0,1");
     for (const double ch : parse_double_list("--channels", list)) {

@@ -39,30 +39,19 @@ void install_signals() {
   sigaction(SIGINT, &sa, nullptr);
 }
 
-// systemd notifications from the loop: WATCHDOG=1 at a quarter of WatchdogSec (well inside the
-// half that sd_watchdog_enabled(3) asks for), only while the loop is healthy.
+// systemd notifications from the loop: WATCHDOG=1 at most every quarter of WatchdogSec (well
+// inside the half sd_watchdog_enabled(3) asks for), and only while the loop is healthy.
 class SystemdAdapter final : public runtime::ServiceNotifier {
  public:
   explicit SystemdAdapter(runtime::MonotonicClock& clock) : clock_(clock) {}
   void ready() noexcept override { sd_.ready(); }
-  void watchdog() noexcept override {
-    const std::uint64_t interval_ns = sd_.watchdog_timeout_us() * 1000 / 4;
-    if (interval_ns == 0) {
-      return;
-    }
-    const std::int64_t now = clock_.now_ns();
-    if (now - last_ns_ >= static_cast<std::int64_t>(interval_ns)) {
-      sd_.watchdog();
-      last_ns_ = now;
-    }
-  }
+  void watchdog() noexcept override { sd_.watchdog_if_due(clock_.now_ns() / 1000); }
   void status(const char* text) noexcept override { sd_.status("%s", text); }
   void stopping() noexcept override { sd_.stopping(); }
 
  private:
   runtime::SystemdNotifier sd_;
   runtime::MonotonicClock& clock_;
-  std::int64_t last_ns_ = 0;
 };
 
 int run_car(const runtime::DaemonConfig& config) {

@@ -544,6 +544,15 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   if (telemetry_ != nullptr) {
     telemetry_->publisher().offer(h);
   }
+  // One line for `systemctl status` (formatted into a fixed buffer: no allocation).
+  const bool learned = o.k_learned;
+  std::snprintf(status_text_.data(), status_text_.size(),
+                "%s, lane %d -> %d, %s, speed bin %d %s, faults 0x%x, overruns %lld",
+                o.engaged ? "engaged" : (o.manual ? "manual" : "disengaged (neutral)"),
+                o.current_lane, o.manoeuvre.target_lane, safety::to_string(o.manoeuvre.phase),
+                o.speed_bin, learned ? "learned K" : "K0/fallback",
+                static_cast<unsigned>(o.active_faults), static_cast<long long>(lh.overruns));
+  notifier_->status(status_text_.data());
   timer_.reset_statistics();
   health_window_start_ns_ = tick.wake_ns;
   period_sum_us_ = 0.0;

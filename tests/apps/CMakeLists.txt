@@ -5,3 +5,7 @@ target_compile_definitions(test_cli PRIVATE ADPILOT_CLI="$<TARGET_FILE:adpilot>"
 adpilot_add_test(test_cli_output_feedback test_cli_output_feedback.cpp)
 add_dependencies(test_cli_output_feedback adpilot)
 target_compile_definitions(test_cli_output_feedback PRIVATE ADPILOT_CLI="$<TARGET_FILE:adpilot>")
+adpilot_add_test(test_cli_daemon test_cli_daemon.cpp)
+add_dependencies(test_cli_daemon adpilot adpilotd)
+target_compile_definitions(test_cli_daemon PRIVATE ADPILOT_CLI="$<TARGET_FILE:adpilot>"
+                                                   ADPILOTD="$<TARGET_FILE:adpilotd>")

@@ -193,6 +193,7 @@ class Daemon {
   double period_sum_us_ = 0.0, period_min_us_ = 0.0, period_max_us_ = 0.0;
   int period_count_ = 0;
   std::int32_t window_ticks_ = 0;
+  std::array<char, 160> status_text_{};
   // Previous-tick state for the event log.
   safety::Phase last_phase_ = safety::Phase::kKeepLane;
   bool last_engaged_ = false;

@@ -1,0 +1,141 @@
+// adpilotd's command line and `adpilot pwm --config` (the service's ExecStopPost) end to end:
+// they run the real binaries.
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "adpilot/drivers/pca9685.hpp"
+#include "adpilot/runtime/daemon_config.hpp"
+#include "support/temp_dir.hpp"
+
+using Catch::Matchers::Contains;
+
+namespace {
+
+struct Output {
+  int status = -1;
+  std::string out;  // stdout and stderr together
+};
+
+Output run(const std::string& binary, const std::string& args) {
+  const std::string cmd = binary + " " + args + " 2>&1";
+  Output o;
+  FILE* p = popen(cmd.c_str(), "r");
+  REQUIRE(p != nullptr);
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) {
+    o.out.append(buf, n);
+  }
+  const int raw = pclose(p);
+  o.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+  return o;
+}
+
+Output adpilotd(const std::string& args) {
+  return run(ADPILOTD, args);
+}
+Output adpilot_cli(const std::string& args) {
+  return run(ADPILOT_CLI, args);
+}
+
+const std::string kConfigDir = std::string(ADPILOT_SOURCE_DIR) + "/config";
+
+std::string read(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+}  // namespace
+
+TEST_CASE("adpilotd --check-config accepts the shipped configurations") {
+  for (const char* name : {"adpilot.yaml", "sim.yaml"}) {
+    const auto r = adpilotd("--check-config " + kConfigDir + "/" + name);
+    INFO(r.out);
+    CHECK(r.status == 0);
+    CHECK_THAT(r.out, Contains(std::string(name) + ": OK"));
+    CHECK_THAT(r.out, Contains("K0"));
+  }
+}
+
+TEST_CASE("adpilotd --check-config names the file, line and key of an error, exit 1") {
+  adpilot::test::TempDir dir;
+  std::string text = read(kConfigDir + "/adpilot.yaml");
+  const std::string from = "fifo_priority: 80";
+  const auto at = text.find(from);
+  REQUIRE(at != std::string::npos);
+  text.replace(at, from.size(), "fifo_priority: 120");
+  const int line =
+      1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<long>(at), '\n'));
+  const std::string path = dir.write("bad.yaml", text);
+  const auto r = adpilotd("--check-config " + path);
+  INFO(r.out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Contains(path + ":" + std::to_string(line) + ":"));
+  CHECK_THAT(r.out, Contains("runtime.fifo_priority"));
+  CHECK_THAT(r.out, Contains("[0, 99]"));
+}
+
+TEST_CASE("adpilotd rejects bad command lines with exit 2 and explains --help") {
+  CHECK(adpilotd("--help").status == 0);
+  CHECK_THAT(adpilotd("--help").out, Contains("--check-config"));
+  const auto unknown = adpilotd("--frobnicate");
+  CHECK(unknown.status == 2);
+  CHECK_THAT(unknown.out, Contains("--frobnicate"));
+  // Simulator-only options need --sim; a car configuration cannot be simulated.
+  const auto no_sim = adpilotd("--config " + kConfigDir + "/sim.yaml --ticks 5");
+  CHECK(no_sim.status == 2);
+  CHECK_THAT(no_sim.out, Contains("need --sim"));
+  const auto car = adpilotd("--sim " + kConfigDir + "/adpilot.yaml");
+  CHECK(car.status == 2);
+  CHECK_THAT(car.out, Contains("no `sim:` section"));
+  const auto ticks = adpilotd("--sim " + kConfigDir + "/sim.yaml --ticks 0");
+  CHECK(ticks.status == 2);
+  const auto state = adpilotd("--sim " + kConfigDir + "/sim.yaml --learning-state oracle");
+  CHECK(state.status == 2);
+  CHECK_THAT(state.out, Contains("estimate or truth"));
+}
+
+TEST_CASE("adpilotd on the car without its devices fails at set-up, before any output") {
+  adpilot::test::TempDir dir;
+  std::string text = read(kConfigDir + "/adpilot.yaml");
+  const std::string path = dir.write("car.yaml", text);
+  // The shipped devices do not exist on a CI machine: a one-line reason, exit 1.
+  const auto r = adpilotd("--config " + path);
+  INFO(r.out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Contains("/dev/"));
+}
+
+TEST_CASE("adpilot pwm --neutral --config sets the car's calibrated neutral on its channels") {
+  const std::string config = kConfigDir + "/adpilot.yaml";
+  const adpilot::runtime::DaemonConfig c = adpilot::runtime::load_daemon_config(config);
+  const auto r = adpilot_cli("pwm --mock --config " + config + " --neutral --json");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  // Datasheet §7.3.5 with the configured frame rate and oscillator, then µs → counts.
+  namespace p = adpilot::drivers::pca9685;
+  const std::uint8_t prescale = p::prescale_for(c.pwm.chip.frequency_hz, c.pwm.chip.oscillator_hz);
+  CHECK_THAT(r.out, Contains("\"prescale\":" + std::to_string(prescale)));
+  const auto counts = [&](double us) {
+    return static_cast<int>(
+        std::lround(us / p::count_duration_us(prescale, c.pwm.chip.oscillator_hz)));
+  };
+  CHECK_THAT(r.out, Contains("\"channel\":" + std::to_string(c.devices.steering_channel)));
+  CHECK_THAT(r.out, Contains("\"off\":" +
+                             std::to_string(counts(c.pwm.actuation.steering.centre_pulse_us))));
+  CHECK_THAT(r.out, Contains("\"channel\":" + std::to_string(c.devices.throttle_channel)));
+  CHECK_THAT(r.out,
+             Contains("\"off\":" + std::to_string(counts(c.pwm.actuation.esc.neutral_pulse_us))));
+  const auto clash = adpilot_cli("pwm --mock --config " + config + " --neutral --bus 1");
+  CHECK(clash.status == 2);
+  CHECK_THAT(clash.out, Contains("--config already gives what --bus sets"));
+}
