@@ -381,3 +381,60 @@ TEST_CASE("the loop makes no heap allocation per tick after start-up", "[daemon]
   REQUIRE(in_ticks == 0);
   REQUIRE(r.counters.events_dropped == 0);
 }
+
+TEST_CASE("an LCM operator command requests the lane change; STOP disengages",
+          "[daemon][sim][lcm]") {
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  c.sim->requests.clear();  // no scripted request: only the operator's
+  c.schedule.clear();
+  lcm::LCM lcm("memq://");
+  REQUIRE(lcm.good());
+  telemetry::Telemetry telemetry(c.telemetry, lcm);
+  REQUIRE(telemetry.start());
+  runtime::SimBridge sim(c, &lcm, [&telemetry] {
+    return telemetry.inbound().stats(telemetry::Input::kNeighbours).received;
+  });
+  runtime::Daemon daemon(c, sim, &telemetry, nullptr);
+  const std::string channel = c.telemetry.inputs[telemetry::index(telemetry::Input::kCommand)];
+  auto send = [&](std::int8_t command, std::int64_t seq) {
+    adpilot::operator_command_t m{};
+    m.utime = sim.epoch_us(sim.now_ns());
+    m.seq = seq;
+    m.target_vehicle_id = c.telemetry.limits.own_vehicle_id;
+    m.command = command;
+    lcm.publish(channel, &m);
+  };
+  std::uint64_t sent_left = 0, sent_stop = 0, changed = 0, stopped = 0;
+  daemon.set_tick_observer([&](const runtime::Daemon& d) {
+    const std::uint64_t t = d.counters().ticks;
+    const runtime::ControllerOutput& o = d.controller().output();
+    if (sent_left == 0 && d.controller().learning_settled() && o.engaged) {
+      send(adpilot::operator_command_t::COMMAND_LANE_CHANGE_LEFT, 1);
+      sent_left = t;
+    }
+    if (changed == 0 && o.manoeuvre.phase == safety::Phase::kChangeLane) {
+      changed = t;
+    }
+    if (changed != 0 && sent_stop == 0 && t == changed + 12) {
+      send(adpilot::operator_command_t::COMMAND_STOP, 2);
+      sent_stop = t;
+    }
+    if (sent_stop != 0 && stopped == 0 && !o.engaged) {
+      stopped = t;
+    }
+  });
+  runtime::DaemonOptions o;
+  o.max_ticks = 320;
+  o.log = [](const std::string&) {};
+  const runtime::DaemonResult r = daemon.run(o);
+  telemetry.stop();
+  REQUIRE(r.exit_code == 0);
+  REQUIRE(sent_left > 0);
+  REQUIRE(changed > sent_left);  // the command arrives through the telemetry thread
+  REQUIRE(daemon.counters().commands == 2);
+  REQUIRE(stopped > sent_stop);
+  REQUIRE(sim.pca().pulse_us(c.devices.throttle_channel) ==
+          Approx(c.pwm.actuation.esc.neutral_pulse_us).margin(5.0));
+  REQUIRE_FALSE(daemon.controller().output().engaged);  // STOP holds until an ENGAGE
+}
