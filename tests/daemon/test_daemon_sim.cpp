@@ -438,3 +438,46 @@ TEST_CASE("an LCM operator command requests the lane change; STOP disengages",
           Approx(c.pwm.actuation.esc.neutral_pulse_us).margin(5.0));
   REQUIRE_FALSE(daemon.controller().output().engaged);  // STOP holds until an ENGAGE
 }
+
+TEST_CASE("an I2C failure raises the fault; once the bus is back the outputs are neutral",
+          "[daemon][sim][failsafe]") {
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  c.safety.on_fault = runtime::SafetyConfig::OnFault::kHold;
+  SimRunOptions o;
+  o.max_ticks = 120;
+  constexpr std::uint64_t kFailTick = 60, kRecoverTick = 70;
+  bool driving = false, neutral_after = false;
+  std::uint32_t faults_seen = 0;
+  o.on_tick = [&](const runtime::Daemon& d, runtime::SimBridge& sim) {
+    const std::uint64_t t = d.counters().ticks;
+    if (t == kFailTick) {
+      driving = sim.pca().pulse_us(c.devices.throttle_channel) >
+                c.pwm.actuation.esc.neutral_pulse_us + 20.0;
+      sim.pca().fail_all(EIO);  // the board's cable pulled
+    }
+    if (t > kFailTick && t < kRecoverTick) {
+      faults_seen |= d.controller().output().active_faults;
+    }
+    if (t == kRecoverTick) {
+      sim.pca().clear_faults();
+    }
+    // A few ticks after the bus is back: the driver has re-initialised the chip if needed and
+    // the loop is writing neutral (disengaged until the faults have been clear for 1 s).
+    if (t == kRecoverTick + 4) {
+      neutral_after = std::abs(sim.pca().pulse_us(c.devices.throttle_channel) -
+                               c.pwm.actuation.esc.neutral_pulse_us) < 5.0 &&
+                      std::abs(sim.pca().pulse_us(c.devices.steering_channel) -
+                               c.pwm.actuation.steering.centre_pulse_us) < 5.0 &&
+                      !d.controller().output().engaged;
+    }
+  };
+  const SimRunResult r = runtime::run_simulation(c, o);
+  INFO(runtime::format_summary(r));
+  REQUIRE(driving);
+  REQUIRE((faults_seen & runtime::fault::kI2c) != 0);
+  REQUIRE(log_has(r, "FAULT i2c"));
+  REQUIRE(neutral_after);
+  REQUIRE(r.counters.pwm_write_failures >= static_cast<std::uint64_t>(c.safety.i2c_failure_limit));
+  REQUIRE(r.daemon.exit_code == 0);
+}
