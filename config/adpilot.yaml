@@ -32,6 +32,8 @@ devices:
     engage_autonomous_button: 0  # press: request autonomous mode (A)
     reverse_button: 2          # hold: throttle drives backwards (X)
     estop_button: 1            # press: emergency stop (B)
+    change_left_button: 3      # press: request a lane change to the left (Y)
+    change_right_button: 5     # press: request a lane change to the right (RB)
 
 pwm:
   chip:                        # PCA9685 (datasheet rev. 4)

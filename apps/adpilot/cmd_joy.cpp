@@ -78,6 +78,10 @@ int run_joy(const std::vector<std::string>& args) {
                "reverse button (default " + std::to_string(defaults.reverse_button) + ")");
   p.add_option("--estop-button", "N",
                "e-stop button (default " + std::to_string(defaults.estop_button) + ")");
+  p.add_option("--left-button", "N",
+               "lane change left (default " + std::to_string(defaults.change_left_button) + ")");
+  p.add_option("--right-button", "N",
+               "lane change right (default " + std::to_string(defaults.change_right_button) + ")");
   p.add_flag("--wait", "start even if the device is not there yet (hot-plug)");
   p.add_option("--duration", "S", "stop after S seconds (default: until Ctrl-C)");
   p.add_flag("--json", "one JSON object per state change");
@@ -102,6 +106,8 @@ int run_joy(const std::vector<std::string>& args) {
       index_option(p, "--engage-button", m.engage_autonomous_button, m.kMaxButtons);
   m.reverse_button = index_option(p, "--reverse-button", m.reverse_button, m.kMaxButtons);
   m.estop_button = index_option(p, "--estop-button", m.estop_button, m.kMaxButtons);
+  m.change_left_button = index_option(p, "--left-button", m.change_left_button, m.kMaxButtons);
+  m.change_right_button = index_option(p, "--right-button", m.change_right_button, m.kMaxButtons);
   if (const std::string problem = m.validate(); !problem.empty()) {
     throw UsageError(problem);
   }

@@ -14,14 +14,16 @@ std::string JoystickMapping::validate() const {
   if (steering_axis == throttle_axis) {
     return "joystick steering and throttle axes must differ";
   }
-  const int buttons[] = {manual_button, engage_autonomous_button, reverse_button, estop_button};
-  for (int i = 0; i < 4; ++i) {
+  const int buttons[] = {manual_button, engage_autonomous_button, reverse_button,
+                         estop_button,  change_left_button,       change_right_button};
+  for (int i = 0; i < 6; ++i) {
     if (!button_ok(buttons[i])) {
       return "joystick buttons must be in 0.." + std::to_string(kMaxButtons - 1);
     }
     for (int j = 0; j < i; ++j) {
       if (buttons[i] == buttons[j]) {
-        return "joystick buttons (manual, engage, reverse, e-stop) must all differ";
+        return "joystick buttons (manual, engage, reverse, e-stop, change left/right) must all "
+               "differ";
       }
     }
   }
@@ -98,6 +100,10 @@ void JoystickMapper::apply(const JoystickEvent& e, std::int64_t utime_us) noexce
       state_.engage_presses += edge ? 1 : 0;
     } else if (e.number == mapping_.reverse_button) {
       state_.reverse_held = pressed;
+    } else if (e.number == mapping_.change_left_button) {
+      state_.change_left_presses += edge ? 1 : 0;
+    } else if (e.number == mapping_.change_right_button) {
+      state_.change_right_presses += edge ? 1 : 0;
     } else if (e.number == mapping_.estop_button) {
       state_.estop_held = pressed;
       if (edge) {

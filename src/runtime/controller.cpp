@@ -168,8 +168,17 @@ void Controller::update_engagement(const ControllerInput& in, std::uint32_t faul
       disengage = disengage || js->estop_presses != last_estop_presses_;
     }
     disengage = disengage || js->estop_held;
+    if (joystick_seen_ && joystick_request_ == safety::Request::kNone) {
+      if (js->change_left_presses != last_left_presses_) {
+        joystick_request_ = safety::Request::kChangeLeft;
+      } else if (js->change_right_presses != last_right_presses_) {
+        joystick_request_ = safety::Request::kChangeRight;
+      }
+    }
     last_engage_presses_ = js->engage_presses;
     last_estop_presses_ = js->estop_presses;
+    last_left_presses_ = js->change_left_presses;
+    last_right_presses_ = js->change_right_presses;
     joystick_seen_ = true;
   }
   if (faults != 0) {
@@ -291,6 +300,10 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   update_engagement(in, faults);
   out_.engaged = engaged_;
   safety::Request request = in.op.request;
+  if (request == safety::Request::kNone) {
+    request = joystick_request_;
+  }
+  joystick_request_ = safety::Request::kNone;
   if (request == safety::Request::kNone && engaged_ && !out_.manual) {
     request = scheduled_request(in.now_us);  // a schedule entry fires only while engaged
   }

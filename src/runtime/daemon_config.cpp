@@ -449,7 +449,8 @@ void read_devices(const Reader& r, DaemonConfig& c) {
   const YAML::Node j = r.map(d, p, "joystick",
                              {"steering_axis", "invert_steering", "throttle_axis",
                               "invert_throttle", "deadzone", "engage_max_throttle", "manual_button",
-                              "engage_autonomous_button", "reverse_button", "estop_button"},
+                              "engage_autonomous_button", "reverse_button", "estop_button",
+                              "change_left_button", "change_right_button"},
                              false);
   hal::JoystickMapping& m = v.joystick;
   const long max_axis = hal::JoystickMapping::kMaxAxes - 1;
@@ -470,6 +471,10 @@ void read_devices(const Reader& r, DaemonConfig& c) {
       static_cast<int>(r.integer_or(j, jp, "reverse_button", 0, max_button, m.reverse_button));
   m.estop_button =
       static_cast<int>(r.integer_or(j, jp, "estop_button", 0, max_button, m.estop_button));
+  m.change_left_button = static_cast<int>(
+      r.integer_or(j, jp, "change_left_button", 0, max_button, m.change_left_button));
+  m.change_right_button = static_cast<int>(
+      r.integer_or(j, jp, "change_right_button", 0, max_button, m.change_right_button));
   // The remaining rules (axes differ, buttons all differ) are the mapping's own.
   const std::string e = m.validate();
   if (!e.empty()) {

@@ -156,6 +156,12 @@ TEST_CASE("the joystick's deadman overrides autonomy; its e-stop disengages",
   // An explicit ENGAGE (joystick edge) resumes.
   js.engage_presses = 1;
   CHECK(rig.tick(op).engaged);
+  // The lane-change button's press edge is a request (one tick).
+  js.change_left_presses = 1;
+  const auto& change = rig.tick(op);
+  CHECK(change.request == safety::Request::kChangeLeft);
+  CHECK(change.manoeuvre.phase == safety::Phase::kChangeLane);
+  CHECK(rig.tick(op).request == safety::Request::kNone);
 }
 
 TEST_CASE("an operator lane-change request is passed to the manoeuvre only while engaged",

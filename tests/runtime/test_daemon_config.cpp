@@ -97,9 +97,9 @@ TEST_CASE("The simulator's configuration and both scenarios load") {
   CHECK(s.plant == model::Discretisation::kZeroOrderHold);
   CHECK(s.physics_step_s == 0.010375);
   CHECK(s.seed == 7);
-  CHECK(s.learning_state == runtime::SimConfig::LearningState::kEstimate);
+  CHECK(s.learning_state == runtime::SimConfig::LearningState::kTruth);
   CHECK(s.scenario_path == kConfigDir + "/scenarios/learn_and_change.yaml");
-  CHECK(s.duration_s == 30.0);  // the scenario's duration_s overrides sim.duration_s
+  CHECK(s.duration_s == 45.0);  // the scenario's duration_s overrides sim.duration_s
   REQUIRE(s.neighbours.size() == 2);
   CHECK(s.neighbours[1].vehicle_id == 3);
   CHECK(s.neighbours[1].lane == 1);
@@ -245,7 +245,7 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
        "sample_time_s / n for an integer n", nullptr},
       {"sim.yaml", "physics_step_s: 0.010375 ", "physics_step_s: 0.1 ", "sim.physics_step_s",
        "[1e-05, 0.083]", nullptr},
-      {"sim.yaml", "learning_state: estimate ", "learning_state: oracle ", "sim.learning_state",
+      {"sim.yaml", "learning_state: truth ", "learning_state: oracle ", "sim.learning_state",
        "estimate, truth", nullptr},
       {"scenario", "speed_profile: [[0.0, 0.3], [0.5, 0.9]]",
        "speed_profile: [[0.0, 0.3], [0.5, 0.9], [0.4, 1.0]]", "neighbours[1].speed_profile[2]",

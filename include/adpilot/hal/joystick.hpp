@@ -35,6 +35,8 @@ struct JoystickMapping {
   int engage_autonomous_button = 0;  // press edge: request autonomous mode
   int reverse_button = 2;            // hold: throttle drives backwards
   int estop_button = 1;              // press: emergency stop (also blocks manual commands)
+  int change_left_button = 3;        // press edge: request a lane change to the left (Y)
+  int change_right_button = 5;       // press edge: request a lane change to the right (RB)
 
   // Empty when valid, else one sentence naming the bad field. Allocates (setup only).
   std::string validate() const;
@@ -53,6 +55,7 @@ struct JoystickState {
   // Press-edge counters (not from initial-state events): consumers polling slower than the
   // events compare them with the previous value to see presses they would otherwise miss.
   std::uint32_t engage_presses = 0, manual_presses = 0, estop_presses = 0;
+  std::uint32_t change_left_presses = 0, change_right_presses = 0;
   std::uint32_t engage_refused = 0;  // manual presses ignored because the throttle was not neutral
   std::uint64_t events = 0;
   std::uint64_t disconnects = 0;

@@ -213,6 +213,8 @@ class Controller {
   std::uint32_t previous_faults_ = 0;
   std::uint32_t last_engage_presses_ = 0;
   std::uint32_t last_estop_presses_ = 0;
+  std::uint32_t last_left_presses_ = 0, last_right_presses_ = 0;
+  safety::Request joystick_request_ = safety::Request::kNone;  // a press edge, this tick
   bool joystick_seen_ = false;
   bool settled_ = false;
   std::int64_t settled_us_ = -1;
