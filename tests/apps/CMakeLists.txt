@@ -9,3 +9,4 @@ adpilot_add_test(test_cli_daemon test_cli_daemon.cpp)
 add_dependencies(test_cli_daemon adpilot adpilotd)
 target_compile_definitions(test_cli_daemon PRIVATE ADPILOT_CLI="$<TARGET_FILE:adpilot>"
                                                    ADPILOTD="$<TARGET_FILE:adpilotd>")
+include(${CMAKE_CURRENT_SOURCE_DIR}/bench_daemon.cmake OPTIONAL)
