@@ -186,6 +186,15 @@ telemetry:                     # LCM
     max_future_us: 100000
   handle_batch: 16             # inbound messages per wake-up; [1, 100000]
 
+depth:                         # optional: depth-camera rules of the report's Figs. 16-17 on
+                               # ADPILOT_DEPTH (depth_t from a camera process)
+  enabled: false               # default false
+  obstacle_centre_m: 1.0       # holding a lane, centre < this and left > clear_left_m: change
+  clear_left_m: 1.5            #   to the left; both (0, 100] m
+  emergency_centre_m: 1.0      # in the new lane, centre < this: emergency stop (neutral, latched
+                               #   until an ENGAGE); (0, 100] m
+  max_age_us: 300000           # readings older than this are ignored; [1000, 10000000]
+
 runtime:
   realtime_policy: warn        # enforce (any failed step is fatal) | warn (report and continue)
   lock_memory: true            # mlockall(MCL_CURRENT | MCL_FUTURE)

@@ -79,7 +79,9 @@ sim:
   # quantisation alone is far above what Algorithm 2 tolerates on this car (README, "Learning
   # on the car"). The daemon then keeps K0 and says why.
   learning_state: truth        # estimate | truth
-  neighbour_rate_hz: 10.0      # neighbour_t publication; [0.1, 1000]
+  neighbour_rate_hz: 10.0
+  depth_rate_hz: 15.0          # simulated depth_t from the scenario's obstacles; [0.1, 1000]
+  depth_max_range_m: 4.0       # "nothing seen"; [0.1, telemetry.limits.max_depth_range_m]      # neighbour_t publication; [0.1, 1000]
   duration_s: 60.0             # headless run length; the scenario's duration_s overrides it
   scenario: scenarios/learn_and_change.yaml   # relative to this file's directory
 
@@ -106,6 +108,12 @@ safety:
   on_fault: exit               # a headless run ends at the first fault
   engage_on_start: true
 
+depth:                         # depth-camera rules (Figs. 16-17); scenarios with `obstacles:`
+  enabled: true
+  obstacle_centre_m: 1.0       # centre < this: obstacle ahead; (0, 100] m
+  clear_left_m: 1.5            # left > this: left lane clear; (0, 100] m
+  emergency_centre_m: 1.0      # in the new lane, centre < this: emergency stop; (0, 100] m
+  max_age_us: 300000           # older readings are ignored; [1000, 10000000]
 runtime:
   realtime_policy: warn        # CI and laptops have no real-time privileges
   lock_memory: false

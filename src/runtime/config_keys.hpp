@@ -9,7 +9,7 @@ namespace adpilot::runtime::config_keys {
 
 inline constexpr std::initializer_list<const char*> kSections = {
     "devices", "pwm",       "vehicle",   "lane",    "control", "exploration", "schedule",
-    "safety",  "estimator", "telemetry", "runtime", "storage", "sim"};
+    "safety",  "estimator", "telemetry", "runtime", "storage", "sim",     "depth"};
 
 inline constexpr std::initializer_list<const char*> kVehicle = {"mass_kg",
                                                                 "yaw_inertia_kgm2",
@@ -59,6 +59,8 @@ inline constexpr std::initializer_list<const char*> kSim = {"discretisation",
                                                             "position_latency_s",
                                                             "learning_state",
                                                             "neighbour_rate_hz",
+                                                            "depth_rate_hz",
+                                                            "depth_max_range_m",
                                                             "scenario",
                                                             "duration_s"};
 

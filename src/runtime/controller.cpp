@@ -303,6 +303,34 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   if (request == safety::Request::kNone) {
     request = joystick_request_;
   }
+  // Depth rules (Figs. 16-17).
+  out_.depth_request = false;
+  const bool depth_fresh = config_.depth.enabled && in.depth_valid &&
+                           in.now_epoch_us - in.depth_utime_us <= config_.depth.max_age_us &&
+                           std::isfinite(in.depth_centre_m) && std::isfinite(in.depth_left_m);
+  if (depth_fresh && engaged_ && !out_.manual) {
+    const safety::Phase phase = manoeuvre_.phase();
+    const bool holding = phase == safety::Phase::kKeepLane || phase == safety::Phase::kFollowLane;
+    if (!depth_change_requested_ && holding && request == safety::Request::kNone &&
+        in.depth_centre_m < config_.depth.obstacle_centre_m &&
+        in.depth_left_m > config_.depth.clear_left_m) {
+      request = safety::Request::kChangeLeft;
+      out_.depth_request = true;
+      depth_change_requested_ = true;
+      depth_origin_lane_ = manoeuvre_.target_lane();
+    } else if (depth_change_requested_ && manoeuvre_.target_lane() != depth_origin_lane_ &&
+               out_.current_lane == manoeuvre_.target_lane() &&
+               in.depth_centre_m < config_.depth.emergency_centre_m) {
+      emergency_stop_ = true;
+      engaged_ = false;
+      auto_engage_ = false;
+    }
+  }
+  if (emergency_stop_ && in.op.engage) {
+    emergency_stop_ = false;  // the operator has looked at it
+  }
+  out_.emergency_stop = emergency_stop_;
+  out_.engaged = engaged_;
   joystick_request_ = safety::Request::kNone;
   if (request == safety::Request::kNone && engaged_ && !out_.manual) {
     request = scheduled_request(in.now_us);  // a schedule entry fires only while engaged
@@ -311,6 +339,10 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   out_.request = mi.request;
   out_.manoeuvre = manoeuvre_.step(mi);
   const safety::ManoeuvreOutput& man = out_.manoeuvre;
+  if (out_.depth_request && man.request_outcome != safety::RequestOutcome::kAccepted &&
+      man.request_outcome != safety::RequestOutcome::kWaiting) {
+    depth_change_requested_ = false;  // refused (e.g. a gap): ask again on a later reading
+  }
 
   // --- control -------------------------------------------------------------------------------
   const int target_lane = man.target_lane;

@@ -121,6 +121,12 @@ std::string to_string(const DaemonEvent& e) {
          << e.value[3] << "] " << (e.c != 0 ? "accepted" : "rejected") << " (" << e.text << ")";
       break;
     }
+    case K::kDepth:
+      os << (e.a == 2 ? "EMERGENCY STOP: obstacle ahead in the new lane"
+                      : "depth: obstacle ahead, left lane clear: requesting a change left")
+         << " (centre " << e.value[0] << " m, left " << e.value[1] << " m, right " << e.value[2]
+         << " m)";
+      break;
     case K::kGainsSaved:
       os << "gains saved (" << e.a << " learned bins)";
       break;
@@ -357,6 +363,15 @@ void Daemon::drain_inbound(std::int64_t now_epoch_us, OperatorInput* op) noexcep
   for (std::size_t i = 0; i < n; ++i) {
     merge_neighbours(neighbour_batch_[i]);
   }
+  const std::size_t nd = in.drain(now_epoch_us, depth_batch_.data(), depth_batch_.size());
+  for (std::size_t i = 0; i < nd; ++i) {  // keep the newest reading
+    const adpilot::depth_t& m = depth_batch_[i];
+    if (!depth_valid_ || m.utime >= depth_.utime) {
+      depth_ = m;
+      depth_valid_ = true;
+    }
+    ++counters_.depth_messages;
+  }
   const std::size_t c = in.drain(now_epoch_us, command_batch_.data(), command_batch_.size());
   using C = adpilot::operator_command_t;
   for (std::size_t i = 0; i < c; ++i) {
@@ -592,6 +607,13 @@ void Daemon::log_events_of_tick(std::int64_t epoch_us) noexcept {
     log_event(e);
     last_phase_ = o.manoeuvre.phase;
   }
+  if (o.depth_request || (o.emergency_stop && !last_emergency_)) {
+    e.kind = DaemonEvent::Kind::kDepth;
+    e.a = o.emergency_stop ? 2 : 1;
+    e.value = {depth_.centre_m, depth_.left_m, depth_.right_m, 0.0};
+    log_event(e);
+  }
+  last_emergency_ = o.emergency_stop;
   if (o.learning_event) {
     const BinStatus& b = controller_->bin_status(o.learned_bin);
     e.kind = DaemonEvent::Kind::kLearned;
@@ -707,6 +729,11 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
       shell |= fault::kOverrunStreak;
     }
     in.shell_faults = shell;
+    in.depth_valid = depth_valid_;
+    in.depth_utime_us = depth_.utime;
+    in.depth_centre_m = depth_.centre_m;
+    in.depth_left_m = depth_.left_m;
+    in.depth_right_m = depth_.right_m;
     in.truth_valid = bridge_.true_lateral_state(0.0, &in.truth_x);
     const ControllerOutput& o = controller_->tick(in);
 

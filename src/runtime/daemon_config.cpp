@@ -446,12 +446,12 @@ void read_devices(const Reader& r, DaemonConfig& c) {
   v.joystick_device = r.string_or(d, p, "joystick_device", true, "");
 
   const std::string jp = "devices.joystick";
-  const YAML::Node j = r.map(d, p, "joystick",
-                             {"steering_axis", "invert_steering", "throttle_axis",
-                              "invert_throttle", "deadzone", "engage_max_throttle", "manual_button",
-                              "engage_autonomous_button", "reverse_button", "estop_button",
-                              "change_left_button", "change_right_button"},
-                             false);
+  const YAML::Node j =
+      r.map(d, p, "joystick",
+            {"steering_axis", "invert_steering", "throttle_axis", "invert_throttle", "deadzone",
+             "engage_max_throttle", "manual_button", "engage_autonomous_button", "reverse_button",
+             "estop_button", "change_left_button", "change_right_button"},
+            false);
   hal::JoystickMapping& m = v.joystick;
   const long max_axis = hal::JoystickMapping::kMaxAxes - 1;
   const long max_button = hal::JoystickMapping::kMaxButtons - 1;
@@ -909,7 +909,7 @@ void read_runtime_and_storage(const Reader& r, DaemonConfig& c) {
 void read_scenario(const DaemonConfig& c, const std::string& path, SimConfig& sim) {
   const YamlReader y(path);
   const Reader r(y);
-  y.check_sections({"neighbours", "requests", "duration_s"});
+  y.check_sections({"neighbours", "requests", "duration_s", "obstacles"});
   const YAML::Node& root = y.root();
   sim.scenario_path = path;
   sim.requests = read_requests(r, root, "requests");
@@ -921,6 +921,25 @@ void read_scenario(const DaemonConfig& c, const std::string& path, SimConfig& si
   }
   if (has(root, "duration_s")) {
     sim.duration_s = r.real(root, "", "duration_s", 0.1, 86400.0);
+  }
+  sim.obstacles.clear();
+  if (has(root, "obstacles") && !root["obstacles"].IsNull()) {
+    const YAML::Node obstacles = root["obstacles"];
+    if (!obstacles.IsSequence()) {
+      y.fail(key_node(root, "obstacles"), "obstacles", "must be a list of {lane, position_m}");
+    }
+    for (std::size_t i = 0; i < obstacles.size(); ++i) {
+      const YAML::Node o = obstacles[i];
+      const std::string op = "obstacles[" + std::to_string(i) + "]";
+      if (!o.IsMap()) {
+        y.fail(o, op, "must be a mapping {lane, position_m}");
+      }
+      r.check_keys(o, op, {"lane", "position_m"});
+      SimObstacle ob;
+      ob.lane = static_cast<int>(r.integer(o, op, "lane", 0, c.lane.count - 1));
+      ob.position_m = r.real(o, op, "position_m", -1.0e5, 1.0e5);
+      sim.obstacles.push_back(ob);
+    }
   }
   if (!has(root, "neighbours") || root["neighbours"].IsNull()) {
     return;
@@ -1036,6 +1055,9 @@ void read_sim(const Reader& r, DaemonConfig& c) {
           ? SimConfig::LearningState::kTruth
           : SimConfig::LearningState::kEstimate;
   sim.neighbour_rate_hz = r.real_or(s, p, "neighbour_rate_hz", 0.1, 1000.0, sim.neighbour_rate_hz);
+  sim.depth_rate_hz = r.real_or(s, p, "depth_rate_hz", 0.1, 1000.0, sim.depth_rate_hz);
+  sim.depth_max_range_m = r.real_or(s, p, "depth_max_range_m", 0.1,
+                                    c.telemetry.limits.max_depth_range_m, sim.depth_max_range_m);
   sim.duration_s = r.real_or(s, p, "duration_s", 0.1, 86400.0, sim.duration_s);
   if (has(s, "scenario")) {
     const std::string file = r.string(s, p, "scenario", false);
@@ -1078,6 +1100,20 @@ DaemonConfig load_daemon_config(const std::string& path) {
     }
   }
   read_safety(r, c);
+  {
+    const std::string p = "depth";
+    const YAML::Node n =
+        r.map(y.root(), "", p,
+              {"enabled", "obstacle_centre_m", "clear_left_m", "emergency_centre_m", "max_age_us"},
+              false);
+    DepthConfig& dc = c.depth;
+    dc.enabled = r.flag_or(n, p, "enabled", dc.enabled);
+    dc.obstacle_centre_m = r.real_or(n, p, "obstacle_centre_m", 0.01, 100.0, dc.obstacle_centre_m);
+    dc.clear_left_m = r.real_or(n, p, "clear_left_m", 0.01, 100.0, dc.clear_left_m);
+    dc.emergency_centre_m =
+        r.real_or(n, p, "emergency_centre_m", 0.01, 100.0, dc.emergency_centre_m);
+    dc.max_age_us = r.integer_or(n, p, "max_age_us", 1000, 10'000'000, dc.max_age_us);
+  }
   read_estimator(r, c);
   read_telemetry(r, c);
   read_runtime_and_storage(r, c);

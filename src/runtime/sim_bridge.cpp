@@ -177,6 +177,8 @@ SimBridge::SimBridge(const DaemonConfig& config, lcm::LCM* lcm,
   imu_ = {sim_.imu_rate_hz > 0.0 ? 1e9 / sim_.imu_rate_hz : 0.0, 0, sim_.imu_rate_hz > 0.0};
   neighbour_schedule_ = {sim_.neighbour_rate_hz > 0.0 ? 1e9 / sim_.neighbour_rate_hz : 0.0, 0,
                          !sim_.neighbours.empty()};
+  depth_schedule_ = {1e9 / sim_.depth_rate_hz, 0, !sim_.obstacles.empty()};
+  depth_channel_ = config.telemetry.inputs[telemetry::index(telemetry::Input::kDepth)];
   latency_ns_ = std::llround(sim_.position_latency_s * 1e9);
   pending_.resize(
       static_cast<std::size_t>(std::ceil(sim_.position_latency_s * sim_.position_rate_hz)) + 4);
@@ -386,6 +388,52 @@ void SimBridge::emit_imu(std::int64_t t_ns) {
   }
 }
 
+double SimBridge::depth_to_obstacle_m(int lane) const noexcept {
+  if (lane < 0 || lane >= config_.lane.count) {
+    return 0.0;  // the road's edge: nothing to drive into
+  }
+  const double ego = ego_position_m();
+  double nearest = sim_.depth_max_range_m;
+  for (const SimObstacle& o : sim_.obstacles) {
+    if (o.lane == lane && o.position_m >= ego) {
+      nearest = std::min(nearest, o.position_m - ego);
+    }
+  }
+  return nearest;
+}
+
+int SimBridge::ego_lane() const noexcept {
+  const double side =
+      config_.lane.convention == estimation::LateralConvention::kModelYLeft ? 1.0 : -1.0;
+  const double f =
+      side * (vehicle_.state().y_m - config_.lane.lane0_centre_y_m) / config_.lane.width_m;
+  return static_cast<int>(std::lround(f));
+}
+
+void SimBridge::publish_depth(std::int64_t t_ns) {
+  // A forward camera split into three regions: the car's own lane (by where its centre is),
+  // and the lanes to its left and right; "nothing seen" is the sensor's range.
+  const int lane = ego_lane();
+  depth_.centre_m = depth_to_obstacle_m(lane);
+  depth_.left_m = depth_to_obstacle_m(lane + 1);
+  depth_.right_m = depth_to_obstacle_m(lane - 1);
+  if (lcm_ == nullptr) {
+    return;
+  }
+  adpilot::depth_t m{};
+  m.utime = epoch_us(t_ns);
+  m.frame = static_cast<std::int64_t>(depth_schedule_.k);
+  m.centre_m = static_cast<float>(depth_.centre_m);
+  m.left_m = static_cast<float>(depth_.left_m);
+  m.right_m = static_cast<float>(depth_.right_m);
+  m.max_range_m = static_cast<float>(sim_.depth_max_range_m);
+  const int size = m.encode(lcm_buffer_.data(), 0, static_cast<int>(lcm_buffer_.size()));
+  if (size > 0 && lcm_publish(lcm_->getUnderlyingLCM(), depth_channel_.c_str(), lcm_buffer_.data(),
+                              static_cast<unsigned>(size)) == 0) {
+    ++counters_.depth_messages;
+  }
+}
+
 void SimBridge::publish_neighbours(std::int64_t t_ns) {
   update_neighbours(t_ns);
   if (lcm_ == nullptr) {
@@ -491,6 +539,9 @@ void SimBridge::advance_to(std::int64_t deadline_ns) {
     if (neighbour_schedule_.enabled) {
       next = std::min(next, neighbour_schedule_.next());
     }
+    if (depth_schedule_.enabled) {
+      next = std::min(next, depth_schedule_.next());
+    }
     if (pending_count_ > 0) {
       next = std::min(next, pending_[pending_head_].emit_ns);
     }
@@ -510,6 +561,10 @@ void SimBridge::advance_to(std::int64_t deadline_ns) {
     if (neighbour_schedule_.enabled && neighbour_schedule_.next() <= now_ns_) {
       publish_neighbours(now_ns_);
       ++neighbour_schedule_.k;
+    }
+    if (depth_schedule_.enabled && depth_schedule_.next() <= now_ns_) {
+      publish_depth(now_ns_);
+      ++depth_schedule_.k;
     }
   }
   update_neighbours(now_ns_);

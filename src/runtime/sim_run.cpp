@@ -141,6 +141,8 @@ SimRunResult run_simulation(const DaemonConfig& config_in, const SimRunOptions& 
     if (o.manoeuvre.phase == safety::Phase::kAbort) {
       result.aborted = true;
     }
+    result.emergency_stopped = result.emergency_stopped || o.emergency_stop;
+    result.depth_requests += o.depth_request ? 1 : 0;
     if (o.manoeuvre.phase == safety::Phase::kFollowLane) {
       result.change_completed = true;
     }
@@ -243,6 +245,10 @@ std::string format_summary(const SimRunResult& r) {
   os << "lane change: " << (r.change_completed ? "completed" : "not completed")
      << (r.aborted ? ", aborted at least once" : "") << "; " << r.change_ticks
      << " ticks changing, measured J over the change " << r.j_change << "\n";
+  if (r.depth_requests > 0 || r.emergency_stopped) {
+    os << "depth camera: " << r.depth_requests << " change request(s)"
+       << (r.emergency_stopped ? ", EMERGENCY STOP (outputs neutral)" : "") << "\n";
+  }
   os << "lanes: start " << r.start_lane << ", final target " << r.final_target_lane
      << ", final (estimated) " << r.final_lane << "\n";
   os << "outputs at exit: steering " << r.final_steering_pulse_us << " us, throttle "

@@ -481,3 +481,38 @@ TEST_CASE("an I2C failure raises the fault; once the bus is back the outputs are
   REQUIRE(r.counters.pwm_write_failures >= static_cast<std::uint64_t>(c.safety.i2c_failure_limit));
   REQUIRE(r.daemon.exit_code == 0);
 }
+
+TEST_CASE("depth scenario: an obstacle ahead with the left lane clear makes the car change left",
+          "[daemon][sim][depth]") {
+  test::TempDir dir;
+  const DaemonConfig c = sim_config(dir.path() + "/gains.txt", "depth_change.yaml");
+  REQUIRE(c.depth.enabled);
+  REQUIRE(c.sim->requests.empty());  // nobody asks for the change: the camera does
+  const SimRunResult r = runtime::run_simulation(c, SimRunOptions{});
+  INFO(runtime::format_summary(r));
+  REQUIRE(r.sim.depth_messages > 0);
+  REQUIRE(r.depth_requests == 1);
+  REQUIRE(log_has(r, "depth: obstacle ahead, left lane clear"));
+  REQUIRE(r.change_completed);
+  REQUIRE(r.final_lane == 1);
+  REQUIRE_FALSE(r.emergency_stopped);
+}
+
+TEST_CASE("depth scenario: an obstacle in the new lane is an emergency stop to neutral",
+          "[daemon][sim][depth]") {
+  test::TempDir dir;
+  const DaemonConfig c = sim_config(dir.path() + "/gains.txt", "depth_stop.yaml");
+  double speed_at_end = 1.0;
+  SimRunOptions o;
+  o.on_tick = [&](const runtime::Daemon&, runtime::SimBridge& sim) {
+    speed_at_end = sim.true_speed_mps();
+  };
+  const SimRunResult r = runtime::run_simulation(c, o);
+  INFO(runtime::format_summary(r));
+  REQUIRE(r.depth_requests == 1);
+  REQUIRE(r.final_lane == 1);
+  REQUIRE(r.emergency_stopped);
+  REQUIRE(log_has(r, "EMERGENCY STOP"));
+  REQUIRE(speed_at_end < 0.01);  // the car has stopped (ESC neutral, speed lag 0.1 s)
+  require_neutral(c, r.final_steering_pulse_us, r.final_throttle_pulse_us);
+}

@@ -26,6 +26,10 @@
 //   lane in the lane nearest the car. Re-engaging needs an ENGAGE (operator command or joystick)
 //   after every fault has cleared, or — with safety.engage_on_start — happens by itself once
 //   the faults have been clear for kAutoReengageUs.
+// - Depth rules (config `depth:`, the report's Figs. 16-17), on fresh readings only: holding a
+//   lane, centre < obstacle_centre_m and left > clear_left_m request a change to the left (once);
+//   once the car is in the new lane (its nearest lane is the target), centre <
+//   emergency_centre_m is an emergency stop: neutral, disengaged, latched until an ENGAGE.
 // - Manual driving (joystick deadman held) overrides autonomy: driving type 1 limits, steering
 //   ±30° from the stick (+ = right on the stick, + = left for the car), speed ±0.3 m/s.
 #pragma once
@@ -69,6 +73,10 @@ struct ControllerInput {
   const safety::NeighbourTable* neighbours = nullptr;
   OperatorInput op;
   std::uint32_t shell_faults = 0;  // fault:: bits the shell detected (I2C, overruns, serial)
+  // The newest depth-camera reading (depth_t), for the depth rules of `depth:` (Figs. 16-17).
+  bool depth_valid = false;
+  std::int64_t depth_utime_us = 0;  // epoch µs
+  double depth_centre_m = 0.0, depth_left_m = 0.0, depth_right_m = 0.0;
   // Simulator only (sim.learning_state: truth): the true lateral state about the lane centre the
   // controller tracked on the previous tick, used for learning instead of the estimate.
   bool truth_valid = false;
@@ -112,6 +120,8 @@ struct ControllerOutput {
   safety::ManoeuvreOutput manoeuvre;
   bool engaged = false;
   bool manual = false;
+  bool depth_request = false;       // the depth rule asked for the change to the left this tick
+  bool emergency_stop = false;      // latched: an obstacle ahead in the new lane (depth rule)
   std::uint32_t active_faults = 0;  // fault:: bits, including the shell's
   std::uint32_t new_faults = 0;     // bits that became active this tick
   // Control.
@@ -215,6 +225,9 @@ class Controller {
   std::uint32_t last_estop_presses_ = 0;
   std::uint32_t last_left_presses_ = 0, last_right_presses_ = 0;
   safety::Request joystick_request_ = safety::Request::kNone;  // a press edge, this tick
+  bool depth_change_requested_ = false;  // the depth rule's change is under way or done
+  int depth_origin_lane_ = -1;
+  bool emergency_stop_ = false;
   bool joystick_seen_ = false;
   bool settled_ = false;
   std::int64_t settled_us_ = -1;

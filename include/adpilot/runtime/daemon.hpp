@@ -66,6 +66,7 @@ struct DaemonEvent {
     kGainsSaved,       // a = bin count learned; text in the saver's own log line
     kGainsSaveFailed,  // (the saver logs the message)
     kStopping,         // a = exit code
+    kDepth,            // a = 1 depth request, 2 emergency stop; value = centre, left, right
   };
   Kind kind = Kind::kStarted;
   std::int64_t utime_us = 0;  // epoch µs
@@ -94,7 +95,7 @@ struct DaemonCounters {
   std::uint64_t serial_errors = 0;  // reads returning kDisconnected / kError
   std::uint64_t fixes = 0, imu_samples = 0;
   std::uint64_t pwm_writes = 0, pwm_write_failures = 0;
-  std::uint64_t neighbour_messages = 0, commands = 0;
+  std::uint64_t neighbour_messages = 0, commands = 0, depth_messages = 0;
   std::uint64_t events_dropped = 0;  // log ring full
   std::uint64_t fault_activations = 0;
   std::uint64_t gains_saved = 0, gain_save_failures = 0;
@@ -180,6 +181,10 @@ class Daemon {
   safety::NeighbourTable neighbours_;
   std::array<adpilot::neighbours_t, 8> neighbour_batch_{};
   std::array<adpilot::operator_command_t, 8> command_batch_{};
+  std::array<adpilot::depth_t, 8> depth_batch_{};
+  adpilot::depth_t depth_{};
+  bool depth_valid_ = false;
+  bool last_emergency_ = false;
   int pwm_failure_streak_ = 0;
   DaemonCounters counters_;
   // Telemetry frames, filled in place.

@@ -30,14 +30,15 @@ namespace adpilot::runtime {
 // devices: where the hardware is. The simulator replaces serial_device with its pty and the
 // i2c bus with the mock PCA9685, whatever is written here.
 struct DevicesConfig {
-  std::string serial_device = "/dev/ttyACM0";  // Marvelmind modem/hedgehog (prefer /dev/serial/by-id)
-  std::uint32_t serial_baud = 115200;          // ignored by USB CDC; 500000 for a UART hedgehog
-  std::uint8_t hedgehog_address = 0;           // 0 = any hedgehog, else only this address
-  std::string i2c_device = "/dev/i2c-1";       // Jetson AGX Xavier header pins 3/5: /dev/i2c-8
-  std::uint8_t pca9685_address = 0x40;         // 7-bit address, 0x03..0x77
-  int steering_channel = 0;                    // PCA9685 channel 0..15
-  int throttle_channel = 1;                    // PCA9685 channel 0..15, != steering_channel
-  std::string joystick_device;                 // e.g. /dev/input/js0; empty = no joystick
+  std::string serial_device =
+      "/dev/ttyACM0";                     // Marvelmind modem/hedgehog (prefer /dev/serial/by-id)
+  std::uint32_t serial_baud = 115200;     // ignored by USB CDC; 500000 for a UART hedgehog
+  std::uint8_t hedgehog_address = 0;      // 0 = any hedgehog, else only this address
+  std::string i2c_device = "/dev/i2c-1";  // Jetson AGX Xavier header pins 3/5: /dev/i2c-8
+  std::uint8_t pca9685_address = 0x40;    // 7-bit address, 0x03..0x77
+  int steering_channel = 0;               // PCA9685 channel 0..15
+  int throttle_channel = 1;               // PCA9685 channel 0..15, != steering_channel
+  std::string joystick_device;            // e.g. /dev/input/js0; empty = no joystick
   hal::JoystickMapping joystick;
 };
 
@@ -49,9 +50,9 @@ struct PwmConfig {
 
 // lane: the straight track along the map's +X axis.
 struct LaneConfig {
-  double width_m = 0.3;    // the report's track: two lanes 0.3 m wide
-  double length_m = 4.5;   // track length (the simulator's road is unbounded; informative)
-  int count = 2;           // lanes 0 (rightmost) .. count-1
+  double width_m = 0.3;           // the report's track: two lanes 0.3 m wide
+  double length_m = 4.5;          // track length (the simulator's road is unbounded; informative)
+  int count = 2;                  // lanes 0 (rightmost) .. count-1
   double lane0_centre_y_m = 0.0;  // map Y of lane 0's centre line; lane i at + i·width (left)
   double road_start_x_m = 0.0;    // map X where the along-road coordinate s is 0
   int start_lane = 0;             // the lane the car starts in
@@ -67,28 +68,29 @@ struct ScheduledRequest {
 
 // control: the lateral controller u = -K(speed)·x and the learner (Algorithm 2).
 struct ControlConfig {
-  double sample_time_s = 0.083;  // t_s; the loop period
+  double sample_time_s = 0.083;                                          // t_s; the loop period
   Eigen::Matrix<double, 1, 4> k0 = Eigen::Matrix<double, 1, 4>::Zero();  // must stabilise
   Eigen::Vector4d q_diag = Eigen::Vector4d::Ones();
   double r = 1.0;
-  int learning_samples = 100;  // transitions collected per speed bin before learning
+  int learning_samples = 100;   // transitions collected per speed bin before learning
   adp::LearnerOptions learner;  // epsilon, max_iterations
   adp::ExplorationConfig exploration;
   std::vector<double> speed_bin_edges_mps{0.0, 0.4, 1.0};  // gain schedule bins
   // An unlearned bin uses the nearest learned bin's gain (true) or K0 (false).
   bool fallback_to_nearest_learned = true;
-  bool learn = true;         // collect, explore and learn at all
-  double cruise_speed_mps = 0.3;  // speed in driving type 1 (Table 1: |v| <= 0.3)
-  double follow_speed_mps = 0.5;  // speed in driving type 2 (Table 1: 0.5)
+  bool learn = true;                             // collect, explore and learn at all
+  double cruise_speed_mps = 0.3;                 // speed in driving type 1 (Table 1: |v| <= 0.3)
+  double follow_speed_mps = 0.5;                 // speed in driving type 2 (Table 1: 0.5)
   double max_steering_rad = 0.5235987755982988;  // |u| clamp before actuation (30°)
 };
 
 // safety: the gap checker and manoeuvre, plus the daemon's failsafe limits.
 struct SafetyConfig {
-  safety::ManoeuvreConfig manoeuvre;     // gap (h, L, staleness), convergence, dwell
-  std::int64_t position_stale_us = 300'000;  // no fix for this long → neutral (FAULT_POSITION_STALE)
-  int overrun_streak_limit = 5;          // consecutive overruns → neutral (FAULT_OVERRUN_STREAK)
-  int i2c_failure_limit = 3;             // consecutive failed PCA9685 writes → neutral + report
+  safety::ManoeuvreConfig manoeuvre;  // gap (h, L, staleness), convergence, dwell
+  std::int64_t position_stale_us =
+      300'000;                   // no fix for this long → neutral (FAULT_POSITION_STALE)
+  int overrun_streak_limit = 5;  // consecutive overruns → neutral (FAULT_OVERRUN_STREAK)
+  int i2c_failure_limit = 3;     // consecutive failed PCA9685 writes → neutral + report
   // After a fault: hold neutral and wait for it to clear (and an ENGAGE), or exit non-zero so
   // systemd restarts the service.
   enum class OnFault { kHold, kExit } on_fault = OnFault::kHold;
@@ -96,11 +98,29 @@ struct SafetyConfig {
   std::int64_t command_timeout_us = 0;  // 0 = none; else no operator heartbeat → neutral
 };
 
+// depth: the depth-camera rules of the report's Figs. 16-17 (depth_t on ADPILOT_DEPTH): an
+// obstacle ahead in the current lane with the left lane clear requests a change to the left; an
+// obstacle ahead after the change (in the new lane) is an emergency stop (driving type 0,
+// neutral, latched until an ENGAGE).
+struct DepthConfig {
+  bool enabled = false;
+  double obstacle_centre_m = 1.0;     // centre < this: obstacle ahead; (0, 100] m
+  double clear_left_m = 1.5;          // left > this: the left lane is clear; (0, 100] m
+  double emergency_centre_m = 1.0;    // after a change, centre < this: emergency stop; (0, 100] m
+  std::int64_t max_age_us = 300'000;  // an older reading is ignored (no request, no stop)
+};
+
+// A static obstacle the simulated depth camera sees (scenario file `obstacles:`).
+struct SimObstacle {
+  int lane = 0;
+  double position_m = 0.0;  // along-road s of its rear face
+};
+
 // runtime: real-time set-up and loop behaviour.
 struct RuntimeConfig {
-  RealtimeRequest realtime;       // policy enforce/warn, mlockall, prefault, priority, affinity
-  double health_rate_hz = 2.0;    // health_t window
-  double watchdog_margin = 0.5;   // WATCHDOG=1 every margin·WatchdogSec (systemd)
+  RealtimeRequest realtime;      // policy enforce/warn, mlockall, prefault, priority, affinity
+  double health_rate_hz = 2.0;   // health_t window
+  double watchdog_margin = 0.5;  // WATCHDOG=1 every margin·WatchdogSec (systemd)
 };
 
 // storage: persistent files.
@@ -125,9 +145,9 @@ struct ScriptedNeighbour {
 // sim: only in the simulator's configuration.
 struct SimConfig {
   model::Discretisation plant = model::Discretisation::kZeroOrderHold;  // lateral dynamics
-  double physics_step_s = 0.083 / 8;  // integration substep (<= sample_time_s)
-  double speed_time_constant_s = 0.2;   // first-order lag of the speed behind the ESC command
-  double initial_x1_m = 0.0;            // start offset from the start lane's centre (x1)
+  double physics_step_s = 0.083 / 8;   // integration substep (<= sample_time_s)
+  double speed_time_constant_s = 0.2;  // first-order lag of the speed behind the ESC command
+  double initial_x1_m = 0.0;           // start offset from the start lane's centre (x1)
   double initial_heading_rad = 0.0;
   // Simulated Marvelmind: rates and 1σ noise (0 = exact values, still quantised to mm).
   double position_rate_hz = 16.0;
@@ -141,6 +161,9 @@ struct SimConfig {
   enum class LearningState { kEstimate, kTruth } learning_state = LearningState::kEstimate;
   double neighbour_rate_hz = 10.0;
   std::vector<ScriptedNeighbour> neighbours;  // from the scenario file
+  std::vector<SimObstacle> obstacles;         // from the scenario file (depth camera)
+  double depth_rate_hz = 15.0;                // simulated depth_t publication
+  double depth_max_range_m = 4.0;             // what the simulated camera reports for "nothing"
   std::vector<ScheduledRequest> requests;     // scenario requests (added to control's schedule)
   double duration_s = 60.0;                   // headless run length
   std::string scenario_path;                  // where neighbours/requests came from, for logs
@@ -156,6 +179,7 @@ struct DaemonConfig {
   ControlConfig control;
   std::vector<ScheduledRequest> schedule;  // lane-change requests from the config
   SafetyConfig safety;
+  DepthConfig depth;
   estimation::PoseFilterConfig estimator;
   telemetry::TelemetryConfig telemetry;
   RuntimeConfig runtime;

@@ -69,6 +69,7 @@ struct SimCounters {
   std::uint64_t bytes_written = 0;
   std::uint64_t bytes_dropped = 0;
   std::uint64_t neighbour_messages = 0;  // published
+  std::uint64_t depth_messages = 0;      // depth_t published (scenario obstacles)
   std::uint64_t serial_delivery_timeouts = 0;
   std::uint64_t neighbour_delivery_timeouts = 0;
   std::uint64_t serial_backlog = 0;   // advances whose bytes could not all fit the tty queue
@@ -117,6 +118,9 @@ class SimBridge final : public Bridge {
   // sits at the body's centre), as the gap checker expects.
   double ego_position_m() const noexcept;
   const std::vector<NeighbourState>& neighbours() const noexcept { return neighbour_states_; }
+  // The simulated depth camera's last reading (centre / left / right distances, m).
+  double depth_centre_m() const noexcept { return depth_.centre_m; }
+  double depth_left_m() const noexcept { return depth_.left_m; }
   // Steering (rad, + = left) and speed command the car is currently given, decoded from the
   // latched pulses.
   double steering_rad() const noexcept { return steering_rad_; }
@@ -160,6 +164,9 @@ class SimBridge final : public Bridge {
   void emit_fixes(std::int64_t t_ns);
   void emit_imu(std::int64_t t_ns);
   void publish_neighbours(std::int64_t t_ns);
+  void publish_depth(std::int64_t t_ns);
+  double depth_to_obstacle_m(int lane) const noexcept;
+  int ego_lane() const noexcept;
   void update_neighbours(std::int64_t t_ns) noexcept;
   void check_trigger(std::int64_t t_ns) noexcept;
   void append(const std::uint8_t* data, std::size_t size);
@@ -196,7 +203,11 @@ class SimBridge final : public Bridge {
   bool esc_armed_ = false;
   bool esc_forward_ = false;  // last driven forward: a reverse pulse brakes until neutral
 
-  Schedule physics_, position_, imu_, neighbour_schedule_;
+  Schedule physics_, position_, imu_, neighbour_schedule_, depth_schedule_;
+  std::string depth_channel_;
+  struct DepthReading {
+    double centre_m = 0.0, left_m = 0.0, right_m = 0.0;
+  } depth_;
   std::vector<PendingFix> pending_;  // latency queue, capacity fixed at construction
   std::size_t pending_head_ = 0, pending_count_ = 0;
   std::int64_t latency_ns_ = 0;

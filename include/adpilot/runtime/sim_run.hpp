@@ -52,9 +52,11 @@ struct SimRunResult {
   std::vector<SimBinReport> bins;
   std::string learning_source;  // what the learner was fed
   int start_lane = 0, final_target_lane = 0, final_lane = -1;
-  bool change_completed = false;   // reached follow (DECISION_DONE)
-  bool aborted = false;            // some tick was in abort
-  std::uint64_t change_ticks = 0;  // ticks spent in change lane
+  bool change_completed = false;     // reached follow (DECISION_DONE)
+  bool aborted = false;              // some tick was in abort
+  bool emergency_stopped = false;    // the depth rule stopped the car
+  std::uint64_t depth_requests = 0;  // changes the depth rule asked for
+  std::uint64_t change_ticks = 0;    // ticks spent in change lane
   // Σ xᵀQx + uᵀRu over the change-lane ticks (the measured J of eq. (7), true states).
   double j_change = 0.0;
   double sim_time_s = 0.0;
