@@ -149,7 +149,11 @@ int main(int argc, char* argv[]) {
     }
     if (auto file = args.value("--check-config")) {
       const runtime::DaemonConfig config = runtime::load_daemon_config(*file);
-      std::cout << *file << ": OK\n" << runtime::describe(config);
+      std::string text = runtime::describe(config);
+      if (!text.empty() && text.back() != '\n') {
+        text += '\n';
+      }
+      std::cout << *file << ": OK\n" << text;
       return 0;
     }
     const bool sim = args.has("--sim");

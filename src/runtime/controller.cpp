@@ -258,6 +258,7 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   out_.learned_bin = -1;
   if (start_us_ < 0) {
     start_us_ = in.now_us;
+    start_epoch_us_ = in.now_epoch_us;
     const int start_bin = static_cast<int>(gains_.bin_of(config_.control.cruise_speed_mps));
     if (!learns_[static_cast<std::size_t>(start_bin)]) {
       settle(in.now_us);
@@ -275,6 +276,11 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   std::uint32_t faults = in.shell_faults;
   if (!pose_ok) {
     faults |= fault::kPositionStale;
+  }
+  if (config_.safety.command_timeout_us > 0 &&
+      in.now_epoch_us - std::max(in.last_command_epoch_us, start_epoch_us_) >
+          config_.safety.command_timeout_us) {
+    faults |= fault::kCommandTimeout;  // the ground station's heartbeat stopped
   }
   out_.current_lane = pose.initialised ? lane_of(pose.y_m) : -1;
 

@@ -376,6 +376,7 @@ void Daemon::drain_inbound(std::int64_t now_epoch_us, OperatorInput* op) noexcep
   using C = adpilot::operator_command_t;
   for (std::size_t i = 0; i < c; ++i) {
     ++counters_.commands;
+    last_command_us_ = std::max(last_command_us_, command_batch_[i].utime);
     switch (command_batch_[i].command) {
       case C::COMMAND_ENGAGE:
         op->engage = true;
@@ -729,6 +730,7 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
       shell |= fault::kOverrunStreak;
     }
     in.shell_faults = shell;
+    in.last_command_epoch_us = last_command_us_;
     in.depth_valid = depth_valid_;
     in.depth_utime_us = depth_.utime;
     in.depth_centre_m = depth_.centre_m;

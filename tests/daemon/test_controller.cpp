@@ -17,6 +17,8 @@ struct Rig {
   safety::NeighbourTable neighbours;
   std::int64_t now_us = 1'000'000;
   double x_m = 0.0;
+  bool heartbeat = false;  // an operator command arrives with every tick
+  std::int64_t last_command_us = 0;
 
   Rig() {
     config = runtime::load_daemon_config(std::string(ADPILOT_SOURCE_DIR) + "/config/sim.yaml");
@@ -47,6 +49,10 @@ struct Rig {
     in.dt_s = 0.083;
     in.neighbours = &neighbours;
     in.op = op;
+    if (heartbeat) {
+      last_command_us = now_us;
+    }
+    in.last_command_epoch_us = last_command_us;
     return controller->tick(in);
   }
 };
@@ -183,4 +189,26 @@ TEST_CASE("an operator lane-change request is passed to the manoeuvre only while
   CHECK(o.manoeuvre.target_lane == 1);
   // The controller now tracks lane 1's centre: x1 = Y − 0.3 = −0.3 m.
   CHECK(o.x(0) == Approx(-rig.config.lane.width_m).margin(0.01));
+}
+
+TEST_CASE("with a command timeout, a silent ground station is a fault (neutral)",
+          "[daemon][controller][failsafe]") {
+  Rig rig;
+  rig.config.safety.command_timeout_us = 500'000;
+  rig.controller = std::make_unique<runtime::Controller>(rig.config, *rig.gains);
+  rig.heartbeat = true;
+  for (int i = 0; i < 30; ++i) {
+    rig.tick();
+  }
+  CHECK(rig.controller->output().engaged);
+  CHECK(rig.controller->output().active_faults == 0);
+  rig.heartbeat = false;  // the ground station goes silent
+  int ticks = 0;
+  while ((rig.tick().active_faults & runtime::fault::kCommandTimeout) == 0) {
+    ++ticks;
+    REQUIRE(ticks < 20);
+  }
+  CHECK(ticks + 1 == 7);  // the first tick more than 500 ms after the last command (7 × 83 ms)
+  CHECK(rig.controller->output().actuator.neutral);
+  CHECK_FALSE(rig.controller->output().engaged);
 }

@@ -73,6 +73,9 @@ struct ControllerInput {
   const safety::NeighbourTable* neighbours = nullptr;
   OperatorInput op;
   std::uint32_t shell_faults = 0;  // fault:: bits the shell detected (I2C, overruns, serial)
+  // Epoch µs of the newest accepted operator command (any code; 0 = none yet), for
+  // safety.command_timeout_us: a ground station's heartbeat.
+  std::int64_t last_command_epoch_us = 0;
   // The newest depth-camera reading (depth_t), for the depth rules of `depth:` (Figs. 16-17).
   bool depth_valid = false;
   std::int64_t depth_utime_us = 0;  // epoch µs
@@ -232,6 +235,7 @@ class Controller {
   bool settled_ = false;
   std::int64_t settled_us_ = -1;
   std::int64_t start_us_ = -1;
+  std::int64_t start_epoch_us_ = -1;
   struct Scheduled {
     ScheduledRequest entry;
     bool fired = false;

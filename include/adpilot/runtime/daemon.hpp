@@ -184,6 +184,7 @@ class Daemon {
   std::array<adpilot::depth_t, 8> depth_batch_{};
   adpilot::depth_t depth_{};
   bool depth_valid_ = false;
+  std::int64_t last_command_us_ = 0;
   bool last_emergency_ = false;
   int pwm_failure_streak_ = 0;
   DaemonCounters counters_;
