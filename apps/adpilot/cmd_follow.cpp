@@ -92,6 +92,8 @@ std::string training_json(const Learned& l) {
   o.num("phase_two_unknowns", l.pi.unknowns).num("phase_two_rank", l.pi.rank);
   o.num("phase_two_condition", l.pi.condition);
   o.num("iterations", l.pi.iterations).boolean("converged", l.pi.converged);
+  o.raw("mu", json::matrix(l.pi.mu));  // α̂ = μᵀΦ_α (tools/sumo evaluates it)
+  o.num("initial_gain_per_s", l.data.initial.gain_per_s);
   o.raw("mu_norms", json::array(l.pi.mu_norms)).raw("rho_norms", json::array(l.pi.rho_norms));
   std::vector<double> changes(l.pi.mu_changes.begin() + (l.pi.mu_changes.empty() ? 0 : 1),
                               l.pi.mu_changes.end());

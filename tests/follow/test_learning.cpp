@@ -12,8 +12,10 @@ using namespace adpilot::follow;
 
 namespace {
 
+// The report's training (§2.5.1) with our seed. (A shorter one — 3 s of phase-two data, 2 ms
+// steps — does not converge: the data then do not excite all 226 weights well enough.)
 TrainingOptions short_training() {
-  TrainingOptions o;  // the report's training (§2.5.1) with our seed
+  TrainingOptions o;
   o.seed = 2024;
   return o;
 }
@@ -122,6 +124,7 @@ TEST_CASE("Algorithm 6 on the circle: feedforward recovers (38), learned J below
 
   const LeaderTrack leader(circle_path(50.0, 50.0, 51.6), SpeedProfile{20.0});
   RunOptions ro;  // 10 s, follower one lane (3.2 m) inside, Q = 10 I6, R = I2
+  ro.step_s = 0.001;
   const RunResult initial = run_platoon(
       leader, FollowerController(t.data.feedforward.model, o.spacing, t.data.initial), ro);
   const RunResult learned =
