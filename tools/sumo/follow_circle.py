@@ -20,6 +20,10 @@ Set-up (Python >= 3.8; nothing here is needed by the C++ build or CI):
 The controller code here is a line-by-line port of include/adpilot/follow/{geometry,basis,
 feedforward,controller}.hpp (learned policy only); the numbers of both implementations are
 compared at the end.
+
+STATUS: see the README text of the follow work; SUMO's angle wraps at 360°, so the leader's yaw
+is unwrapped before e3 is formed. The loop stops at the first non-finite state (SUMO would spin
+inside moveToXY on NaN coordinates).
 """
 import argparse
 import json
@@ -124,7 +128,8 @@ def write_network(folder, sumo_home):
                 f'spreadType="center" shape="{arc(math.pi / 2, 3 * math.pi / 2)}"/></edges>\n')
     netconvert = os.path.join(sumo_home, "bin", "netconvert")
     subprocess.run([netconvert, "-n", "ring.nod.xml", "-e", "ring.edg.xml", "-o", "ring.net.xml",
-                    "--offset.disable-normalization", "true", "--no-turnarounds", "true"],
+                    "--offset.disable-normalization", "true", "--no-turnarounds", "true",
+                    "--no-internal-links", "true"],
                    cwd=folder, check=True, stdout=subprocess.DEVNULL)
     with open(os.path.join(folder, "ring.rou.xml"), "w") as f:
         f.write(f'<routes><vType id="car" length="{LENGTH}" width="1.674" minGap="2.5" '
@@ -192,9 +197,14 @@ def main():
     traci.vehicle.setSpeedMode("leader", 0)
     traci.vehicle.setSpeed("leader", 20.0)
 
+    last_yaw = [None]
+
     def leader_state():
         fx, fy = traci.vehicle.getPosition("leader")  # front bumper
         yaw = math.radians(90.0 - traci.vehicle.getAngle("leader"))
+        if last_yaw[0] is not None:  # SUMO's angle wraps at 360°; e3 needs a continuous yaw
+            yaw += 2 * math.pi * round((last_yaw[0] - yaw) / (2 * math.pi))
+        last_yaw[0] = yaw
         v = traci.vehicle.getSpeed("leader")
         return {"x": fx - LENGTH / 2 * math.cos(yaw), "y": fy - LENGTH / 2 * math.sin(yaw),
                 "yaw": yaw, "v": v, "w": v / R_OUTER, "beta": 0.0, "kappa": 1.0 / R_OUTER}
@@ -237,6 +247,10 @@ def main():
             if j == 0:
                 rows.append([t, lp["x"], lp["y"], x[0], x[1], *e])
             x = plant_step(x, ue[0], u2d + ue[1], h, n=1)
+        if not np.all(np.isfinite(x)):
+            # Never hand SUMO non-finite coordinates (it then spins inside moveToXY).
+            print(f"follower state became non-finite at t = {t:.3f} s; stopping", file=sys.stderr)
+            break
         yaw = x[4]
         traci.vehicle.moveToXY("av", "", -1, x[0] + LENGTH / 2 * math.cos(yaw),
                                x[1] + LENGTH / 2 * math.sin(yaw), 90.0 - math.degrees(yaw),
