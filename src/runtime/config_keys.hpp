@@ -9,7 +9,7 @@ namespace adpilot::runtime::config_keys {
 
 inline constexpr std::initializer_list<const char*> kSections = {
     "devices", "pwm",       "vehicle",   "lane",    "control", "exploration", "schedule",
-    "safety",  "estimator", "telemetry", "runtime", "storage", "sim",     "depth"};
+    "safety",  "estimator", "telemetry", "runtime", "storage", "sim",         "depth"};
 
 inline constexpr std::initializer_list<const char*> kVehicle = {"mass_kg",
                                                                 "yaw_inertia_kgm2",

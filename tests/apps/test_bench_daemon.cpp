@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 
 #include <catch2/catch.hpp>
+
 #include <cctype>
 #include <cmath>
 #include <cstdio>
@@ -13,26 +14,14 @@
 #include <string>
 #include <vector>
 
+#include "support/run_command.hpp"
+
 namespace {
 
-struct Output {
-  int status = -1;
-  std::string out;  // stdout only (progress and logs go to stderr)
-};
+using Output = adpilot::test::CommandOutput;
 
 Output run(const std::string& args) {
-  const std::string cmd = std::string(ADPILOT_CLI) + " " + args;
-  Output o;
-  FILE* p = popen(cmd.c_str(), "r");
-  REQUIRE(p != nullptr);
-  char buf[4096];
-  std::size_t n = 0;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) {
-    o.out.append(buf, n);
-  }
-  const int raw = pclose(p);
-  o.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-  return o;
+  return adpilot::test::run_command(std::string(ADPILOT_CLI) + " " + args);
 }
 
 // A strict JSON reader (RFC 8259 grammar, no extensions): enough to prove well-formedness and

@@ -10,30 +10,17 @@
 #include "adpilot/math/lqr.hpp"
 #include "adpilot/model/lateral.hpp"
 #include "adpilot/runtime/sim_config.hpp"
+#include "support/run_command.hpp"
 #include "support/temp_dir.hpp"
 
 using Catch::Matchers::Contains;
 
 namespace {
 
-struct Output {
-  int status = -1;
-  std::string out;  // stdout and stderr together
-};
+using Output = adpilot::test::CommandOutput;
 
 Output run(const std::string& args) {
-  const std::string cmd = std::string(ADPILOT_CLI) + " " + args + " 2>&1";
-  Output o;
-  FILE* p = popen(cmd.c_str(), "r");
-  REQUIRE(p != nullptr);
-  char buf[4096];
-  std::size_t n = 0;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) {
-    o.out.append(buf, n);
-  }
-  const int raw = pclose(p);
-  o.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-  return o;
+  return adpilot::test::run_command(std::string(ADPILOT_CLI) + " " + args + " 2>&1");
 }
 
 std::vector<double> json_numbers_after(const std::string& text, const std::string& key) {
