@@ -74,7 +74,6 @@ estimation::SampleResult Controller::add_imu(const estimation::ImuSample& imu) n
 }
 
 void Controller::set_applied_steering(double steering_rad) noexcept {
-  applied_u_rad_ = steering_rad;
   if (pending_.valid) {
     pending_.u_rad = steering_rad;
   }
@@ -445,7 +444,6 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   // Until the shell reports the quantised value, the applied steering is the actuator's.
   const double applied =
       actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;
-  applied_u_rad_ = applied;
   if (pending_.valid) {
     pending_.u_rad = applied;
   }

@@ -217,11 +217,9 @@ class Controller {
   std::array<bool, kMaxBins> learns_{};     // the bin collects (learning on, not learned at start)
   std::array<long, kMaxBins> explore_k_{};  // exploration step counter per bin
   Pending pending_;
-  double applied_u_rad_ = 0.0;
   double settled_speed_mps_ = 0.0;  // the actuator's speed target being timed
   std::int64_t speed_settled_since_us_ = -1;
   bool engaged_ = false;
-  bool was_engaged_ = false;
   std::int64_t faults_clear_since_us_ = -1;
   std::uint32_t previous_faults_ = 0;
   std::uint32_t last_engage_presses_ = 0;
