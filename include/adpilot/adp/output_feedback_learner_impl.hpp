@@ -6,11 +6,13 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
+
 #include <Eigen/SVD>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include "adpilot/adp/detail/equilibrated_solve.hpp"
 
 #include "adpilot/adp/output_feedback_learner.hpp"
 
@@ -174,25 +176,18 @@ typename OutputFeedbackLearner<M, R, Nobs>::Result OutputFeedbackLearner<M, R, N
     build_transform(k, &t, &rhs);
     Transform a = r_factor_ * t;
     const Feature b = r_factor_ * rhs;
-    Unknowns scale;
-    for (int c = 0; c < kUnknowns; ++c) {
-      const double norm = a.col(c).norm();
-      if (!(norm > 0.0) || !std::isfinite(norm)) {
+    Unknowns theta;
+    switch (detail::equilibrated_solve(a, b, options_.rank_tolerance, &theta)) {
+      case detail::SolveStatus::kOk:
+        break;
+      case detail::SolveStatus::kZeroColumn:
         return fail(result, LearnStatus::kInsufficientExcitation,
                     "a regressor column of eq. (29) is zero: data not exciting enough");
-      }
-      scale(c) = 1.0 / norm;
-      a.col(c) *= scale(c);
-    }
-    Eigen::ColPivHouseholderQR<Transform> qr(a);
-    qr.setThreshold(options_.rank_tolerance);
-    if (qr.rank() < kUnknowns) {
-      return fail(result, LearnStatus::kInsufficientExcitation,
-                  "eq. (29) is rank deficient for this policy: data not exciting enough");
-    }
-    const Unknowns theta = (qr.solve(b)).cwiseProduct(scale);
-    if (!theta.allFinite()) {
-      return fail(result, LearnStatus::kNumericalFailure, "non-finite least-squares solution");
+      case detail::SolveStatus::kRankDeficient:
+        return fail(result, LearnStatus::kInsufficientExcitation,
+                    "eq. (29) is rank deficient for this policy: data not exciting enough");
+      case detail::SolveStatus::kNonFinite:
+        return fail(result, LearnStatus::kNumericalFailure, "non-finite least-squares solution");
     }
     const ZMatrix p = math::unvecs<kZ>(theta.template segment<kDz>(0));
     const Gain g1 = math::unvec<M, kZ>(theta.template segment<kZM>(kDz));            // Γ1j

@@ -3,6 +3,7 @@
 // dimension not instantiated there; everyone else includes state_feedback_learner.hpp only.
 #pragma once
 
+#include "adpilot/adp/detail/equilibrated_solve.hpp"
 #include "adpilot/adp/state_feedback_learner.hpp"
 
 namespace adpilot::adp {
@@ -117,25 +118,18 @@ typename StateFeedbackLearner<N, M>::Result StateFeedbackLearner<N, M>::learn(
     build_transform(k, &t, &rhs);
     Regression a = r_factor_ * t;
     const Feature b = r_factor_ * rhs;
-    Unknowns scale;
-    for (int c = 0; c < kUnknowns; ++c) {
-      const double norm = a.col(c).norm();
-      if (!(norm > 0.0) || !std::isfinite(norm)) {
+    Unknowns theta;
+    switch (detail::equilibrated_solve(a, b, options_.rank_tolerance, &theta)) {
+      case detail::SolveStatus::kOk:
+        break;
+      case detail::SolveStatus::kZeroColumn:
         return fail(result, LearnStatus::kInsufficientExcitation,
                     "a regressor column of eq. (16) is zero: data not exciting enough");
-      }
-      scale(c) = 1.0 / norm;
-      a.col(c) *= scale(c);
-    }
-    Eigen::ColPivHouseholderQR<Regression> qr(a);
-    qr.setThreshold(options_.rank_tolerance);
-    if (qr.rank() < kUnknowns) {
-      return fail(result, LearnStatus::kInsufficientExcitation,
-                  "eq. (16) is rank deficient for this policy: data not exciting enough");
-    }
-    const Unknowns theta = (qr.solve(b)).cwiseProduct(scale);
-    if (!theta.allFinite()) {
-      return fail(result, LearnStatus::kNumericalFailure, "non-finite least-squares solution");
+      case detail::SolveStatus::kRankDeficient:
+        return fail(result, LearnStatus::kInsufficientExcitation,
+                    "eq. (16) is rank deficient for this policy: data not exciting enough");
+      case detail::SolveStatus::kNonFinite:
+        return fail(result, LearnStatus::kNumericalFailure, "non-finite least-squares solution");
     }
     const StateMatrix p = math::unvecs<N>(theta.template segment<kDn>(0));
     const Gain g = math::unvec<M, N>(theta.template segment<kNM>(kDn));             // BᵀP_jA
