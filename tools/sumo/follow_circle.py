@@ -21,9 +21,17 @@ The controller code here is a line-by-line port of include/adpilot/follow/{geome
 feedforward,controller}.hpp (learned policy only); the numbers of both implementations are
 compared at the end.
 
-STATUS: see the README text of the follow work; SUMO's angle wraps at 360°, so the leader's yaw
-is unwrapped before e3 is formed. The loop stops at the first non-finite state (SUMO would spin
-inside moveToXY on NaN coordinates).
+Checks: `--leader kinematic` feeds the controller the exact C++ leader instead of SUMO's and
+reproduces `adpilot follow`'s J_learned to all printed digits (41.7472), so the port is exact and
+any difference in the default mode comes from SUMO's leader. Two set-up bugs made that leader
+differ from the C++ one (J was 157.5): SUMO's lane-change model moved the leader to the inner
+lane (r = 48.4 m) after ~1.2 s while the follower was told kappa = 1/51.6 m (fixed: lane-change
+mode 0 for the leader), and netconvert gives both lanes the centre line's length, so the leader
+covered 20*161.7/157.0 = 20.6 m/s of road at getSpeed() = 20 (fixed: the edges get the outer
+lane's polyline length). What remains (J 42.20 vs 41.75) is the ring's polyline and the short
+junction gaps at the two nodes (the leader's road speed averages 20.012 m/s).
+SUMO's angle wraps at 360 deg, so the leader's yaw is unwrapped before e3 is formed. The loop
+stops at the first non-finite state (SUMO would spin inside moveToXY on NaN coordinates).
 """
 import argparse
 import json
@@ -113,24 +121,48 @@ def feedforward(wf, wg, v_l, w_l):
 
 
 # --- SUMO network ---------------------------------------------------------------------------
-def write_network(folder, sumo_home):
-    def arc(a0, a1, n=40):
+def _lane_shape_length(net_xml, lane_id):
+    """Polyline length of one lane's shape in a SUMO .net.xml."""
+    import xml.etree.ElementTree as ET
+    for lane in ET.parse(net_xml).getroot().iter("lane"):
+        if lane.get("id") == lane_id:
+            pts = np.array([[float(c) for c in p.split(",")] for p in lane.get("shape").split()])
+            return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    raise RuntimeError(f"lane {lane_id} not in {net_xml}")
+
+
+def write_network(folder, sumo_home, points=200, fix_lane_length=True):
+    """Two-lane ring road. SUMO gives every lane of an edge the edge's length (here the centre
+    line's, ~pi*50 m) and moves vehicles in lane-position units, so on the outer lane (r = 51.6 m)
+    a vehicle at getSpeed() = 20 m/s really covers 20*51.6/50 = 20.64 m/s of road. With
+    fix_lane_length the edges get the outer lane's own polyline length (netconvert is run twice),
+    so the leader's lane position is its arc length and getSpeed() is its true speed."""
+    def arc(a0, a1):
         return " ".join(f"{CX + R_CENTRE * math.cos(a):.4f},{CY + R_CENTRE * math.sin(a):.4f}"
-                        for a in np.linspace(a0, a1, n))
-    with open(os.path.join(folder, "ring.nod.xml"), "w") as f:
-        f.write(f'<nodes><node id="s" x="{CX}" y="{CY - R_CENTRE}"/>'
-                f'<node id="n" x="{CX}" y="{CY + R_CENTRE}"/></nodes>\n')
-    with open(os.path.join(folder, "ring.edg.xml"), "w") as f:
-        f.write('<edges>'
-                f'<edge id="east" from="s" to="n" numLanes="2" width="{LANE_W}" speed="40" '
-                f'spreadType="center" shape="{arc(-math.pi / 2, math.pi / 2)}"/>'
-                f'<edge id="west" from="n" to="s" numLanes="2" width="{LANE_W}" speed="40" '
-                f'spreadType="center" shape="{arc(math.pi / 2, 3 * math.pi / 2)}"/></edges>\n')
+                        for a in np.linspace(a0, a1, points))
     netconvert = os.path.join(sumo_home, "bin", "netconvert")
-    subprocess.run([netconvert, "-n", "ring.nod.xml", "-e", "ring.edg.xml", "-o", "ring.net.xml",
-                    "--offset.disable-normalization", "true", "--no-turnarounds", "true",
-                    "--no-internal-links", "true"],
-                   cwd=folder, check=True, stdout=subprocess.DEVNULL)
+
+    def build(length_attr):
+        with open(os.path.join(folder, "ring.nod.xml"), "w") as f:
+            f.write(f'<nodes><node id="s" x="{CX}" y="{CY - R_CENTRE}"/>'
+                    f'<node id="n" x="{CX}" y="{CY + R_CENTRE}"/></nodes>\n')
+        with open(os.path.join(folder, "ring.edg.xml"), "w") as f:
+            f.write('<edges>'
+                    f'<edge id="east" from="s" to="n" numLanes="2" width="{LANE_W}" speed="40" '
+                    f'spreadType="center"{length_attr} shape="{arc(-math.pi / 2, math.pi / 2)}"/>'
+                    f'<edge id="west" from="n" to="s" numLanes="2" width="{LANE_W}" speed="40" '
+                    f'spreadType="center"{length_attr} shape="{arc(math.pi / 2, 3 * math.pi / 2)}"/>'
+                    '</edges>\n')
+        subprocess.run([netconvert, "-n", "ring.nod.xml", "-e", "ring.edg.xml", "-o",
+                        "ring.net.xml", "--offset.disable-normalization", "true",
+                        "--no-turnarounds", "true", "--no-internal-links", "true"],
+                       cwd=folder, check=True, stdout=subprocess.DEVNULL)
+
+    build("")
+    net = os.path.join(folder, "ring.net.xml")
+    centre_len = _lane_shape_length(net, "east_1"), _lane_shape_length(net, "east_0")
+    if fix_lane_length:
+        build(f' length="{centre_len[1]:.6f}"')
     with open(os.path.join(folder, "ring.rou.xml"), "w") as f:
         f.write(f'<routes><vType id="car" length="{LENGTH}" width="1.674" minGap="2.5" '
                 f'accel="3" decel="6" sigma="0"/>'
@@ -143,6 +175,12 @@ def write_network(folder, sumo_home):
     with open(os.path.join(folder, "ring.sumocfg"), "w") as f:
         f.write('<configuration><input><net-file value="ring.net.xml"/>'
                 '<route-files value="ring.rou.xml"/></input></configuration>\n')
+    lane_len = {}
+    import xml.etree.ElementTree as ET
+    for lane in ET.parse(net).getroot().iter("lane"):
+        lane_len[lane.get("id")] = float(lane.get("length"))
+    return {"outer_shape_m": centre_len[1], "inner_shape_m": centre_len[0],
+            "east_0_length_m": lane_len["east_0"]}
 
 
 def main():
@@ -153,6 +191,15 @@ def main():
     ap.add_argument("--control-step", type=float, default=0.0005,
                     help="controller and plant step inside a SUMO step [s] (adpilot follow: 0.0005)")
     ap.add_argument("--gui", action="store_true")
+    ap.add_argument("--leader", choices=["sumo", "kinematic"], default="sumo",
+                    help="sumo: the controller hears SUMO's leader (default); kinematic: it hears "
+                         "the exact C++ leader (circle r = 51.6 m, 20 m/s) instead, which checks "
+                         "this port against adpilot follow (SUMO then only displays the follower)")
+    ap.add_argument("--points", type=int, default=200,
+                    help="points of the ring's polyline per half circle (default 200)")
+    ap.add_argument("--no-lane-length-fix", action="store_true",
+                    help="keep netconvert's lane length (the centre line's): the leader then "
+                         "runs 51.6/50 too fast (the old behaviour, J = 157.5)")
     ap.add_argument("--csv", help="write t, leader x/y, follower x/y and e1..e6")
     a = ap.parse_args()
     try:
@@ -189,17 +236,30 @@ def main():
         return x
 
     folder = tempfile.mkdtemp(prefix="adpilot_sumo_")
-    write_network(folder, sumo.SUMO_HOME)
+    net_info = write_network(folder, sumo.SUMO_HOME, a.points, not a.no_lane_length_fix)
     binary = os.path.join(sumo.SUMO_HOME, "bin", "sumo-gui" if a.gui else "sumo")
     traci.start([binary, "-c", os.path.join(folder, "ring.sumocfg"), "--step-length", str(a.step),
                  "--no-step-log", "true", "--collision.action", "warn"])
     traci.simulationStep()  # insert the leader and the traffic
     traci.vehicle.setSpeedMode("leader", 0)
+    # The C++ leader keeps the outer lane; SUMO's LC2013 would otherwise move it to the inner
+    # lane (r = 48.4 m) after ~1.2 s, while the follower is told kappa = 1/51.6 m.
+    traci.vehicle.setLaneChangeMode("leader", 0)
     traci.vehicle.setSpeed("leader", 20.0)
 
     last_yaw = [None]
+    t_now = [0.0]
+
+    def kinematic_leader(t_s):
+        # The C++ scenario's leader: circle_path(50, 50, 51.6) from (50, -1.6) heading east.
+        ang = -math.pi / 2 + 20.0 * t_s / R_OUTER
+        return {"x": CX + R_OUTER * math.cos(ang), "y": CY + R_OUTER * math.sin(ang),
+                "yaw": ang + math.pi / 2, "v": 20.0, "w": 20.0 / R_OUTER, "beta": 0.0,
+                "kappa": 1.0 / R_OUTER}
 
     def leader_state():
+        if a.leader == "kinematic":
+            return kinematic_leader(t_now[0])
         fx, fy = traci.vehicle.getPosition("leader")  # front bumper
         yaw = math.radians(90.0 - traci.vehicle.getAngle("leader"))
         if last_yaw[0] is not None:  # SUMO's angle wraps at 360°; e3 needs a continuous yaw
@@ -224,6 +284,7 @@ def main():
     # dead-reckoned from its last SUMO state (constant speed and turn rate), as a V2V receiver
     # would. The learned high-gain policy needs the fast rate: at 200 Hz it is unstable.
     q, cost, rows, t = 10.0, 0.0, [], 0.0
+    geo_speeds = []  # the leader's distance per step / step: its speed on the road
     steps = int(round(a.duration / a.step))
     sub = max(1, int(round(a.step / a.control_step)))
     h = a.step / sub
@@ -258,8 +319,12 @@ def main():
         traci.vehicle.setSpeed("av", max(x[3], 0.0))
         traci.simulationStep()
         t += a.step
+        t_now[0] = t
+        prev = lead
         lead = leader_state()
+        geo_speeds.append(math.hypot(lead["x"] - prev["x"], lead["y"] - prev["y"]) / a.step)
     lane = traci.vehicle.getLaneID("av")
+    traci_speed = [traci.vehicle.getSpeed("leader")]
     gap = traci.vehicle.getLeader("av", 100.0)
     traci.close()
     if a.csv:
@@ -267,8 +332,11 @@ def main():
             f.write("t,xL,yL,xF,yF,z1,z2,e3,e4,e5,e6\n")
             for r in rows:
                 f.write(",".join(f"{v:.10g}" for v in r) + "\n")
-    print(f"SUMO {a.duration:g} s at {a.step:g} s steps (control {h:g} s), follower lane at the end: {lane}, "
-          f"SUMO leader gap: {gap}")
+    print(f"SUMO {a.duration:g} s at {a.step:g} s steps (control {h:g} s), leader: {a.leader}, "
+          f"follower lane at the end: {lane}, SUMO leader gap: {gap}")
+    print(f"ring: outer lane polyline {net_info['outer_shape_m']:.3f} m, SUMO lane length "
+          f"{net_info['east_0_length_m']:.3f} m per half circle; leader speed on the road "
+          f"{np.mean(geo_speeds):.4f} m/s (getSpeed {traci_speed[0]:.4f})")
     print(f"J (Q = 10 I6, R = I2): SUMO co-simulation {cost:.4f}, adpilot follow "
           f"{d['J_learned']:.4f} (report 43.6067)")
     print("final e:", " ".join(f"{v:.4g}" for v in rows[-1][5:]))
