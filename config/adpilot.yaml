@@ -103,6 +103,16 @@ control:                       # u = −K(speed)·x, learning by Algorithm 2
   cruise_speed_mps: 0.3        # driving type 1 (Table 1); [0.01, pwm.esc.forward_max_speed_mps]
   follow_speed_mps: 0.5        # driving type 2 (Table 1); [0.01, pwm.esc.forward_max_speed_mps]
   max_steering_rad: 0.5235987755982988  # |u| clamp; [0.001, pwm.steering.limit_deg in rad]
+  # What the lane controller feeds back: state = u = −K·x from the estimated state (Algorithm 2);
+  # output = u = −K̃·z from the measured outputs only, z = [u_k−1, u_k−2, y_k−1, y_k−2] with
+  # y = (x1 lateral offset, x3 heading error), no velocity estimates (Algorithm 4, N = 2).
+  feedback: state
+  output_feedback:             # used with feedback: output
+    # k0: [..6 values..]       # K̃0 on z; default K0·Θ(v) per speed bin (the same law as K0
+    #                          # on the nominal model; `adpilotd --check-config` prints it and ρ)
+    epsilon: 1.0e-5            # ||P̃_j − P̃_{j−1}||_F < epsilon; [1e-15, 1e3]
+    max_iterations: 30         # [1, 64]
+    rank_tolerance: 1.0e-13    # rank condition (30); [1e-16, 1e-2]
 
 exploration:                   # (all required) η_k = amplitude/count · Σ sin(ω_i k t_s + φ_i)
   amplitude_rad: 0.2           # [0, 1]
@@ -206,3 +216,5 @@ runtime:
 
 storage:
   gains_path: /var/lib/adpilot/gains.txt  # (required) learned gains, kept across restarts
+  # output_gains_path: /var/lib/adpilot/gains-output.txt  # K̃ of feedback: output; default:
+  #                          # gains_path with "-output" before the extension; != gains_path

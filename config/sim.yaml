@@ -46,6 +46,7 @@ control:
   cruise_speed_mps: 0.3
   follow_speed_mps: 0.5
   max_steering_rad: 0.5235987755982988
+  feedback: state                          # state | output (adpilotd --feedback output)
 
 exploration:          # eta_k = amplitude/count * sum_i sin(omega_i k t_s + phi_i)
   amplitude_rad: 0.2

@@ -139,7 +139,12 @@ int main(int argc, char* argv[]) {
   args.add_option(
       "--learning-state", "WHICH",
       "--sim: learn from the estimator (estimate, as on the car) or the simulated truth");
-  args.add_option("--gains", "FILE", "gain file instead of storage.gains_path");
+  args.add_option("--feedback", "WHICH",
+                  "lane controller: state (u = -K x) or output (u = -K~ z from measured\n"
+                  "outputs only, Algorithm 4) instead of control.feedback");
+  args.add_option("--gains", "FILE",
+                  "gain file instead of storage.gains_path (output_gains_path with output "
+                  "feedback)");
   args.add_option("--summary", "FILE", "--sim: also write the summary to FILE");
   args.add_flag("--quiet", "--sim: do not print the decision log while running");
   try {
@@ -168,8 +173,19 @@ int main(int argc, char* argv[]) {
       path = args.positionals().front();
     }
     runtime::DaemonConfig config = runtime::load_daemon_config(path);
+    if (auto v = args.value("--feedback")) {
+      if (*v == "state") {
+        config.control.feedback = runtime::ControlConfig::Feedback::kState;
+      } else if (*v == "output") {
+        config.control.feedback = runtime::ControlConfig::Feedback::kOutput;
+      } else {
+        throw cli::UsageError("--feedback: state or output, not '" + *v + "'");
+      }
+    }
     if (auto v = args.value("--gains")) {
-      config.storage.gains_path = *v;
+      (config.control.feedback == runtime::ControlConfig::Feedback::kOutput
+           ? config.storage.output_gains_path
+           : config.storage.gains_path) = *v;
     }
     const bool sim_only = args.has("--scenario") || args.has("--learning-state") ||
                           args.has("--ticks") || args.has("--realtime-factor") ||

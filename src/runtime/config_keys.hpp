@@ -37,7 +37,9 @@ inline constexpr std::initializer_list<const char*> kControl = {"sample_time_s",
                                                                 "learn",
                                                                 "cruise_speed_mps",
                                                                 "follow_speed_mps",
-                                                                "max_steering_rad"};
+                                                                "max_steering_rad",
+                                                                "feedback",
+                                                                "output_feedback"};
 
 inline constexpr std::initializer_list<const char*> kExploration = {
     "amplitude_rad", "omega_min_rad_s", "omega_max_rad_s", "count", "seed"};

@@ -39,15 +39,33 @@ Controller::Controller(const DaemonConfig& config, GainStore& gains)
     throw std::invalid_argument("control.speed_bin_edges_mps: 1.." + std::to_string(kMaxBins) +
                                 " bins allowed");
   }
-  if (gains_.gain_size() != 4) {
-    throw std::invalid_argument("gain store: the lateral gain has 4 entries");
+  output_mode_ = config.control.feedback == ControlConfig::Feedback::kOutput;
+  gain_size_ = output_mode_ ? OutputFeedbackConfig::kGainSize : 4;
+  if (static_cast<int>(gains_.gain_size()) != gain_size_) {
+    throw std::invalid_argument("gain store: the lateral gain has " + std::to_string(gain_size_) +
+                                " entries in this feedback mode, the store has " +
+                                std::to_string(gains_.gain_size()));
   }
   const Eigen::Matrix4d q = diagonal(config.control.q_diag);
   Eigen::Matrix<double, 1, 1> r;
   r(0, 0) = config.control.r;
+  Eigen::Matrix2d q_y = Eigen::Matrix2d::Zero();  // the cost on y = (x1, x3)
+  q_y(0, 0) = config.control.q_diag(0);
+  q_y(1, 1) = config.control.q_diag(2);
   learners_.reserve(static_cast<std::size_t>(bin_count_));
+  output_learners_.reserve(static_cast<std::size_t>(bin_count_));
   for (int b = 0; b < bin_count_; ++b) {
-    learners_.push_back(std::make_unique<Learner>(q, r, config.control.learner));
+    const auto bi = static_cast<std::size_t>(b);
+    if (output_mode_) {
+      output_learners_.push_back(
+          std::make_unique<OutputLearner>(q_y, r, config.control.output_feedback.learner));
+      initial_k_[bi] = output_feedback_k0(config, b);
+      bins_[bi].k = Gain::Zero(1, gain_size_);
+      bins_[bi].p = ValueMatrix::Zero(gain_size_, gain_size_);
+    } else {
+      learners_.push_back(std::make_unique<Learner>(q, r, config.control.learner));
+      initial_k_[bi] = config.control.k0;
+    }
     const bool learned = gains_.is_learned(static_cast<std::size_t>(b));
     learns_[static_cast<std::size_t>(b)] = config.control.learn && !learned;
     bins_[static_cast<std::size_t>(b)].phase =
@@ -63,6 +81,8 @@ Controller::Controller(const DaemonConfig& config, GainStore& gains)
     }
   }
   auto_engage_ = config.safety.engage_on_start;
+  out_.k = Gain::Zero(1, gain_size_);
+  out_.output_feedback = output_mode_;
 }
 
 estimation::SampleResult Controller::add_fix(const estimation::PositionFix& fix) noexcept {
@@ -77,6 +97,50 @@ void Controller::set_applied_steering(double steering_rad) noexcept {
   if (pending_.valid) {
     pending_.u_rad = steering_rad;
   }
+  if (history_pushed_) {
+    history_.u_rad[0] = steering_rad;
+  }
+}
+
+double Controller::lateral_sign() const noexcept {
+  return config_.lane.convention == estimation::LateralConvention::kReportEq3 ? -1.0 : 1.0;
+}
+
+void Controller::record_history(bool y_valid, double x1_about_origin_m, double x3_rad) noexcept {
+  history_pushed_ = false;
+  if (!output_mode_) {
+    return;
+  }
+  if (!y_valid || !std::isfinite(x1_about_origin_m) || !std::isfinite(x3_rad)) {
+    history_.count = 0;  // z would span the gap: refill from fresh measurements
+    return;
+  }
+  const double applied =
+      actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;
+  for (std::size_t i = history_.u_rad.size() - 1; i > 0; --i) {
+    history_.u_rad[i] = history_.u_rad[i - 1];
+    history_.x1_m[i] = history_.x1_m[i - 1];
+    history_.x3_rad[i] = history_.x3_rad[i - 1];
+  }
+  history_.u_rad[0] = applied;
+  history_.x1_m[0] = x1_about_origin_m;
+  history_.x3_rad[0] = x3_rad;
+  history_.count = std::min(history_.count + 1, OutputFeedbackConfig::kObservations);
+  history_pushed_ = true;
+}
+
+OutputHistory Controller::history_about(double lane_centre_y_m) const noexcept {
+  // x1 about a centre c is x1 about the origin minus sign·c (estimation::lateral_state).
+  const double shift = lateral_sign() * lane_centre_y_m;
+  constexpr int n = OutputFeedbackConfig::kObservations;
+  OutputHistory z;
+  for (int i = 0; i < n; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    z(i) = history_.u_rad[k];
+    z(n + 2 * i) = history_.x1_m[k] - shift;
+    z(n + 2 * i + 1) = history_.x3_rad[k];
+  }
+  return z;
 }
 
 const actuation::ActuatorOutput& Controller::hold_neutral(double dt_s) noexcept {
@@ -88,7 +152,7 @@ const actuation::ActuatorOutput& Controller::hold_neutral(double dt_s) noexcept 
   return out_.actuator;
 }
 
-Controller::Gain Controller::gain_for_bin(int bin, bool* learned) const noexcept {
+ScheduleGain Controller::gain_for_bin(int bin, bool* learned) const noexcept {
   Gain k;
   const auto b = static_cast<std::size_t>(bin);
   int source = -1;
@@ -103,9 +167,13 @@ Controller::Gain Controller::gain_for_bin(int bin, bool* learned) const noexcept
       }
     }
   }
-  const std::vector<double>& g =
-      source >= 0 ? gains_.gain_for_bin(static_cast<std::size_t>(source)) : gains_.k0();
-  for (int i = 0; i < 4; ++i) {
+  if (source < 0) {
+    *learned = false;
+    return initial_k_[b];
+  }
+  const std::vector<double>& g = gains_.gain_for_bin(static_cast<std::size_t>(source));
+  k.resize(1, gain_size_);
+  for (int i = 0; i < gain_size_; ++i) {
     k(0, i) = g[static_cast<std::size_t>(i)];
   }
   *learned = source == bin;
@@ -203,14 +271,12 @@ void Controller::update_engagement(const ControllerInput& in, std::uint32_t faul
   }
 }
 
-void Controller::learn_bin(int bin, std::int64_t now_us) noexcept {
+template <class L, class G>
+void Controller::learn_with(L& learner, const G& k_init, int bin, std::int64_t now_us) noexcept {
   const auto b = static_cast<std::size_t>(bin);
   BinStatus& st = bins_[b];
-  Learner& learner = *learners_[b];
-  bool learned_source = false;
-  const Gain k_init = gain_for_bin(bin, &learned_source);
   st.phase = LearnPhase::kLearning;
-  const Learner::Result r = learner.learn(k_init);
+  const typename L::Result r = learner.learn(k_init);
   ++st.attempts;
   st.has_result = true;
   st.last_status = r.status;
@@ -222,11 +288,11 @@ void Controller::learn_bin(int bin, std::int64_t now_us) noexcept {
   st.k = r.k;
   st.p = r.p;
   st.phase = LearnPhase::kValidating;
-  const bool finite_k = std::isfinite(r.k(0, 0)) && std::isfinite(r.k(0, 1)) &&
-                        std::isfinite(r.k(0, 2)) && std::isfinite(r.k(0, 3));
+  const bool finite_k = r.k.allFinite();
   out_.learning_event = true;
   out_.learned_bin = bin;
-  if (r.ok() && r.converged && finite_k && gains_.set_learned(b, r.k.data(), 4)) {
+  if (r.ok() && r.converged && finite_k &&
+      gains_.set_learned(b, r.k.data(), static_cast<std::size_t>(gain_size_))) {
     st.phase = LearnPhase::kApplied;
     st.message = "accepted";
     learns_[b] = false;
@@ -235,7 +301,7 @@ void Controller::learn_bin(int bin, std::int64_t now_us) noexcept {
     return;
   }
   if (r.ok() && !r.converged) {
-    st.message = "policy iteration did not converge within control.max_iterations";
+    st.message = "policy iteration did not converge within the iteration limit";
   } else if (r.ok() && !finite_k) {
     st.message = "non-finite gain";
   }
@@ -246,6 +312,19 @@ void Controller::learn_bin(int bin, std::int64_t now_us) noexcept {
     settle(now_us);
   } else {
     st.phase = LearnPhase::kExploring;
+  }
+}
+
+void Controller::learn_bin(int bin, std::int64_t now_us) noexcept {
+  const auto b = static_cast<std::size_t>(bin);
+  bool learned_source = false;
+  const Gain k_init = gain_for_bin(bin, &learned_source);
+  if (output_mode_) {
+    const OutputLearner::Gain k = k_init;
+    learn_with(*output_learners_[b], k, bin, now_us);
+  } else {
+    const Learner::Gain k = k_init;
+    learn_with(*learners_[b], k, bin, now_us);
   }
 }
 
@@ -362,7 +441,15 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   out_.speed_bin_mps = v_target;
   const auto bin = static_cast<std::size_t>(out_.speed_bin);
   out_.k = gain_for_bin(out_.speed_bin, &out_.k_learned);
-  out_.u_feedback_rad = -(out_.k * lat.x)(0, 0);
+  if (output_mode_) {
+    // u_k = −K̃·z_k from the history of ticks k−1, k−2 (eq. (25)); no velocity estimate.
+    out_.history_ready = history_.count >= OutputFeedbackConfig::kObservations;
+    out_.z = history_about(out_.lane_centre_y_m);
+    out_.u_feedback_rad = out_.history_ready ? -(out_.k * out_.z)(0, 0) : 0.0;
+  } else {
+    out_.history_ready = true;
+    out_.u_feedback_rad = -(out_.k * lat.x)(0, 0);
+  }
 
   const bool holding_lane =
       man.phase == safety::Phase::kKeepLane || man.phase == safety::Phase::kFollowLane;
@@ -372,7 +459,7 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
       std::abs(settled_speed_mps_ - v_target) < 1e-9;
   const bool collecting = learns_[bin] && engaged_ && !out_.manual && faults == 0 && holding_lane &&
                           !man.transitioned() && previous_manoeuvre.target_lane == target_lane &&
-                          steady && out_.lateral_valid;
+                          steady && out_.lateral_valid && out_.history_ready;
   out_.exploration_rad = collecting ? exploration_.value(0, explore_k_[bin]++) : 0.0;
   double u = out_.u_feedback_rad + out_.exploration_rad;
   if (out_.lateral_valid && !std::isfinite(u)) {
@@ -389,11 +476,27 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
     x_learn = in.truth_x;
     x_learn(0) -= out_.lane_centre_y_m;
   }
-  if (pending_.valid && collecting && pending_.bin == out_.speed_bin &&
-      pending_.lane == target_lane) {
+  const bool consecutive = pending_.valid && collecting && pending_.bin == out_.speed_bin &&
+                           pending_.lane == target_lane;
+  Eigen::Matrix<double, 1, 1> u_k;
+  u_k(0, 0) = pending_.u_rad;
+  if (output_mode_ && collecting) {
+    OutputLearner& learner = *output_learners_[bin];
+    if (consecutive) {
+      // Row k−1 of Algorithm 4's record: u_{k−1} applied, y_{k−1} = (x1, x3) measured.
+      const Eigen::Vector2d y_k(pending_.x(0), pending_.x(2));
+      learner.add_sample(u_k, y_k);
+    } else {
+      learner.start_episode();  // rows must be consecutive ticks about one lane centre
+    }
+    bins_[bin].samples = learner.sample_count();
+    bins_[bin].rejected_samples = learner.rejected_count();
+    if (learner.sample_count() >= config_.control.learning_samples) {
+      learn_bin(out_.speed_bin, in.now_us);
+      bins_[bin].samples = learner.sample_count();
+    }
+  } else if (!output_mode_ && consecutive) {
     Learner& learner = *learners_[bin];
-    Eigen::Matrix<double, 1, 1> u_k;
-    u_k(0, 0) = pending_.u_rad;
     learner.add_sample(pending_.x, u_k, x_learn);
     bins_[bin].samples = learner.sample_count();
     bins_[bin].rejected_samples = learner.rejected_count();
@@ -409,6 +512,9 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   pending_.u_rad = u;  // replaced by set_applied_steering once the shell has written it
 
   // --- faults and actuation ------------------------------------------------------------------
+  // Output feedback's y about the map origin (x1 about the target centre plus sign·centre).
+  const double x1_origin = lat.x(0) + lateral_sign() * out_.lane_centre_y_m;
+  const bool y_valid = out_.lateral_valid;
   out_.new_faults = faults & ~previous_faults_;
   previous_faults_ = faults;
   out_.active_faults = faults;
@@ -417,6 +523,7 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
       manoeuvre_.reset(out_.current_lane >= 0 ? out_.current_lane : manoeuvre_.origin_lane());
     }
     hold_neutral(in.dt_s);
+    record_history(y_valid, x1_origin, lat.x(2));
     return out_;
   }
   actuation::DriveCommand cmd;
@@ -428,6 +535,7 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
     pending_.valid = false;
   } else if (!engaged_) {
     hold_neutral(in.dt_s);
+    record_history(y_valid, x1_origin, lat.x(2));
     return out_;
   } else {
     cmd.type = man.driving_type == 2 ? actuation::DrivingType::kLaneFollowing
@@ -447,6 +555,7 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   if (pending_.valid) {
     pending_.u_rad = applied;
   }
+  record_history(y_valid, x1_origin, lat.x(2));
   return out_;
 }
 

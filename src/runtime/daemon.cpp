@@ -16,6 +16,22 @@ namespace adpilot::runtime {
 
 namespace {
 
+// K0 (state feedback) or K̃0 at the cruise speed's bin (output feedback) for the gain store;
+// the controller keeps its own K̃0 per bin.
+std::vector<double> store_k0(const DaemonConfig& c) {
+  if (c.control.feedback == ControlConfig::Feedback::kOutput) {
+    const std::vector<double>& e = c.control.speed_bin_edges_mps;
+    int bin = 0;
+    while (static_cast<std::size_t>(bin) + 2 < e.size() &&
+           c.control.cruise_speed_mps >= e[static_cast<std::size_t>(bin) + 1]) {
+      ++bin;
+    }
+    const auto k = output_feedback_k0(c, bin);
+    return std::vector<double>(k.data(), k.data() + k.size());
+  }
+  return std::vector<double>(c.control.k0.data(), c.control.k0.data() + 4);
+}
+
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDegToRad = kPi / 180.0;
 constexpr int kMaxSerialReadsPerTick = 16;
@@ -116,9 +132,12 @@ std::string to_string(const DaemonEvent& e) {
     case K::kLearned: {
       os.precision(6);
       os << "learning in speed bin " << e.a << ": "
-         << adp::to_string(static_cast<adp::LearnStatus>(e.b)) << ", " << e.d
-         << " iterations, K = [" << e.value[0] << ", " << e.value[1] << ", " << e.value[2] << ", "
-         << e.value[3] << "] " << (e.c != 0 ? "accepted" : "rejected") << " (" << e.text << ")";
+         << adp::to_string(static_cast<adp::LearnStatus>(e.b)) << ", " << e.d << " iterations, "
+         << (e.n == 4 ? "K" : "K~ (on z)") << " = [";
+      for (int i = 0; i < e.n && i < kMaxGainSize; ++i) {
+        os << (i > 0 ? ", " : "") << e.value[static_cast<std::size_t>(i)];
+      }
+      os << "] " << (e.c != 0 ? "accepted" : "rejected") << " (" << e.text << ")";
       break;
     }
     case K::kDepth:
@@ -198,8 +217,7 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
       bridge_(bridge),
       telemetry_(telemetry),
       notifier_(notifier != nullptr ? notifier : &null_notifier_),
-      gains_(config.storage.gains_path, config.control.speed_bin_edges_mps,
-             std::vector<double>(config.control.k0.data(), config.control.k0.data() + 4)),
+      gains_(active_gains_path(config), config.control.speed_bin_edges_mps, store_k0(config)),
       pca_(bridge.i2c(), config.pwm.chip),
       parser_([&config] {
         drivers::marvelmind::ParserConfig p;
@@ -210,8 +228,8 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
       }()),
       timer_(bridge.clock(),
              static_cast<std::int64_t>(std::llround(config.control.sample_time_s * 1e9))),
-      saver_gains_(config.storage.gains_path, config.control.speed_bin_edges_mps,
-                   std::vector<double>(config.control.k0.data(), config.control.k0.data() + 4)) {
+      saver_gains_(active_gains_path(config), config.control.speed_bin_edges_mps,
+                   store_k0(config)) {
   gain_load_ = gains_.load();
   saver_gains_.load();
   controller_ = std::make_unique<Controller>(config_, gains_);
@@ -266,7 +284,7 @@ void Daemon::saver_main() {
       mailbox_.full = false;
     }
     if (m.full) {
-      saver_gains_.set_learned(m.bin, m.k.data(), 4);
+      saver_gains_.set_learned(m.bin, m.k.data(), saver_gains_.gain_size());
       const std::string error = saver_gains_.save();
       if (error.empty()) {
         ++counters_.gains_saved;
@@ -466,14 +484,18 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   d.samples = b.samples;
   d.rejected_samples = b.rejected_samples;
   d.rank = b.rank.rank;
-  d.rank_required = Controller::Learner::kUnknowns;
+  d.rank_required = controller_->rank_required();
   d.condition = b.rank.condition;
   d.iteration = b.iterations;
   d.delta_p = b.delta_p;
-  for (int i = 0; i < 4; ++i) {
-    d.k[i] = o.k(0, i);
-    for (int j = 0; j < 4; ++j) {
-      d.p[i][j] = b.p(i, j);
+  const int n = controller_->gain_size();
+  d.feedback = controller_->output_feedback() ? adpilot::adp_status_t::FEEDBACK_OUTPUT
+                                              : adpilot::adp_status_t::FEEDBACK_STATE;
+  d.gain_size = static_cast<std::int8_t>(n);
+  for (int i = 0; i < kMaxGainSize; ++i) {
+    d.k[i] = i < n ? o.k(0, i) : 0.0;
+    for (int j = 0; j < kMaxGainSize; ++j) {
+      d.p[i][j] = i < n && j < n ? b.p(i, j) : 0.0;
     }
   }
   d.converged = b.converged;
@@ -622,7 +644,8 @@ void Daemon::log_events_of_tick(std::int64_t epoch_us) noexcept {
     e.b = static_cast<std::int32_t>(b.last_status);
     e.c = o.gain_accepted ? 1 : 0;
     e.d = b.iterations;
-    for (int i = 0; i < 4; ++i) {
+    e.n = controller_->gain_size();
+    for (int i = 0; i < e.n; ++i) {
       e.value[static_cast<std::size_t>(i)] = b.k(0, i);
     }
     e.text = b.message;
@@ -648,7 +671,8 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     } else if (gain_load_.status == GainLoadResult::Status::kRejected) {
       log_("gain file IGNORED, using K0: " + g);
     } else {
-      log_("no gain file yet (" + gains_.path() + "): K0 in every speed bin");
+      log_("no gain file yet (" + gains_.path() +
+           "): " + (controller_->output_feedback() ? "K~0" : "K0") + " in every speed bin");
     }
   }
 
@@ -754,7 +778,7 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
       const auto bin = static_cast<std::size_t>(o.learned_bin);
       unsent_[bin].full = true;
       unsent_[bin].bin = bin;
-      for (int i = 0; i < 4; ++i) {
+      for (int i = 0; i < controller_->gain_size(); ++i) {
         unsent_[bin].k[static_cast<std::size_t>(i)] =
             controller_->bin_status(o.learned_bin).k(0, i);
       }
@@ -814,7 +838,7 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
   bool unsaved = false;
   for (const Mailbox& m : unsent_) {
     if (m.full) {
-      saver_gains_.set_learned(m.bin, m.k.data(), 4);
+      saver_gains_.set_learned(m.bin, m.k.data(), saver_gains_.gain_size());
       unsaved = true;
     }
   }

@@ -17,6 +17,7 @@
 #include <stdexcept>
 
 #include "adpilot/math/lqr.hpp"
+#include "adpilot/math/state_reconstruction.hpp"
 #include "adpilot/runtime/yaml_reader.hpp"
 #include "adpilot/safety/gap_checker.hpp"
 #include "adpilot/telemetry/messages.hpp"
@@ -642,6 +643,27 @@ void read_control(const Reader& r, DaemonConfig& c, const YAML::Node& vehicle_no
   k.max_steering_rad = r.real_or(ctl, p, "max_steering_rad", 1e-3, limit_rad,
                                  std::min(k.max_steering_rad, limit_rad));
 
+  k.feedback = r.choice_or(ctl, p, "feedback", {"state", "output"}, "state") == "output"
+                   ? ControlConfig::Feedback::kOutput
+                   : ControlConfig::Feedback::kState;
+  const std::string op = "control.output_feedback";
+  const YAML::Node of = r.map(ctl, p, "output_feedback",
+                              {"k0", "epsilon", "max_iterations", "rank_tolerance"}, false);
+  OutputFeedbackConfig& o = k.output_feedback;
+  if (has(of, "k0")) {
+    const auto v = r.reals(of, op, "k0", OutputFeedbackConfig::kGainSize, -1e6, 1e6);
+    for (int i = 0; i < OutputFeedbackConfig::kGainSize; ++i) {
+      o.k0(0, i) = v[static_cast<std::size_t>(i)];
+    }
+    o.has_k0 = true;
+  }
+  o.learner.epsilon = r.real_or(of, op, "epsilon", 1e-15, 1e3, o.learner.epsilon);
+  o.learner.max_iterations = static_cast<int>(
+      r.integer_or(of, op, "max_iterations", 1, OutputFeedbackConfig::Learner::kMaxIterations,
+                   o.learner.max_iterations));
+  o.learner.rank_tolerance =
+      r.real_or(of, op, "rank_tolerance", 1e-16, 1e-2, o.learner.rank_tolerance);
+
   if (has(ctl, "speed_bin_edges_mps")) {
     k.speed_bin_edges_mps = r.reals(ctl, p, "speed_bin_edges_mps", -1, 0.0, 100.0);
   }
@@ -902,8 +924,22 @@ void read_runtime_and_storage(const Reader& r, DaemonConfig& c) {
   c.runtime.watchdog_margin =
       r.real_or(rt, p, "watchdog_margin", 0.05, 0.9, c.runtime.watchdog_margin);
 
-  const YAML::Node st = r.map(r.yaml().root(), "", "storage", {"gains_path"}, true);
+  const YAML::Node st =
+      r.map(r.yaml().root(), "", "storage", {"gains_path", "output_gains_path"}, true);
   c.storage.gains_path = r.string(st, "storage", "gains_path", false);
+  std::string dflt = c.storage.gains_path;
+  const std::size_t dot = dflt.rfind('.');
+  const std::size_t slash = dflt.rfind('/');
+  if (dot != std::string::npos && dot > 0 && (slash == std::string::npos || dot > slash + 1)) {
+    dflt.insert(dot, "-output");
+  } else {
+    dflt += "-output";
+  }
+  c.storage.output_gains_path = r.string_or(st, "storage", "output_gains_path", false, dflt);
+  if (c.storage.output_gains_path == c.storage.gains_path) {
+    r.fail_key(st, "storage", "output_gains_path",
+               "must differ from gains_path (the two feedback modes keep separate gains)");
+  }
 }
 
 void read_scenario(const DaemonConfig& c, const std::string& path, SimConfig& sim) {
@@ -1145,6 +1181,63 @@ void describe_requests(std::ostringstream& o, const std::vector<ScheduledRequest
 }
 }  // namespace
 
+double bin_design_speed(const DaemonConfig& c, int bin) {
+  const std::vector<double>& e = c.control.speed_bin_edges_mps;
+  const double lo = e[static_cast<std::size_t>(bin)], hi = e[static_cast<std::size_t>(bin) + 1];
+  const bool last = static_cast<std::size_t>(bin) + 2 == e.size();
+  for (const double v : {c.control.cruise_speed_mps, c.control.follow_speed_mps}) {
+    if (v >= lo && (v < hi || (last && v <= hi))) {
+      return v;
+    }
+  }
+  return std::max(0.5 * (lo + hi), 0.01);  // the model divides by the speed
+}
+
+namespace {
+
+// y = (x1, x3) of the lateral state: the outputs of output feedback.
+Eigen::MatrixXd output_matrix() {
+  Eigen::MatrixXd cm = Eigen::MatrixXd::Zero(2, 4);
+  cm(0, 0) = 1.0;
+  cm(1, 2) = 1.0;
+  return cm;
+}
+
+}  // namespace
+
+Eigen::MatrixXd output_feedback_theta(const DaemonConfig& c, double speed_mps) {
+  model::LateralParams p = c.vehicle;
+  p.speed_mps = speed_mps;
+  const model::LateralModel m = model::zoh_lateral_model(p);
+  return math::state_reconstruction(m.a, m.b, output_matrix(), OutputFeedbackConfig::kObservations)
+      .theta;
+}
+
+// z_{k+1} = [u_k, u_{k−1}, y_k, y_{k−1}] with u_k = −K̃z_k and y_k = C·x_k = CΘ·z_k.
+Eigen::MatrixXd output_feedback_closed_loop(const Eigen::MatrixXd& theta,
+                                            const Eigen::Matrix<double, 1, 6>& k) {
+  Eigen::MatrixXd f = Eigen::MatrixXd::Zero(6, 6);
+  f.row(0) = -k;
+  f(1, 0) = 1.0;
+  f.block(2, 0, 2, 6) = output_matrix() * theta;
+  f(4, 2) = 1.0;
+  f(5, 3) = 1.0;
+  return f;
+}
+
+Eigen::Matrix<double, 1, OutputFeedbackConfig::kGainSize> output_feedback_k0(const DaemonConfig& c,
+                                                                             int bin) {
+  if (c.control.output_feedback.has_k0) {
+    return c.control.output_feedback.k0;
+  }
+  return c.control.k0 * output_feedback_theta(c, bin_design_speed(c, bin));
+}
+
+const std::string& active_gains_path(const DaemonConfig& c) {
+  return c.control.feedback == ControlConfig::Feedback::kOutput ? c.storage.output_gains_path
+                                                                : c.storage.gains_path;
+}
+
 std::string describe(const DaemonConfig& c) {
   std::ostringstream o;
   o << std::setprecision(6);
@@ -1194,6 +1287,28 @@ std::string describe(const DaemonConfig& c) {
       << " m/s: rho(A - B K0) = " << std::setprecision(10) << rho << std::setprecision(6)
       << (rho < 1.0 ? " (stable)" : " (NOT stable)") << "\n";
   }
+  if (k.feedback == ControlConfig::Feedback::kOutput) {
+    o << "  feedback: OUTPUT (Algorithm 4): y = (x1, x3), z = [u_k-1, u_k-2, y_k-1, y_k-2], "
+         "Q_y = diag("
+      << k.q_diag(0) << ", " << k.q_diag(2) << "); gains in " << c.storage.output_gains_path
+      << "\n";
+    for (std::size_t i = 0; i + 1 < k.speed_bin_edges_mps.size(); ++i) {
+      const int bin = static_cast<int>(i);
+      const double v = bin_design_speed(c, bin);
+      const Eigen::Matrix<double, 1, 6> k0 = output_feedback_k0(c, bin);
+      const double rho =
+          math::spectral_radius(output_feedback_closed_loop(output_feedback_theta(c, v), k0));
+      o << "    bin " << i << " at " << v << " m/s: K~0 = [";
+      for (int j = 0; j < 6; ++j) {
+        o << (j > 0 ? ", " : "") << k0(0, j);
+      }
+      o << "]" << (k.output_feedback.has_k0 ? "" : " (K0 Theta)")
+        << ", rho of the z closed loop = " << std::setprecision(10) << rho << std::setprecision(6)
+        << (rho < 1.0 ? " (stable)" : " (NOT stable)") << "\n";
+    }
+  } else {
+    o << "  feedback: state (Algorithm 2); gains in " << c.storage.gains_path << "\n";
+  }
   if (!c.schedule.empty()) {
     o << "  schedule:\n";
     describe_requests(o, c.schedule);
@@ -1221,7 +1336,8 @@ std::string describe(const DaemonConfig& c) {
     }
     o << "\n";
   }
-  o << "storage: gains in " << c.storage.gains_path << "\n";
+  o << "storage: gains in " << c.storage.gains_path << ", output-feedback gains in "
+    << c.storage.output_gains_path << "\n";
   if (c.sim) {
     const SimConfig& s = *c.sim;
     o << "sim: plant " << model::to_string(s.plant) << ", physics step " << s.physics_step_s

@@ -30,18 +30,23 @@ model::LateralModel car_model(const DaemonConfig& config, double speed_mps) {
   return model::discrete_lateral_model(p, d);
 }
 
+// The state cost: Q, or CᵀQ_yC = diag(q1, 0, q3, 0) with output feedback (cost on y only).
 Eigen::Matrix4d q_matrix(const DaemonConfig& config) {
+  const bool output = config.control.feedback == ControlConfig::Feedback::kOutput;
   Eigen::Matrix4d q = Eigen::Matrix4d::Zero();
   for (int i = 0; i < 4; ++i) {
-    q(i, i) = config.control.q_diag(i);
+    q(i, i) = output && (i == 1 || i == 3) ? 0.0 : config.control.q_diag(i);
   }
   return q;
 }
 
-std::string gain_text(const Gain& k) {
+std::string gain_text(const ScheduleGain& k) {
   std::ostringstream os;
-  os << std::setprecision(6) << "[" << k(0, 0) << ", " << k(0, 1) << ", " << k(0, 2) << ", "
-     << k(0, 3) << "]";
+  os << std::setprecision(6) << "[";
+  for (int i = 0; i < k.cols(); ++i) {
+    os << (i > 0 ? ", " : "") << k(0, i);
+  }
+  os << "]";
   return os.str();
 }
 
@@ -70,6 +75,31 @@ double model_cost_from_lane_offset(const DaemonConfig& config, double speed_mps,
   Eigen::Vector4d x0 = Eigen::Vector4d::Zero();
   x0(0) = config.lane.width_m;
   return x0.dot(p * x0);
+}
+
+Eigen::Matrix<double, 1, 6> model_optimal_output_gain(const DaemonConfig& config,
+                                                      double speed_mps) {
+  DaemonConfig c = config;
+  c.control.feedback = ControlConfig::Feedback::kOutput;  // Q = CᵀQ_yC
+  return model_optimal_gain(c, speed_mps) * output_feedback_theta(config, speed_mps);
+}
+
+double model_output_cost_from_lane_offset(const DaemonConfig& config, double speed_mps,
+                                          const Eigen::Matrix<double, 1, 6>& k) {
+  const Eigen::MatrixXd theta = output_feedback_theta(config, speed_mps);
+  const Eigen::MatrixXd f = output_feedback_closed_loop(theta, k);
+  if (math::spectral_radius(f) >= 1.0) {
+    return std::numeric_limits<double>::infinity();
+  }
+  DaemonConfig c = config;
+  c.control.feedback = ControlConfig::Feedback::kOutput;
+  const Eigen::MatrixXd weight =
+      theta.transpose() * q_matrix(c) * theta + k.transpose() * config.control.r * k;
+  const Eigen::MatrixXd p = math::solve_discrete_lyapunov(f, weight);
+  Eigen::Matrix<double, 6, 1> z0 = Eigen::Matrix<double, 6, 1>::Zero();
+  z0(2) = config.lane.width_m;  // y_{k−1} = y_{k−2} = (w, 0), no steering
+  z0(4) = config.lane.width_m;
+  return z0.dot(p * z0);
 }
 
 SimRunResult run_simulation(const DaemonConfig& config_in, const SimRunOptions& options) {
@@ -208,17 +238,28 @@ SimRunResult run_simulation(const DaemonConfig& config_in, const SimRunOptions& 
     r.speed_mps = std::isfinite(learn_speed[static_cast<std::size_t>(b)])
                       ? learn_speed[static_cast<std::size_t>(b)]
                       : centre;
-    const std::vector<double>& g = c.gains().gain_for_bin(static_cast<std::size_t>(b));
-    for (int i = 0; i < 4; ++i) {
-      r.k(0, i) = g[static_cast<std::size_t>(i)];
-    }
+    const bool output = c.output_feedback();
+    bool own = false;
+    r.k = c.gain_for_bin(b, &own);
     if (r.speed_mps > 0.0) {
       try {
-        r.k_star = model_optimal_gain(config, r.speed_mps);
+        if (output) {
+          const Eigen::Matrix<double, 1, 6> k = r.k, k0 = output_feedback_k0(config, b);
+          const Eigen::Matrix<double, 1, 6> ks = model_optimal_output_gain(config, r.speed_mps);
+          r.k0 = k0;
+          r.k_star = ks;
+          r.j_k0 = model_output_cost_from_lane_offset(config, r.speed_mps, k0);
+          r.j_k = model_output_cost_from_lane_offset(config, r.speed_mps, k);
+          r.j_star = model_output_cost_from_lane_offset(config, r.speed_mps, ks);
+        } else {
+          const Gain k = r.k;
+          r.k0 = config.control.k0;
+          r.k_star = model_optimal_gain(config, r.speed_mps);
+          r.j_k0 = model_cost_from_lane_offset(config, r.speed_mps, config.control.k0);
+          r.j_k = model_cost_from_lane_offset(config, r.speed_mps, k);
+          r.j_star = model_cost_from_lane_offset(config, r.speed_mps, r.k_star);
+        }
         r.relative_error = (r.k - r.k_star).norm() / r.k_star.norm();
-        r.j_k0 = model_cost_from_lane_offset(config, r.speed_mps, config.control.k0);
-        r.j_k = model_cost_from_lane_offset(config, r.speed_mps, r.k);
-        r.j_star = model_cost_from_lane_offset(config, r.speed_mps, r.k_star);
       } catch (const std::exception& e) {
         r.outcome += std::string("; no model comparison: ") + e.what();
       }
@@ -234,7 +275,11 @@ std::string format_summary(const SimRunResult& r) {
   os << "simulated " << r.sim_time_s << " s, " << r.daemon.ticks << " ticks: " << r.daemon.reason
      << " (exit code " << r.daemon.exit_code << ")\n";
   os << "learning from: " << r.learning_source << "\n";
-  os << "gain schedule (learned K beside the simulated car's model-based optimum K*):\n";
+  const bool output = !r.bins.empty() && r.bins.front().k.cols() == 6;
+  os << (output ? "gain schedule, OUTPUT FEEDBACK (learned K~ on z = [u_k-1, u_k-2, y_k-1, "
+                  "y_k-2] beside K~* = K* Theta of the simulated car):\n"
+                : "gain schedule (learned K beside the simulated car's model-based optimum "
+                  "K*):\n");
   for (const SimBinReport& b : r.bins) {
     os << "  bin " << b.bin << " at " << b.speed_mps
        << " m/s: " << (b.learned ? "learned " : "not learned ") << gain_text(b.k) << "\n"

@@ -84,6 +84,8 @@ void fill_demo_frame(double t_s, std::int64_t utime_us, std::int64_t tick, DemoF
   d.condition = 1.0e4 / (1.0 + d.samples);
   d.iteration = iteration;
   d.delta_p = iteration == 0 ? 0.0 : 10.0 * std::pow(0.1, iteration);
+  d.feedback = adpilot::adp_status_t::FEEDBACK_STATE;
+  d.gain_size = 4;
   for (int i = 0; i < 4; ++i) {
     d.k[i] = k_gain[i] * (1.0 + 0.3 * std::pow(0.5, iteration));
     for (int j = 0; j < 4; ++j) {

@@ -10,13 +10,16 @@
 #include <unistd.h>
 #include <lcm/lcm-cpp.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include "adpilot/math/lqr.hpp"
+#include "adpilot/math/state_reconstruction.hpp"
 #include "adpilot/model/lateral.hpp"
 #include "adpilot/runtime/sim_run.hpp"
 #include "adpilot/telemetry/telemetry.hpp"
@@ -347,7 +350,13 @@ TEST_CASE("a corrupt gain file is reported and ignored, then replaced by a valid
 
 TEST_CASE("the loop makes no heap allocation per tick after start-up", "[daemon][sim][rt]") {
   test::TempDir dir;
-  const DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  const bool output = GENERATE(false, true);  // state feedback, output feedback (Algorithm 4)
+  if (output) {
+    c.control.feedback = runtime::ControlConfig::Feedback::kOutput;
+    c.storage.output_gains_path = dir.path() + "/gains-output.txt";
+  }
+  INFO("output feedback: " << output);
   // The counter sees allocations on the loop thread (proved on one tick below); the simulator's
   // own work (LCM publish, expm for a new speed) happens during the sleep, outside the bracket.
   std::unique_ptr<test::AllocationCounter> counter;
@@ -515,4 +524,125 @@ TEST_CASE("depth scenario: an obstacle in the new lane is an emergency stop to n
   REQUIRE(log_has(r, "EMERGENCY STOP"));
   REQUIRE(speed_at_end < 0.01);  // the car has stopped (ESC neutral, speed lag 0.1 s)
   require_neutral(c, r.final_steering_pulse_us, r.final_throttle_pulse_us);
+}
+
+namespace {
+
+// Output feedback's independent truth: K* for the cost CᵀQ_yC (Q_y on y = (x1, x3)) by
+// model-based policy iteration, and Θ of eq. (25) from the car's model, K̃* = K*Θ.
+struct OutputTruth {
+  Eigen::Matrix<double, 1, 6> k_tilde;
+  Eigen::MatrixXd theta;
+};
+
+OutputTruth output_truth(const DaemonConfig& c, double speed_mps) {
+  model::LateralParams p = c.vehicle;
+  p.speed_mps = speed_mps;
+  p.sample_time_s = c.control.sample_time_s;
+  const model::LateralModel m = model::zoh_lateral_model(p);
+  Eigen::MatrixXd cm = Eigen::MatrixXd::Zero(2, 4);
+  cm(0, 0) = 1.0;
+  cm(1, 2) = 1.0;
+  const Eigen::MatrixXd q = cm.transpose() * cm;  // Q_y = I (config/sim.yaml: q_diag all 1)
+  const Eigen::MatrixXd r = Eigen::MatrixXd::Identity(1, 1);
+  math::PolicyIterationOptions o;
+  o.epsilon = 1e-13;
+  o.max_iterations = 200;
+  const auto pi = math::policy_iteration(m.a, m.b, q, r, c.control.k0, o);
+  REQUIRE(math::dare_residual(m.a, m.b, q, r, pi.p) < 1e-8);
+  OutputTruth t;
+  t.theta = math::state_reconstruction(m.a, m.b, cm, 2).theta;
+  t.k_tilde = pi.k * t.theta;
+  return t;
+}
+
+}  // namespace
+
+TEST_CASE(
+    "output feedback: the daemon learns K~* = K* Theta from y = (x1, x3) only, then "
+    "changes lane",
+    "[daemon][sim][output]") {
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  c.control.feedback = runtime::ControlConfig::Feedback::kOutput;
+  c.storage.output_gains_path = dir.path() + "/gains-output.txt";
+  REQUIRE(c.control.q_diag == Eigen::Vector4d::Ones());
+  // Every tick with a full history: z holds the steering actually applied on the two previous
+  // ticks and the (x1, x3) the controller measured on those ticks, re-expressed about the
+  // *current* target lane's centre (exactly, also across the change of target lane); and those
+  // measurements follow the simulated truth within the estimator's error.
+  std::vector<double> applied, y1_origin, y3, est1_origin, est3;
+  double max_u_error = 0.0, max_history_error = 0.0, max_y1_error = 0.0, max_y3_error = 0.0;
+  int checked = 0, checked_across_change = 0;
+  int last_target = -1;
+  SimRunOptions options;
+  options.on_tick = [&](const runtime::Daemon& d, runtime::SimBridge& bridge) {
+    const runtime::ControllerOutput& o = d.controller().output();
+    REQUIRE(o.output_feedback);
+    // The simulated servo takes up the pulse when time next moves on: what it shows now is the
+    // steering applied on the previous tick.
+    applied.push_back(bridge.steering_rad());
+    const std::size_t k = y3.size();
+    const double c_now = o.lane_centre_y_m;  // model_y_left: x1 = Y − centre
+    if (o.history_ready && o.engaged && k >= 2) {
+      for (int i = 0; i < 2; ++i) {
+        const std::size_t j = k - 1 - static_cast<std::size_t>(i);
+        max_u_error = std::max(max_u_error, std::abs(o.z(i) - applied[j + 1]));
+        max_history_error =
+            std::max({max_history_error, std::abs(o.z(2 + 2 * i) - (est1_origin[j] - c_now)),
+                      std::abs(o.z(3 + 2 * i) - est3[j])});
+        max_y1_error = std::max(max_y1_error, std::abs(o.z(2 + 2 * i) - (y1_origin[j] - c_now)));
+        max_y3_error = std::max(max_y3_error, std::abs(o.z(3 + 2 * i) - y3[j]));
+      }
+      ++checked;
+      checked_across_change += last_target >= 0 && last_target != o.manoeuvre.target_lane ? 1 : 0;
+    }
+    last_target = o.manoeuvre.target_lane;
+    Eigen::Vector4d x = Eigen::Vector4d::Zero();
+    REQUIRE(bridge.true_lateral_state(0.0, &x));
+    y1_origin.push_back(x(0));
+    y3.push_back(x(2));
+    est1_origin.push_back(o.x(0) + c_now);
+    est3.push_back(o.x(2));
+  };
+  const SimRunResult r = runtime::run_simulation(c, options);
+  INFO(runtime::format_summary(r));
+  REQUIRE(r.daemon.exit_code == 0);
+  REQUIRE(checked > 300);
+  REQUIRE(checked_across_change == 1);  // the tick the target lane became lane 1
+  CHECK(max_u_error < 1e-9);
+  CHECK(max_history_error < 1e-12);
+  // The kinematic EKF lags the true lateral motion at the start of the change (measured 14 mm
+  // and 11 mrad at most, 0.9 mm / 1 mrad while holding a lane).
+  CHECK(max_y1_error < 0.025);
+  CHECK(max_y3_error < 0.02);
+  REQUIRE(r.bins.size() >= 2);
+  for (int b = 0; b < 2; ++b) {
+    const runtime::SimBinReport& bin = r.bins[static_cast<std::size_t>(b)];
+    INFO("bin " << b);
+    REQUIRE(bin.learned);
+    REQUIRE(bin.attempts == 1);
+    REQUIRE(bin.k.cols() == 6);
+    const OutputTruth t = output_truth(c, bin.speed_mps);
+    // Noise-free (simulated truth) outputs with the applied steering: issue 6 asks ≤ 1e-6.
+    const double err = (bin.k - t.k_tilde).norm() / t.k_tilde.norm();
+    UNSCOPED_INFO("relative error of K~: " << err);
+    CHECK(err < 1e-6);
+    CHECK(bin.j_k < bin.j_k0);
+  }
+  REQUIRE(log_has(r, "learning in speed bin 0: ok"));
+  REQUIRE(log_has(r, "K~ (on z)"));
+  REQUIRE(r.change_completed);
+  REQUIRE_FALSE(r.aborted);
+  REQUIRE(r.final_lane == 1);
+  // The state-feedback gain file is untouched; the output gains are in their own file.
+  CHECK_FALSE(std::ifstream(dir.path() + "/gains.txt").good());
+  REQUIRE(std::ifstream(c.storage.output_gains_path).good());
+  require_neutral(c, r.final_steering_pulse_us, r.final_throttle_pulse_us);
+
+  // A restart in output mode starts from the learned K~ (no exploration in those bins).
+  const SimRunResult again = runtime::run_simulation(c, SimRunOptions{});
+  REQUIRE(log_has(again, "gains loaded from " + c.storage.output_gains_path + " (2 learned bins)"));
+  REQUIRE_FALSE(log_has(again, "learning in speed bin"));
+  REQUIRE(again.change_completed);
 }

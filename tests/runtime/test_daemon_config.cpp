@@ -2,10 +2,12 @@
 // broken inputs give errors naming file, line, key and allowed range, and describe() reports
 // K0's closed-loop spectral radius (checked against SciPy).
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <fstream>
 #include <regex>
 #include <sstream>
 
+#include "adpilot/model/lateral.hpp"
 #include "adpilot/runtime/config_error.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/safety/gap_checker.hpp"
@@ -239,6 +241,16 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
        "[0, 99]", nullptr},
       {"adpilot.yaml", "realtime_policy: warn ", "realtime_policy: maybe ",
        "runtime.realtime_policy", "enforce, warn", nullptr},
+      {"adpilot.yaml", "  feedback: state", "  feedback: velocity", "control.feedback",
+       "state, output", nullptr},
+      {"adpilot.yaml", "    epsilon: 1.0e-5 ", "    k0: [1, 2, 3]\n    epsilon: 1.0e-5 ",
+       "control.output_feedback.k0", "expected 6", nullptr},
+      {"adpilot.yaml", "    rank_tolerance: 1.0e-13 ", "    rank_tolerance: 0.5 ",
+       "control.output_feedback.rank_tolerance", "[1e-16, 0.01]", nullptr},
+      {"adpilot.yaml", "gains_path: /var/lib/adpilot/gains.txt  #",
+       "gains_path: /var/lib/adpilot/gains.txt\n  output_gains_path: /var/lib/adpilot/gains.txt  #",
+       "storage.output_gains_path", "must differ from gains_path",
+       "output_gains_path: /var/lib/adpilot/gains.txt"},
       {"adpilot.yaml", "gains_path: /var/lib/adpilot/gains.txt", "gains_path: \"\"",
        "storage.gains_path", "must not be empty", nullptr},
       {"sim.yaml", "physics_step_s: 0.010375 ", "physics_step_s: 0.01 ", "sim.physics_step_s",
@@ -390,4 +402,57 @@ TEST_CASE("The abort scenario's follower closes the gap below S_FT only after th
     }
     CHECK(violated_at == Approx(expected_s).margin(2e-3));
   }
+}
+
+TEST_CASE("describe() with output feedback: K~0 = K0 Theta closes the same loop as K0") {
+  // With x_k = Θz_k exact on the model, u = −K0Θz is u = −K0x: the z closed loop has the
+  // eigenvalues of A − BK0 plus two at 0 (the history's shift), so its spectral radius is the
+  // state loop's known answer at the bin's design speed (cruise 0.3 m/s in bin 0; SciPy value in
+  // the test above).
+  test::TempDir dir;
+  const auto edited =
+      replace(read(kConfigDir + "/adpilot.yaml"), "  feedback: state", "  feedback: output");
+  const auto c = runtime::load_daemon_config(dir.write("output.yaml", edited));
+  REQUIRE(c.control.feedback == runtime::ControlConfig::Feedback::kOutput);
+  REQUIRE_FALSE(c.control.output_feedback.has_k0);
+  CHECK(c.storage.output_gains_path == "/var/lib/adpilot/gains-output.txt");
+  CHECK(runtime::active_gains_path(c) == c.storage.output_gains_path);
+  CHECK(runtime::bin_design_speed(c, 0) == 0.3);
+  CHECK(runtime::bin_design_speed(c, 1) == 0.5);
+  const std::string text = runtime::describe(c);
+  const std::regex re(
+      "bin 0 at 0.3 m/s: K~0 = \\[[^\\]]+\\] \\(K0 Theta\\), rho of the z closed "
+      "loop = ([0-9.eE+-]+) \\(stable\\)");
+  std::smatch m;
+  REQUIRE(std::regex_search(text, m, re));
+  CHECK(std::stod(m[1]) == Approx(0.9999410958).margin(2e-10));
+  CHECK_THAT(text, Contains("feedback: OUTPUT"));
+  // K~0 = K0·Θ reproduces u = −K0·x on a simulated trajectory of the model.
+  model::LateralParams p = c.vehicle;
+  p.speed_mps = 0.3;
+  const model::LateralModel mdl = model::zoh_lateral_model(p);
+  const Eigen::Matrix<double, 1, 6> k0 = runtime::output_feedback_k0(c, 0);
+  Eigen::Vector4d x(0.3, 0.0, 0.05, 0.0);
+  double u1 = 0.0, u2 = 0.0;
+  Eigen::Vector2d y1 = Eigen::Vector2d::Zero(), y2 = Eigen::Vector2d::Zero();
+  for (int k = 0; k < 20; ++k) {
+    const double u_state = -(c.control.k0 * x)(0, 0);
+    if (k >= 2) {
+      Eigen::Matrix<double, 6, 1> z;
+      z << u1, u2, y1(0), y1(1), y2(0), y2(1);
+      CHECK((-(k0 * z)(0, 0)) == Approx(u_state).margin(1e-9));
+    }
+    const double u = u_state + 0.05 * std::sin(0.7 * k);  // any input: Θ holds for all
+    u2 = u1;
+    u1 = u;
+    y2 = y1;
+    y1 << x(0), x(2);
+    x = mdl.a * x + mdl.b * u;
+  }
+  // An explicit K~0 is used as given, in every bin.
+  const auto given = replace(edited, "    epsilon: 1.0e-5 ",
+                             "    k0: [0.1, 0.0, 1.0, 1.0, -0.2, -0.2]\n    epsilon: 1.0e-5 ");
+  const auto c2 = runtime::load_daemon_config(dir.write("given.yaml", given));
+  REQUIRE(c2.control.output_feedback.has_k0);
+  CHECK(runtime::output_feedback_k0(c2, 1)(0, 2) == 1.0);
 }

@@ -32,6 +32,16 @@
 //   emergency_centre_m is an emergency stop: neutral, disengaged, latched until an ENGAGE.
 // - Manual driving (joystick deadman held) overrides autonomy: driving type 1 limits, steering
 //   ±30° from the stick (+ = right on the stick, + = left for the car), speed ±0.3 m/s.
+// - Output feedback (control.feedback: output, report §2.3): u = −K̃(speed)·z with
+//   z_k = [u_{k−1}, u_{k−2}, y_{k−1}, y_{k−2}], y = (x1, x3) — lateral offset from the target
+//   lane's centre and heading error; the velocities x2, x4 are not used. The input history holds
+//   the steering actually applied (as for learning); the output history is kept about the map
+//   origin and re-expressed about the target lane's centre every tick, so a change of target
+//   lane shifts y1 of the whole history at once (x_k = Θz_k stays true about the new centre).
+//   Until N = 2 valid ticks are in the history (after start or a position loss) the feedback
+//   is zero. Learning (Algorithm 4) streams rows (u_k, y_k) of consecutive collecting ticks; a
+//   gap starts a new episode. An unlearned bin starts from K̃0 = K0·Θ(v) of its design speed
+//   unless control.output_feedback.k0 is given.
 #pragma once
 
 #include <Eigen/Core>
@@ -50,6 +60,14 @@
 #include "adpilot/safety/manoeuvre.hpp"
 
 namespace adpilot::runtime {
+
+// A gain of the schedule: K (1×4, state feedback) or K̃ (1×6, output feedback), and its value
+// matrix P or P̃. Fixed maximum sizes: no heap allocation.
+constexpr int kMaxGainSize = OutputFeedbackConfig::kGainSize;
+using ScheduleGain = Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, kMaxGainSize>;
+using ValueMatrix =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxGainSize, kMaxGainSize>;
+using OutputHistory = OutputFeedbackConfig::Learner::Z;
 
 // Bits of health_t.active_faults.
 namespace fault {
@@ -108,8 +126,8 @@ struct BinStatus {
   int iterations = 0;
   double delta_p = 0.0;
   bool converged = false;
-  Eigen::Matrix<double, 1, 4> k = Eigen::Matrix<double, 1, 4>::Zero();  // the last result
-  Eigen::Matrix4d p = Eigen::Matrix4d::Zero();
+  ScheduleGain k = ScheduleGain::Zero(1, 4);  // the last result (4 or 6 entries)
+  ValueMatrix p = ValueMatrix::Zero(4, 4);
 };
 
 struct ControllerOutput {
@@ -130,9 +148,13 @@ struct ControllerOutput {
   // Control.
   int speed_bin = 0;
   double speed_bin_mps = 0.0;
-  Eigen::Matrix<double, 1, 4> k = Eigen::Matrix<double, 1, 4>::Zero();  // gain in use
-  bool k_learned = false;       // the bin's own learned gain
-  double u_feedback_rad = 0.0;  // −K·x
+  ScheduleGain k = ScheduleGain::Zero(1, 4);  // gain in use (K on x, or K̃ on z)
+  bool k_learned = false;                     // the bin's own learned gain
+  // Output feedback: z about the target lane's centre, and whether its history was full.
+  bool output_feedback = false;
+  bool history_ready = false;
+  OutputHistory z = OutputHistory::Zero();
+  double u_feedback_rad = 0.0;  // −K·x or −K̃·z
   double exploration_rad = 0.0;
   double u_request_rad = 0.0;  // clamped sum (before actuation)
   actuation::DriveCommand command;
@@ -151,6 +173,7 @@ class Controller {
   static constexpr double kSpeedSettleS = 2.0;
 
   using Learner = adp::StateFeedbackLearner<4, 1>;
+  using OutputLearner = OutputFeedbackConfig::Learner;
 
   // Setup (may throw std::invalid_argument): `config` must have passed load_daemon_config().
   // `gains` holds K0 and the learned gains (loaded by the caller); it must outlive this object
@@ -176,6 +199,15 @@ class Controller {
     return bins_[static_cast<std::size_t>(bin)];
   }
   int bin_count() const noexcept { return bin_count_; }
+  int gain_size() const noexcept { return gain_size_; }
+  // The gain a bin drives with: its learned gain, else (fallback_to_nearest_learned) the
+  // nearest learned bin's, else its initial K0 / K̃0. `learned`: it is the bin's own. RT-safe.
+  ScheduleGain gain_for_bin(int bin, bool* learned) const noexcept;
+  bool output_feedback() const noexcept { return output_mode_; }
+  // Rank (30)/(17) the learner needs: 30 for output feedback, 15 for state feedback.
+  int rank_required() const noexcept {
+    return output_mode_ ? OutputLearner::kUnknowns : Learner::kUnknowns;
+  }
   const estimation::PoseFilter& filter() const noexcept { return filter_; }
   const safety::Manoeuvre& manoeuvre() const noexcept { return manoeuvre_; }
   const actuation::Actuator& actuator() const noexcept { return actuator_; }
@@ -188,8 +220,8 @@ class Controller {
   std::uint64_t ticks() const noexcept { return ticks_; }
 
  private:
-  using Gain = Eigen::Matrix<double, 1, 4>;
-  struct Pending {  // the previous tick's learning candidate (x_k, u_k)
+  using Gain = ScheduleGain;
+  struct Pending {  // the previous tick's learning candidate (x_k, u_k); y_k = (x_k(0), x_k(2))
     bool valid = false;
     int bin = -1;
     int lane = -1;
@@ -197,11 +229,16 @@ class Controller {
     double u_rad = 0.0;
   };
 
-  Gain gain_for_bin(int bin, bool* learned) const noexcept;
   int lane_of(double y_m) const noexcept;
   double lane_centre_y(int lane) const noexcept;
   void update_engagement(const ControllerInput& in, std::uint32_t faults) noexcept;
   void learn_bin(int bin, std::int64_t now_us) noexcept;
+  template <class L, class G>
+  void learn_with(L& learner, const G& k_init, int bin, std::int64_t now_us) noexcept;
+  // Stores this tick's applied steering and output for output feedback (every tick's end).
+  void record_history(bool y_valid, double x1_about_origin_m, double x3_rad) noexcept;
+  OutputHistory history_about(double lane_centre_y_m) const noexcept;
+  double lateral_sign() const noexcept;
   void settle(std::int64_t now_us) noexcept;
   safety::Request scheduled_request(std::int64_t now_us) noexcept;
 
@@ -212,7 +249,19 @@ class Controller {
   actuation::Actuator actuator_;
   adp::SumOfSinusoids exploration_;
   int bin_count_ = 0;
-  std::vector<std::unique_ptr<Learner>> learners_;  // one per bin, allocated at setup
+  bool output_mode_ = false;
+  int gain_size_ = 4;
+  std::vector<std::unique_ptr<Learner>> learners_;  // one per bin (state feedback), at setup
+  std::vector<std::unique_ptr<OutputLearner>> output_learners_;  // (output feedback)
+  std::array<Gain, kMaxBins> initial_k_{};                       // K0, or K̃0 per bin
+  struct IoHistory {  // newest first: the applied steering and y about the map origin
+    int count = 0;
+    std::array<double, OutputFeedbackConfig::kObservations> u_rad{};
+    std::array<double, OutputFeedbackConfig::kObservations> x1_m{};
+    std::array<double, OutputFeedbackConfig::kObservations> x3_rad{};
+  };
+  IoHistory history_;
+  bool history_pushed_ = false;  // this tick's entry is history_[0] (set_applied_steering)
   std::array<BinStatus, kMaxBins> bins_{};
   std::array<bool, kMaxBins> learns_{};     // the bin collects (learning on, not learned at start)
   std::array<long, kMaxBins> explore_k_{};  // exploration step counter per bin

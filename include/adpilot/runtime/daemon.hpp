@@ -55,15 +55,15 @@ class ServiceNotifier {
 // One entry of the decision / fault log. Plain data: the loop pushes it into a ring.
 struct DaemonEvent {
   enum class Kind : std::uint8_t {
-    kStarted,          // a = start lane
-    kPwmReady,         // a = prescale, value[0] = achieved frequency
-    kEngaged,          // a = 1 engaged, 0 disengaged
-    kFaultRaised,      // a = fault bits that became active
-    kFaultCleared,     // a = fault bits that cleared
-    kManoeuvre,        // a = phase, b = previous phase, c = abort reason, d = target lane
-    kRequest,          // a = request, b = outcome
-    kLearned,          // a = bin, b = LearnStatus, c = accepted, d = iterations, value = K
-    kGainsSaved,       // a = bin count learned; text in the saver's own log line
+    kStarted,       // a = start lane
+    kPwmReady,      // a = prescale, value[0] = achieved frequency
+    kEngaged,       // a = 1 engaged, 0 disengaged
+    kFaultRaised,   // a = fault bits that became active
+    kFaultCleared,  // a = fault bits that cleared
+    kManoeuvre,     // a = phase, b = previous phase, c = abort reason, d = target lane
+    kRequest,       // a = request, b = outcome
+    kLearned,       // a = bin, b = LearnStatus, c = accepted, d = iterations, value = K (n entries)
+    kGainsSaved,    // a = bin count learned; text in the saver's own log line
     kGainsSaveFailed,  // (the saver logs the message)
     kStopping,         // a = exit code
     kDepth,            // a = 1 depth request, 2 emergency stop; value = centre, left, right
@@ -72,7 +72,8 @@ struct DaemonEvent {
   std::int64_t utime_us = 0;  // epoch µs
   std::uint64_t tick = 0;
   std::int32_t a = 0, b = 0, c = 0, d = 0;
-  std::array<double, 4> value{};
+  std::array<double, kMaxGainSize> value{};
+  int n = 4;              // entries of value in use (kLearned: the gain size)
   const char* text = "";  // static text (a learner message, a reason)
 };
 
@@ -212,7 +213,7 @@ class Daemon {
   struct Mailbox {
     bool full = false;
     std::size_t bin = 0;
-    std::array<double, 4> k{};
+    std::array<double, kMaxGainSize> k{};
   };
   std::mutex mailbox_mutex_;
   Mailbox mailbox_;

@@ -16,6 +16,7 @@
 
 #include "adpilot/actuation/actuator.hpp"
 #include "adpilot/adp/exploration.hpp"
+#include "adpilot/adp/output_feedback_learner.hpp"
 #include "adpilot/adp/state_feedback_learner.hpp"
 #include "adpilot/drivers/pca9685.hpp"
 #include "adpilot/estimation/pose_filter.hpp"
@@ -66,8 +67,27 @@ struct ScheduledRequest {
   bool after_learning = false;  // time counts from the first accepted gain instead of the start
 };
 
+// control.output_feedback: the lane change from measured outputs only (report §2.3, Algorithm 4):
+// y = (x1 lateral offset, x3 heading error), u = −K̃(speed)·z with z_k = [u_{k−1}, u_{k−2},
+// y_{k−1}, y_{k−2}] (eq. (25), N = 2), the cost yᵀQ_y y + uᵀRu with Q_y = diag(q_diag(0),
+// q_diag(2)). No velocity estimate (x2, x4) is used for control or learning.
+struct OutputFeedbackConfig {
+  static constexpr int kObservations = 2;  // N: the car's observability index with this y
+  static constexpr int kGainSize = kObservations * (1 + 2);
+  // K̃0 on z. Absent (has_k0 false): K0·Θ(v) per speed bin, Θ of eq. (25) on the nominal model
+  // at the bin's design speed — the same control law as K0 where the model is right.
+  bool has_k0 = false;
+  Eigen::Matrix<double, 1, kGainSize> k0 = Eigen::Matrix<double, 1, kGainSize>::Zero();
+  using Learner = adp::OutputFeedbackLearner<1, 2, kObservations>;
+  adp::LearnerOptions learner = Learner::default_options();
+};
+
 // control: the lateral controller u = -K(speed)·x and the learner (Algorithm 2).
 struct ControlConfig {
+  // What the lane controller feeds back: the estimated state x (Algorithm 2) or only the
+  // measured outputs through z (Algorithm 4, output_feedback).
+  enum class Feedback { kState, kOutput } feedback = Feedback::kState;
+  OutputFeedbackConfig output_feedback;
   double sample_time_s = 0.083;                                          // t_s; the loop period
   Eigen::Matrix<double, 1, 4> k0 = Eigen::Matrix<double, 1, 4>::Zero();  // must stabilise
   Eigen::Vector4d q_diag = Eigen::Vector4d::Ones();
@@ -126,6 +146,10 @@ struct RuntimeConfig {
 // storage: persistent files.
 struct StorageConfig {
   std::string gains_path = "/var/lib/adpilot/gains.txt";
+  // The output-feedback gains K̃ (6 entries) live in their own file, so switching
+  // control.feedback never discards the other mode's learned gains. Default: gains_path with
+  // "-output" before its extension.
+  std::string output_gains_path;
 };
 
 // A scripted neighbour vehicle (simulator): piecewise-linear speed profile over sim time.
@@ -203,5 +227,25 @@ void load_scenario(const std::string& path, DaemonConfig& config);
 // the closed-loop spectral radius of K0 on the nominal model of the configured car at each bin's
 // speed (reported, not enforced: the model is nominal, the learner needs only a stabilising K0).
 std::string describe(const DaemonConfig& config);
+
+// The speed a bin's nominal model is evaluated at (describe(), the default K̃0): the cruise or
+// the follow speed when one lies in the bin (cruise first), else the bin's centre.
+double bin_design_speed(const DaemonConfig& config, int bin);
+
+// K̃0 of a speed bin for output feedback: control.output_feedback.k0 when given, else K0·Θ(v)
+// at bin_design_speed(). Throws std::invalid_argument when Θ cannot be formed.
+Eigen::Matrix<double, 1, OutputFeedbackConfig::kGainSize> output_feedback_k0(
+    const DaemonConfig& config, int bin);
+
+// Θ of eq. (25) (x_k = Θz_k) for y = (x1, x3), N = 2, on the nominal ZOH model of the car at
+// `speed_mps`, and the closed loop z_{k+1} = F·z_k of u = −K̃z on that model (ρ(F) < 1: K̃
+// stabilises it). Setup/offline: allocate, may throw std::invalid_argument.
+Eigen::MatrixXd output_feedback_theta(const DaemonConfig& config, double speed_mps);
+Eigen::MatrixXd output_feedback_closed_loop(
+    const Eigen::MatrixXd& theta,
+    const Eigen::Matrix<double, 1, OutputFeedbackConfig::kGainSize>& k);
+
+// The gain file of the configured feedback mode.
+const std::string& active_gains_path(const DaemonConfig& config);
 
 }  // namespace adpilot::runtime

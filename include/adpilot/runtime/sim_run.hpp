@@ -38,11 +38,15 @@ struct SimBinReport {
   int attempts = 0;
   std::string outcome;     // the learner's last message
   double speed_mps = 0.0;  // the simulated car's speed when it learned (or the bin's)
-  Eigen::Matrix<double, 1, 4> k = Eigen::Matrix<double, 1, 4>::Zero();       // in use
-  Eigen::Matrix<double, 1, 4> k_star = Eigen::Matrix<double, 1, 4>::Zero();  // model-based
-  double relative_error = 0.0;  // ‖K − K*‖ / ‖K*‖
+  // In use, and the model-based optimum: K and K* on x, or with output feedback K̃ and
+  // K̃* = K*·Θ on z (K* for the cost CᵀQ_yC, Θ of eq. (25) at the learning speed).
+  ScheduleGain k = ScheduleGain::Zero(1, 4);
+  ScheduleGain k_star = ScheduleGain::Zero(1, 4);
+  ScheduleGain k0 = ScheduleGain::Zero(1, 4);  // the bin's initial gain (K0 or K̃0)
+  double relative_error = 0.0;                 // ‖K − K*‖ / ‖K*‖
   // Infinite-horizon cost of eq. (7) from one lane width off the centre line, x0ᵀP(K)x0 on the
-  // simulated car's model (inf when K does not stabilise it).
+  // simulated car's model (inf when K does not stabilise it); with output feedback the cost of
+  // u = −K̃z on the z closed loop from the car at rest one lane width off (same x0).
   double j_k0 = 0.0, j_k = 0.0, j_star = 0.0;
 };
 
@@ -76,6 +80,11 @@ SimRunResult run_simulation(const DaemonConfig& config, const SimRunOptions& opt
 Eigen::Matrix<double, 1, 4> model_optimal_gain(const DaemonConfig& config, double speed_mps);
 double model_cost_from_lane_offset(const DaemonConfig& config, double speed_mps,
                                    const Eigen::Matrix<double, 1, 4>& k);
+// Output feedback: K̃* = K*Θ (K* of the cost CᵀQ_yC) and the cost of u = −K̃z from the car
+// at rest one lane width off (z0 = [0, 0, w, 0, w, 0]); inf when K̃ does not stabilise.
+Eigen::Matrix<double, 1, 6> model_optimal_output_gain(const DaemonConfig& config, double speed_mps);
+double model_output_cost_from_lane_offset(const DaemonConfig& config, double speed_mps,
+                                          const Eigen::Matrix<double, 1, 6>& k);
 
 // A readable multi-line summary (learned K beside K*, J, the decision log).
 std::string format_summary(const SimRunResult& result);
