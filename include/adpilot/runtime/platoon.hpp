@@ -22,11 +22,13 @@ struct PlatoonConfig {
   // The body is 0.5 m long, so 0.5 m would be bumper to bumper; 0.8 m leaves 0.3 m.
   double standstill_m = 0.8;
   double headway_s = 1.0;  // t_s of eq. (39)
-  // k of follow::FeedbackLinearisation: the look-ahead point H approaches S as e^{−kt}. With
-  // t_s = 1 s the speed obeys v̇ = (v_L + k·e − v)/t_s, so the gap error has s² + s/t_s + k/t_s:
-  // k = 0.5 gives ζ = 0.71 (no overshoot worth the name, hence no dip below d_s when the leader
-  // stops), k·T = 0.04 at 12 Hz (the continuous-time design holds), and 2 cm Marvelmind noise
-  // makes only 0.01 m/s of speed command.
+  // k of follow::FeedbackLinearisation. Along the lane the FL makes the look-ahead error
+  // e = gap − d obey ė = −k·e exactly, and the speed v̇ = (v_L + k·e − v)/t_s: real poles at −k
+  // and −1/t_s, so no overshoot and no dip below d_s when the leader stops. k = 0.5: k·T = 0.04
+  // at 12 Hz (the continuous-time design holds at this rate), 2 cm of Marvelmind noise moves the
+  // speed command by only 0.01 m/s, and faster k hardly helps: the lateral settling is set by the
+  // look-ahead geometry (rate ≈ v/d), 14 s at k = 0.5 vs 12 s at k = 1 and 11 s at k = 2 in the
+  // lane-change test, for 1.7–2.7× the steering.
   double gain_per_s = 0.5;
   double max_speed_mps = 0.5;   // Table 1, driving type 2
   double max_accel_mps2 = 0.5;  // gentle on the TRX-4 ESC (actuation slews at 1.0)
