@@ -204,7 +204,7 @@ class Controller {
   // nearest learned bin's, else its initial K0 / K̃0. `learned`: it is the bin's own. RT-safe.
   ScheduleGain gain_for_bin(int bin, bool* learned) const noexcept;
   bool output_feedback() const noexcept { return output_mode_; }
-  // Rank (30)/(17) the learner needs: 30 for output feedback, 15 for state feedback.
+  // Rank the learner needs: (17) 15 for state feedback, (30) 28 for output feedback.
   int rank_required() const noexcept {
     return output_mode_ ? OutputLearner::kUnknowns : Learner::kUnknowns;
   }
