@@ -30,6 +30,8 @@ struct Learned {
 
 bool g_policy_constant = true;  // set once from --drop-policy-constant before any learning
 double g_step_s = 0.0005;
+double g_value_svd_threshold = 1e-10;  // friction re-learning, PolicyIterationOptions
+double g_policy_svd_threshold = 1e-6;
 
 PolicyIterationResult relearn(const follow::TrainingData& d, double q_scale) {
   PolicyIterationOptions o;
@@ -308,6 +310,10 @@ int friction(const Common& c) {
   o.friction_schedule = {{0.0, 0.9}, {30.0, 0.7}, {60.0, 0.5}};
   PolicyIterationOptions pi;
   pi.policy_constant = g_policy_constant;
+  // On-the-fly data leave a dozen Φ_V directions unexcited (|e3| ≈ 0.01 rad): solve (74) by
+  // variable projection, with phase one's relative SVD threshold for the value block.
+  pi.value_svd_threshold = g_value_svd_threshold;
+  pi.policy_svd_threshold = g_value_svd_threshold > 0.0 ? g_policy_svd_threshold : 0.0;
   Trace t;
   const auto r = follow::run_friction(leader, learned_controller(l.data, c.training.spacing, l.pi),
                                       c.training, pi, o, &t);
@@ -319,23 +325,32 @@ int friction(const Common& c) {
   obj.str("scenario", "friction");
   std::string segs = "[";
   for (const auto& s : r.segments) {
-    segs += (segs.size() > 1 ? "," : "") + json::Object()
-                                               .num("start_s", s.start_s)
-                                               .num("friction_scale", s.friction_scale)
-                                               .num("relearned_at_s", s.relearned_at_s)
-                                               .num("iterations", s.iterations)
-                                               .boolean("converged", s.converged)
-                                               .boolean("replaced", s.relearn_message.empty())
-                                               .str("relearn_message", s.relearn_message)
-                                               .raw("relearned", metrics_json(s.after_update))
-                                               .raw("fixed", metrics_json(s.same_window_no_update))
-                                               .done();
+    segs += (segs.size() > 1 ? "," : "") +
+            json::Object()
+                .num("start_s", s.start_s)
+                .num("friction_scale", s.friction_scale)
+                .num("relearned_at_s", s.relearned_at_s)
+                .num("iterations", s.iterations)
+                .boolean("converged", s.converged)
+                .num("rank", s.rank)
+                .num("unknowns", s.unknowns)
+                .num("value_rank", s.value_rank)
+                .num("policy_rank", s.policy_rank)
+                .num("condition", s.condition)
+                .num("policy_condition", s.policy_condition)
+                .boolean("replaced", s.relearn_message.empty())
+                .str("relearn_message", s.relearn_message)
+                .raw("relearned", metrics_json(s.after_update))
+                .raw("fixed", metrics_json(s.same_window_no_update))
+                .raw("fixed_same_start", metrics_json(s.same_start_fixed))
+                .done();
     if (!c.json) {
       std::cout << "  mu x " << s.friction_scale << " from " << s.start_s << " s: re-learned at "
                 << s.relearned_at_s << " s (" << s.iterations << " iterations"
                 << (s.relearn_message.empty() ? ", replaced" : ", kept: " + s.relearn_message)
-                << "); J after update " << s.after_update.cost << " vs fixed controller "
-                << s.same_window_no_update.cost << "\n";
+                << "); J after update " << s.after_update.cost
+                << " vs fixed controller from the same state " << s.same_start_fixed.cost
+                << " (fixed car " << s.same_window_no_update.cost << ")\n";
     }
   }
   obj.raw("segments", segs + "]");
@@ -356,7 +371,8 @@ int run_follow(const std::vector<std::string>& args) {
       "  mixed        the mixed road of Fig. 25 (radii 101.6 m and 51.6 m, 300 m straights)\n"
       "  platoon      seven followers, l2 string stability (79)-(80) for Q = 0.1, 1, 10, 100 I6\n"
       "  oscillating  v_L = 10 + 10 sin 2t on r = 101.6 m, Q = 0.5 I6 vs 10 I6\n"
-      "  friction     mu x 0.9 -> 0.7 -> 0.5 (t = 0, 30, 60 s) with re-learning");
+      "  friction     mu x 0.9 -> 0.7 -> 0.5 (t = 0, 30, 60 s), re-learning 10.5 s after each\n"
+      "               change (projected solve of (74), see --value-svd-threshold)");
   p.add_option("--scenario", "NAME",
                "circle | mixed | platoon | oscillating | friction (required)");
   p.add_flag("--json", "print one JSON object instead of the summary");
@@ -368,6 +384,10 @@ int run_follow(const std::vector<std::string>& args) {
              "learn alpha without the constant basis function of Phi_alpha");
   p.add_option("--start-speed", "V", "follower speed at the start of training, m/s (default 10)");
   p.add_option("--step", "S", "simulation step of the test runs, s (default 0.0005)");
+  p.add_option("--value-svd-threshold", "T",
+               "friction re-learning: Phi_V block SVD threshold (1e-10; 0: full rank, (73))");
+  p.add_option("--policy-svd-threshold", "T",
+               "friction re-learning: policy block SVD threshold (1e-6; 0: full rank)");
   if (!p.parse(args)) {
     return 0;
   }
@@ -399,6 +419,18 @@ int run_follow(const std::vector<std::string>& args) {
     g_step_s = parse_double("--step", *p.value("--step"));
     if (!(g_step_s > 0.0) || g_step_s > 0.01)
       throw UsageError("--step must be in (0, 0.01]");
+  }
+  if (p.value("--policy-svd-threshold")) {
+    g_policy_svd_threshold =
+        parse_double("--policy-svd-threshold", *p.value("--policy-svd-threshold"));
+    if (!(g_policy_svd_threshold >= 0.0) || !(g_policy_svd_threshold < 1.0))
+      throw UsageError("--policy-svd-threshold must be in [0, 1)");
+  }
+  if (p.value("--value-svd-threshold")) {
+    g_value_svd_threshold =
+        parse_double("--value-svd-threshold", *p.value("--value-svd-threshold"));
+    if (!(g_value_svd_threshold >= 0.0) || !(g_value_svd_threshold < 1.0))
+      throw UsageError("--value-svd-threshold must be in [0, 1)");
   }
   const std::string s = *p.value("--scenario");
   try {

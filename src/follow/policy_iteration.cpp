@@ -77,6 +77,14 @@ std::string validate(const PolicyIterationOptions& o) {
     return "tolerance must be > 0";
   if (o.max_iterations < 1 || o.max_iterations > 1000)
     return "max_iterations must be in 1..1000";
+  if (!std::isfinite(o.value_svd_threshold) || o.value_svd_threshold < 0.0 ||
+      o.value_svd_threshold >= 1.0)
+    return "value_svd_threshold must be in [0, 1)";
+  if (!std::isfinite(o.policy_svd_threshold) || o.policy_svd_threshold < 0.0 ||
+      o.policy_svd_threshold >= 1.0)
+    return "policy_svd_threshold must be in [0, 1)";
+  if (o.policy_svd_threshold > 0.0 && o.value_svd_threshold <= 0.0)
+    return "policy_svd_threshold needs value_svd_threshold > 0 (the projected solve)";
   return "";
 }
 
@@ -103,6 +111,9 @@ PolicyIterationResult learn_policy(const PolicyIterationData& data,
   Eigen::VectorXd scale(cols);
   PolicyWeights mu = PolicyWeights::Zero();
   bool first = true;  // iteration 1 evaluates the recorded initial policy α_1
+  const bool projected = options.value_svd_threshold > 0.0;
+  Eigen::MatrixXd u_v, v_over_s;  // projected solve: U_r and V_r Σ_r⁻¹ of the Φ_V block
+  Eigen::VectorXd scale_v;
 
   for (int it = 0; it < options.max_iterations; ++it) {
     // (72): Θ_i and Γ_i.
@@ -131,36 +142,118 @@ PolicyIterationResult learn_policy(const PolicyIterationData& data,
       scale(j) = n > 0.0 ? 1.0 / n : 1.0;
     }
     Eigen::MatrixXd ts = theta * scale.asDiagonal();
-    if (!options.policy_constant) {
-      // Drop the columns of the constant basis function (index na − 1 in both input blocks);
-      // they are re-inserted as zeros below.
-      ts.col(nv + na - 1).setZero();
-      ts.col(nv + 2 * na - 1).setZero();
+    Eigen::VectorXd x(cols);
+    if (projected) {
+      // Variable projection (see PolicyIterationOptions::value_svd_threshold). The Φ_V block of
+      // Θ_i is the same in every iteration: factor it once.
+      if (first) {
+        const Eigen::BDCSVD<Eigen::MatrixXd> sv_v(ts.leftCols(nv),
+                                                  Eigen::ComputeThinU | Eigen::ComputeThinV);
+        const Eigen::VectorXd& s = sv_v.singularValues();
+        int kept = 0;
+        while (kept < nv && s(kept) > options.value_svd_threshold * s(0)) {
+          ++kept;
+        }
+        u_v = sv_v.matrixU().leftCols(kept);
+        v_over_s = sv_v.matrixV().leftCols(kept) * s.head(kept).cwiseInverse().asDiagonal();
+        scale_v = scale.head(nv);
+        result.value_rank = kept;
+      }
+      // μ from the equations with the excited value directions projected out.
+      const Eigen::MatrixXd b_raw = theta.rightCols(2 * na);
+      Eigen::MatrixXd b_perp = b_raw - u_v * (u_v.transpose() * b_raw);
+      const Eigen::VectorXd g_perp = gamma - u_v * (u_v.transpose() * gamma);
+      Eigen::VectorXd scale_b(2 * na);
+      for (int j = 0; j < 2 * na; ++j) {
+        const double n = b_perp.col(j).norm();
+        scale_b(j) = n > 0.0 ? 1.0 / n : 1.0;
+      }
+      b_perp = b_perp * scale_b.asDiagonal();
+      if (!options.policy_constant) {
+        b_perp.col(na - 1).setZero();
+        b_perp.col(2 * na - 1).setZero();
+      }
+      Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr_b(b_perp);
+      qr_b.setThreshold(1e-13);
+      const int needed_mu = options.policy_constant ? 2 * na : 2 * na - 2;
+      if (first) {
+        const Eigen::VectorXd sv = Eigen::BDCSVD<Eigen::MatrixXd>(ts).singularValues();
+        result.condition =
+            sv(cols - 1) > 0.0 ? sv(0) / sv(cols - 1) : std::numeric_limits<double>::infinity();
+        const Eigen::VectorXd sb = Eigen::BDCSVD<Eigen::MatrixXd>(b_perp).singularValues();
+        result.policy_condition = sb(needed_mu - 1) > 0.0 ? sb(0) / sb(needed_mu - 1)
+                                                          : std::numeric_limits<double>::infinity();
+        result.policy_rank = static_cast<int>(qr_b.rank());
+        result.rank = result.value_rank + result.policy_rank;
+        result.unknowns = nv + needed_mu;
+      }
+      if (options.policy_svd_threshold <= 0.0 && qr_b.rank() < needed_mu) {
+        result.message = "Assumption 2 fails for the policy weights: the projected Θ has rank " +
+                         std::to_string(qr_b.rank()) + " < " + std::to_string(needed_mu) +
+                         " (more or richer exploration needed)";
+        result.iterations = it;
+        return result;
+      }
+      Eigen::VectorXd mu_vec(2 * na);
+      if (options.policy_svd_threshold > 0.0) {
+        const Eigen::BDCSVD<Eigen::MatrixXd> sv_b(b_perp,
+                                                  Eigen::ComputeThinU | Eigen::ComputeThinV);
+        const Eigen::VectorXd& sb = sv_b.singularValues();
+        int kept = 0;
+        while (kept < 2 * na && sb(kept) > options.policy_svd_threshold * sb(0)) {
+          ++kept;
+        }
+        if (first) {
+          result.policy_rank = kept;
+          result.rank = result.value_rank + kept;
+        }
+        mu_vec =
+            sv_b.matrixV().leftCols(kept) * (sb.head(kept).cwiseInverse().asDiagonal() *
+                                             (sv_b.matrixU().leftCols(kept).transpose() * g_perp));
+        mu_vec = scale_b.asDiagonal() * mu_vec;
+      } else {
+        mu_vec = scale_b.asDiagonal() * qr_b.solve(g_perp);
+      }
+      if (!options.policy_constant) {
+        mu_vec(na - 1) = 0.0;
+        mu_vec(2 * na - 1) = 0.0;
+      }
+      // ρ̂: the truncated fit of what the policy terms leave of Γ_i.
+      const Eigen::VectorXd rest = gamma - b_raw * mu_vec;
+      x.head(nv) = scale_v.asDiagonal() * (v_over_s * (u_v.transpose() * rest));
+      x.tail(2 * na) = mu_vec;
+    } else {
+      if (!options.policy_constant) {
+        // Drop the columns of the constant basis function (index na − 1 in both input blocks);
+        // they are re-inserted as zeros below.
+        ts.col(nv + na - 1).setZero();
+        ts.col(nv + 2 * na - 1).setZero();
+      }
+      Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(ts);
+      qr.setThreshold(1e-13);
+      const int needed = options.policy_constant ? cols : cols - 2;
+      if (first) {
+        const Eigen::VectorXd sv = Eigen::BDCSVD<Eigen::MatrixXd>(ts).singularValues();
+        result.condition =
+            sv(needed - 1) > 0.0 ? sv(0) / sv(needed - 1) : std::numeric_limits<double>::infinity();
+      }
+      if (first) {
+        result.rank = static_cast<int>(qr.rank());
+        result.unknowns = needed;
+      }
+      if (qr.rank() < needed) {
+        result.message = "Assumption 2 fails: Θ has rank " + std::to_string(qr.rank()) + " < " +
+                         std::to_string(needed) + " (more or richer exploration needed)";
+        result.iterations = it;
+        return result;
+      }
+      x = qr.solve(gamma);  // (74)
+      if (!options.policy_constant) {
+        x(nv + na - 1) = 0.0;  // a zero column gets a zero weight from the pivoted QR
+        x(nv + 2 * na - 1) = 0.0;
+      }
+      x = scale.asDiagonal() * x;
     }
-    Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(ts);
-    qr.setThreshold(1e-13);
-    const int needed = options.policy_constant ? cols : cols - 2;
-    if (first) {
-      const Eigen::VectorXd sv = Eigen::BDCSVD<Eigen::MatrixXd>(ts).singularValues();
-      result.condition =
-          sv(needed - 1) > 0.0 ? sv(0) / sv(needed - 1) : std::numeric_limits<double>::infinity();
-    }
-    if (first) {
-      result.rank = static_cast<int>(qr.rank());
-      result.unknowns = needed;
-    }
-    if (qr.rank() < needed) {
-      result.message = "Assumption 2 fails: Θ has rank " + std::to_string(qr.rank()) + " < " +
-                       std::to_string(needed) + " (more or richer exploration needed)";
-      result.iterations = it;
-      return result;
-    }
-    Eigen::VectorXd x = qr.solve(gamma);  // (74)
-    if (!options.policy_constant) {
-      x(nv + na - 1) = 0.0;  // a zero column gets a zero weight from the pivoted QR
-      x(nv + 2 * na - 1) = 0.0;
-    }
-    x = scale.asDiagonal() * x;
     if (!x.allFinite()) {
       result.message = "policy iteration produced non-finite weights";
       result.iterations = it;

@@ -509,8 +509,9 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
     adaptive.set_friction_scale(s.friction_scale);
     fixed.set_friction_scale(s.friction_scale);
     double t = s.start_s;
-    MetricsAccumulator after(o.q, o.r), same(o.q, o.r);
+    MetricsAccumulator after(o.q, o.r), same(o.q, o.r), same_start(o.q, o.r);
     bool updated = false;
+    FollowerPlant probe = adaptive;  // re-copied when the collection ends
     // The fixed car drives the collection window too, without exploration.
     auto drive_fixed = [&](double from, double to, MetricsAccumulator* m) {
       for (double tt = from; tt < to - 0.5 * o.step_s; tt += o.step_s) {
@@ -533,12 +534,19 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
       s.relearned_at_s = t;
       s.iterations = r.iterations;
       s.converged = r.converged;
+      s.rank = r.rank;
+      s.unknowns = r.unknowns;
+      s.value_rank = r.value_rank;
+      s.policy_rank = r.policy_rank;
+      s.condition = r.condition;
+      s.policy_condition = r.policy_condition;
       updated = true;
       if (r.ok && r.converged) {
         current = FollowerController(d.feedforward.model, initial.spacing(), r.mu);
       } else {
         s.relearn_message = r.message.empty() ? "not converged" : r.message;
       }
+      probe = adaptive;
       if (!drive_fixed(s.start_s, t, nullptr)) {
         result.message = "fixed controller failed";
         return result;
@@ -552,13 +560,16 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
       const LeaderState l = leader.at(t);
       const ControlOutput c = current.compute(l, adaptive.state());
       const ControlOutput cf = initial.compute(l, fixed.state());
-      if (!c.ok || !cf.ok) {
+      const ControlOutput cp = updated ? initial.compute(l, probe.state()) : cf;
+      if (!c.ok || !cf.ok || !cp.ok) {
         result.message = "controller failed at t = " + std::to_string(t) + " s";
         return result;
       }
       if (updated) {
         after.add(o.step_s, c.e, c.u_e);
         same.add(o.step_s, cf.e, cf.u_e);
+        same_start.add(o.step_s, cp.e, cp.u_e);
+        probe.step(cp.u, o.step_s);
       }
       if (trace && k % trace->every_steps == 0) {
         push_row(trace, {t, s.friction_scale, c.e(0), c.e(1), c.e(2), c.e(3), c.e(4), c.e(5),
@@ -566,13 +577,14 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
       }
       adaptive.step(c.u, o.step_s);
       fixed.step(cf.u, o.step_s);
-      if (!finite(adaptive.state()) || !finite(fixed.state())) {
+      if (!finite(adaptive.state()) || !finite(fixed.state()) || !finite(probe.state())) {
         result.message = "a follower diverged at t = " + std::to_string(t) + " s";
         return result;
       }
     }
     s.after_update = after.metrics();
     s.same_window_no_update = same.metrics();
+    s.same_start_fixed = same_start.metrics();
     result.segments.push_back(s);
   }
   result.ok = true;

@@ -69,6 +69,25 @@ struct PolicyIterationOptions {
   // constant only picks up approximation error, which shifts the closed loop's equilibrium off
   // e = 0 (measured: ~0.25 m steady spacing error on the circle). false drops it (μ̂ row 42 = 0).
   bool policy_constant = true;
+  // Relative singular-value threshold for the Φ_V block of Θ_i; 0 (default) keeps the report's
+  // Assumption 2 (73): all of Θ_i must have full column rank. > 0 allows Φ_V directions that the
+  // data do not excite: (74) is then solved by variable projection — the Φ_V columns' singular
+  // directions above threshold·σ_max span the value part, μ̂_{i+1} is the least-squares solution
+  // of the remaining (projected) equations, which must have full rank (Assumption 2 for μ alone),
+  // and ρ̂_i is the truncated (minimum-norm) fit. μ̂ is then exactly what (74) gives for any ρ̂ in
+  // the excited span; V is only learned on that span (as the constant of Φ_V is never learned).
+  // Why: data collected on a running car (re-learning, Fig. 29) keep |e3| ≈ 0.01 rad, where
+  // Poly1(e)⊗CS1 and Poly2(e)⊗CS1 are polynomials in e already in Φ_V up to O(e3^4) ≈ 1e-9, so
+  // a dozen Φ_V directions have σ/σ_max < 1e-12 while the μ block keeps full rank.
+  double value_svd_threshold = 0.0;
+  // With value_svd_threshold > 0 only: relative singular-value threshold for the projected μ
+  // problem; 0 (default) demands its full rank (pivoted QR), > 0 solves it by truncated SVD
+  // (minimum-norm μ̂ on the directions the data excite; the report has no such step). Why: on
+  // the same on-the-fly data the μ block has full rank but condition ≈ 1e8 (e_i·sin e3 and
+  // e_i·e3 of Φ_α differ by e3²/6 ≈ 1e-5); the exact solve then gives weights of 1e6–1e10 and
+  // the iteration does not settle in 100 steps. With 1e-6 it keeps ~75 of 86 directions and
+  // converges in 7–19 iterations (measured on `adpilot follow --scenario friction`).
+  double policy_svd_threshold = 0.0;
 };
 
 struct PolicyIterationResult {
@@ -80,7 +99,13 @@ struct PolicyIterationResult {
   int iterations = 0;                        // least-squares solves (74)
   int rank = 0;                              // of the equilibrated Θ_1
   int unknowns = kFeatureValue + 2 * kFeatureAlpha;
-  double condition = 0.0;                               // of the equilibrated Θ_1
+  double condition = 0.0;  // of the equilibrated Θ_1
+  // With value_svd_threshold > 0: the rank kept of the equilibrated Φ_V block (of kFeatureValue)
+  // and the rank and condition of the projected μ problem of the first iteration; rank is then
+  // value_rank + policy_rank. Otherwise value_rank = -1.
+  int value_rank = -1;
+  int policy_rank = 0;
+  double policy_condition = 0.0;
   std::vector<double> mu_norms, rho_norms, mu_changes;  // Fig. 23, per iteration
 };
 

@@ -183,8 +183,15 @@ struct FrictionSegment {
   double relearned_at_s = -1.0;           // < 0: no update in this segment
   FollowerMetrics after_update;           // over [relearned_at_s, end_s]
   FollowerMetrics same_window_no_update;  // the fixed controller over the same window
+  // The fixed (initial, never re-learned) controller over the same window from the *same*
+  // state as after_update: a copy of the re-learning car taken when its data collection ended,
+  // so the exploration's after-effects are the same for both and only the controller differs.
+  FollowerMetrics same_start_fixed;
   int iterations = 0;
   bool converged = false;
+  int rank = 0, unknowns = 0;            // PolicyIterationResult of the re-learning
+  int value_rank = -1, policy_rank = 0;  // (value_svd_threshold > 0 only)
+  double condition = 0.0, policy_condition = 0.0;
   std::string relearn_message;  // why the controller was kept (empty when it was replaced)
 };
 
@@ -195,10 +202,17 @@ struct FrictionResult {
 };
 
 // Fig. 29: circle, constant leader speed, friction changes; at each change Algorithm 6 is run
+// (the report: "after the leading vehicle travels on the modified road conditions for 10
+// seconds, the data is collected, and the controller is updated using Algorithm 6")
 // again on the next phase_one_s + phase_two_s of driving (exploration added to the running
-// controller) and the controller is replaced — only if the least squares had full rank and the
-// iteration converged; otherwise the running controller is kept and relearn_message says why.
-// A second car keeps the initial controller throughout.
+// controller) and the controller is replaced — only if the least squares passed its rank test and
+// the iteration converged; otherwise the running controller is kept and relearn_message says why.
+// Data from a running car keep |e3| ≈ 0.01 rad and leave a dozen Φ_V directions unexcited, so
+// `pi` needs value_svd_threshold > 0 (and policy_svd_threshold > 0) for the update to happen:
+// with the report's full-rank test (73) on all of Θ_i the rank is 224–225 of 226.
+// A second car keeps the initial controller throughout; a third one, copied from the first when
+// its collection ends, drives the rest of the segment with the initial controller too
+// (same_start_fixed).
 FrictionResult run_friction(const LeaderTrack& leader, const FollowerController& initial,
                             const TrainingOptions& training, const PolicyIterationOptions& pi,
                             const RunOptions& o, Trace* trace = nullptr);
