@@ -205,6 +205,20 @@ depth:                         # optional: depth-camera rules of the report's Fi
                                #   until an ENGAGE); (0, 100] m
   max_age_us: 300000           # readings older than this are ignored; [1000, 10000000]
 
+platoon:                       # optional: after a completed lane change, follow the V2V leader
+                               # (leader_t on ADPILOT_LEADER) in the new lane (report part 3)
+  enabled: false               # default false
+  leader_id: 2                 # the leader_t vehicle_id to follow; [0, 2^31)
+  standstill_m: 0.8            # d_s of eq. (39), hedgehog to hedgehog (0.5 m cars); [0.2, 10]
+  headway_s: 1.0               # t_h of eq. (39): d = d_s + v·t_h; [0.1, 5]
+  gain_per_s: 0.5              # feedback-linearisation gain k; [0.01, 5], k·t_s <= 0.5
+  max_speed_mps: 0.5           # speed command limit (driving type 3); [0.01, 4]
+  max_accel_mps2: 0.5          # [0.01, 5]
+  max_decel_mps2: 1.0          # braking on a fault; [0.01, 10]
+  max_steering_rad: 0.5235987755982988  # [0.01, 35° in rad]
+  leader_max_age_us: 200000    # older leader data is a fault: brake, keep the lane; [1000, 2e6]
+  min_distance_m: 0.6          # closer than this: speed command 0 at once; [0.05, 10], < d_s
+
 runtime:
   realtime_policy: warn        # enforce (any failed step is fatal) | warn (report and continue)
   lock_memory: true            # mlockall(MCL_CURRENT | MCL_FUTURE)

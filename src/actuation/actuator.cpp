@@ -49,6 +49,8 @@ const char* to_string(DrivingType type) noexcept {
       return "lane-changing";
     case DrivingType::kLaneFollowing:
       return "lane-following";
+    case DrivingType::kPlatooning:
+      return "platooning";
   }
   return "unknown";
 }

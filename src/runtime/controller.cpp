@@ -81,6 +81,10 @@ Controller::Controller(const DaemonConfig& config, GainStore& gains)
     }
   }
   auto_engage_ = config.safety.engage_on_start;
+  if (config.platoon.enabled) {
+    model::LateralParams car = config.vehicle;
+    platoon_ = std::make_unique<PlatoonFollower>(config.platoon, car, config.control.sample_time_s);
+  }
   out_.k = Gain::Zero(1, gain_size_);
   out_.output_feedback = output_mode_;
 }
@@ -435,8 +439,37 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
       estimation::lateral_state(pose, out_.lane_centre_y_m, config_.lane.convention);
   out_.x = lat.x;
   out_.lateral_valid = pose_ok && finite(lat.x);
-  const double v_target =
+  const double v_lane =
       man.driving_type == 2 ? config_.control.follow_speed_mps : config_.control.cruise_speed_mps;
+  // --- platoon (after a completed change, behind the V2V leader in the new lane) --------------
+  const bool was_platooning = out_.platooning;
+  out_.platooning = false;
+  if (!platoon_) {
+    out_.platoon_reason = "platoon mode off";
+  } else if (man.phase != safety::Phase::kFollowLane) {
+    out_.platoon_reason = "lane change not completed";
+  } else if (!engaged_ || out_.manual || faults != 0) {
+    out_.platoon_reason = "not engaged, manual or faulted";
+  } else if (!in.leader_valid) {
+    out_.platoon_reason = "no leader message yet";
+  } else if (in.leader_lane != target_lane) {
+    out_.platoon_reason = "the leader is not in the target lane";
+  } else {
+    if (!was_platooning) {
+      platoon_->reset(out_.actuator.speed_mps);  // bumpless: from the speed driven now
+    }
+    follow::VehicleState self;
+    self.x_m = pose.x_m;
+    self.y_m = pose.y_m;
+    self.yaw_rad = pose.heading_rad;
+    self.speed_mps = pose.speed_mps;
+    self.yaw_rate_radps = pose.yaw_rate_radps;
+    self.slip_rad = 0.0;  // not observable from the kinematic filter
+    out_.platoon = platoon_->step(in.leader, self, in.dt_s, in.now_epoch_us - in.leader_utime_us);
+    out_.platooning = true;
+    out_.platoon_reason = "";
+  }
+  const double v_target = v_lane;
   out_.speed_bin = static_cast<int>(gains_.bin_of(v_target));
   out_.speed_bin_mps = v_target;
   const auto bin = static_cast<std::size_t>(out_.speed_bin);
@@ -459,7 +492,7 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
       std::abs(settled_speed_mps_ - v_target) < 1e-9;
   const bool collecting = learns_[bin] && engaged_ && !out_.manual && faults == 0 && holding_lane &&
                           !man.transitioned() && previous_manoeuvre.target_lane == target_lane &&
-                          steady && out_.lateral_valid && out_.history_ready;
+                          steady && out_.lateral_valid && out_.history_ready && !out_.platooning;
   out_.exploration_rad = collecting ? exploration_.value(0, explore_k_[bin]++) : 0.0;
   double u = out_.u_feedback_rad + out_.exploration_rad;
   if (out_.lateral_valid && !std::isfinite(u)) {
@@ -542,6 +575,17 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
                                      : actuation::DrivingType::kLaneChanging;
     cmd.steering_servo_deg = actuation::servo_deg_from_steering_deg(u * kRadToDeg);
     cmd.speed_mps = v_target;
+    if (out_.platooning) {
+      // The follower's speed command always (it brakes on its own faults); its steering only
+      // when it is healthy, else the lane controller keeps the lane.
+      cmd.type = actuation::DrivingType::kPlatooning;
+      cmd.speed_mps = out_.platoon.speed_command_mps;
+      if (out_.platoon.ok) {
+        const double steer = std::clamp(out_.platoon.steering_rad, -u_max, u_max);
+        out_.u_request_rad = steer;
+        cmd.steering_servo_deg = actuation::servo_deg_from_steering_deg(steer * kRadToDeg);
+      }
+    }
   }
   out_.command = cmd;
   out_.actuator = actuator_.update(cmd, in.dt_s);

@@ -140,6 +140,18 @@ std::string to_string(const DaemonEvent& e) {
       os << "] " << (e.c != 0 ? "accepted" : "rejected") << " (" << e.text << ")";
       break;
     }
+    case K::kPlatoon:
+      os.precision(4);
+      if (e.a == 0) {
+        os << "platoon: not following (" << e.text << ")";
+      } else if (e.b == 0) {
+        os << "platoon: following the leader, distance " << e.value[0] << " m (spacing d "
+           << e.value[1] << " m), speed command " << e.value[2] << " m/s";
+      } else {
+        os << "platoon: FAULT " << e.text << ": braking (distance " << e.value[0]
+           << " m, speed command " << e.value[2] << " m/s)";
+      }
+      break;
     case K::kDepth:
       os << (e.a == 2 ? "EMERGENCY STOP: obstacle ahead in the new lane"
                       : "depth: obstacle ahead, left lane clear: requesting a change left")
@@ -390,6 +402,15 @@ void Daemon::drain_inbound(std::int64_t now_epoch_us, OperatorInput* op) noexcep
     }
     ++counters_.depth_messages;
   }
+  const std::size_t nl = in.drain(now_epoch_us, leader_batch_.data(), leader_batch_.size());
+  for (std::size_t i = 0; i < nl; ++i) {  // the newest message of the leader we follow
+    const adpilot::leader_t& m = leader_batch_[i];
+    if (m.vehicle_id == config_.platoon.leader_id && (!leader_valid_ || m.utime >= leader_.utime)) {
+      leader_ = m;
+      leader_valid_ = true;
+    }
+    ++counters_.leader_messages;
+  }
   const std::size_t c = in.drain(now_epoch_us, command_batch_.data(), command_batch_.size());
   using C = adpilot::operator_command_t;
   for (std::size_t i = 0; i < c; ++i) {
@@ -637,6 +658,17 @@ void Daemon::log_events_of_tick(std::int64_t epoch_us) noexcept {
     log_event(e);
   }
   last_emergency_ = o.emergency_stop;
+  const int platoon_fault = static_cast<int>(o.platoon.fault);
+  if (o.platooning != last_platooning_ || (o.platooning && platoon_fault != last_platoon_fault_)) {
+    e.kind = DaemonEvent::Kind::kPlatoon;
+    e.a = o.platooning ? 1 : 0;
+    e.b = platoon_fault;
+    e.value = {o.platoon.distance_m, o.platoon.spacing_m, o.platoon.speed_command_mps, 0.0};
+    e.text = o.platooning ? o.platoon.reason : o.platoon_reason;
+    log_event(e);
+  }
+  last_platooning_ = o.platooning;
+  last_platoon_fault_ = o.platooning ? platoon_fault : 0;
   if (o.learning_event) {
     const BinStatus& b = controller_->bin_status(o.learned_bin);
     e.kind = DaemonEvent::Kind::kLearned;
@@ -760,6 +792,16 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     in.depth_centre_m = depth_.centre_m;
     in.depth_left_m = depth_.left_m;
     in.depth_right_m = depth_.right_m;
+    in.leader_valid = leader_valid_;
+    in.leader_utime_us = leader_.utime;
+    in.leader_lane = leader_.lane;
+    in.leader.x_m = leader_.x_m;
+    in.leader.y_m = leader_.y_m;
+    in.leader.yaw_rad = leader_.yaw_rad;
+    in.leader.speed_mps = leader_.speed_mps;
+    in.leader.yaw_rate_radps = leader_.yaw_rate_radps;
+    in.leader.accel_mps2 = leader_.accel_mps2;
+    in.leader.curvature_1pm = leader_.curvature_1pm;
     in.truth_valid = bridge_.true_lateral_state(0.0, &in.truth_x);
     const ControllerOutput& o = controller_->tick(in);
 

@@ -945,7 +945,7 @@ void read_runtime_and_storage(const Reader& r, DaemonConfig& c) {
 void read_scenario(const DaemonConfig& c, const std::string& path, SimConfig& sim) {
   const YamlReader y(path);
   const Reader r(y);
-  y.check_sections({"neighbours", "requests", "duration_s", "obstacles"});
+  y.check_sections({"neighbours", "requests", "duration_s", "obstacles", "platoon_leader_id"});
   const YAML::Node& root = y.root();
   sim.scenario_path = path;
   sim.requests = read_requests(r, root, "requests");
@@ -957,6 +957,11 @@ void read_scenario(const DaemonConfig& c, const std::string& path, SimConfig& si
   }
   if (has(root, "duration_s")) {
     sim.duration_s = r.real(root, "", "duration_s", 0.1, 86400.0);
+  }
+  sim.platoon_leader_id = -1;
+  if (has(root, "platoon_leader_id")) {
+    sim.platoon_leader_id = static_cast<std::int32_t>(
+        r.integer(root, "", "platoon_leader_id", 0, std::numeric_limits<std::int32_t>::max()));
   }
   sim.obstacles.clear();
   if (has(root, "obstacles") && !root["obstacles"].IsNull()) {
@@ -1051,6 +1056,25 @@ void read_scenario(const DaemonConfig& c, const std::string& path, SimConfig& si
     }
     sim.neighbours.push_back(s);
   }
+  if (sim.platoon_leader_id >= 0) {
+    bool found = false;
+    for (const ScriptedNeighbour& n : sim.neighbours) {
+      found = found || n.vehicle_id == sim.platoon_leader_id;
+    }
+    if (!found) {
+      r.fail_key(root, "", "platoon_leader_id",
+                 std::to_string(sim.platoon_leader_id) +
+                     " is not the id of one of this scenario's neighbours");
+    }
+  }
+}
+
+// A scenario's platoon_leader_id turns the platoon mode on with that leader.
+void apply_scenario_platoon(DaemonConfig& c, const SimConfig& sim) {
+  if (sim.platoon_leader_id >= 0) {
+    c.platoon.enabled = true;
+    c.platoon.leader_id = sim.platoon_leader_id;
+  }
 }
 
 void read_sim(const Reader& r, DaemonConfig& c) {
@@ -1100,6 +1124,7 @@ void read_sim(const Reader& r, DaemonConfig& c) {
     const std::string path =
         file.front() == '/' ? file : directory_of(r.yaml().path()) + "/" + file;
     read_scenario(c, path, sim);
+    apply_scenario_platoon(c, sim);
   }
   c.sim = sim;
 }
@@ -1114,6 +1139,7 @@ void load_scenario(const std::string& path, DaemonConfig& config) {
   sim.neighbours.clear();
   sim.requests.clear();
   read_scenario(config, path, sim);
+  apply_scenario_platoon(config, sim);
   config.sim = sim;
 }
 
@@ -1149,6 +1175,32 @@ DaemonConfig load_daemon_config(const std::string& path) {
     dc.emergency_centre_m =
         r.real_or(n, p, "emergency_centre_m", 0.01, 100.0, dc.emergency_centre_m);
     dc.max_age_us = r.integer_or(n, p, "max_age_us", 1000, 10'000'000, dc.max_age_us);
+  }
+  {
+    const std::string p = "platoon";
+    const YAML::Node n = r.map(y.root(), "", p, config_keys::kPlatoon, false);
+    PlatoonConfig& pc = c.platoon;
+    pc.enabled = r.flag_or(n, p, "enabled", pc.enabled);
+    pc.leader_id =
+        static_cast<std::int32_t>(r.integer_or(n, p, "leader_id", 0, 2147483647, pc.leader_id));
+    pc.leader_max_age_us =
+        r.integer_or(n, p, "leader_max_age_us", 1000, 2'000'000, pc.leader_max_age_us);
+    for (const auto& [key, field] :
+         {std::pair<const char*, double*>{"standstill_m", &pc.standstill_m},
+          {"headway_s", &pc.headway_s},
+          {"gain_per_s", &pc.gain_per_s},
+          {"max_speed_mps", &pc.max_speed_mps},
+          {"max_accel_mps2", &pc.max_accel_mps2},
+          {"max_decel_mps2", &pc.max_decel_mps2},
+          {"max_steering_rad", &pc.max_steering_rad},
+          {"min_distance_m", &pc.min_distance_m}}) {
+      *field = r.any_real_or(n, p, key, *field);
+    }
+    // The ranges are PlatoonFollower's (runtime/platoon.hpp); its message names the field.
+    check_message(r, validate(pc), fields_of(n, p, config_keys::kPlatoon), n, p);
+    if (pc.enabled && !(pc.leader_id >= 0)) {
+      r.fail_key(n, p, "leader_id", "must be >= 0");
+    }
   }
   read_estimator(r, c);
   read_telemetry(r, c);

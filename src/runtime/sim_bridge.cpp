@@ -186,7 +186,14 @@ SimBridge::SimBridge(const DaemonConfig& config, lcm::LCM* lcm,
   neighbour_states_.resize(sim_.neighbours.size());
   trigger_base_m_.assign(sim_.neighbours.size(), 0.0);
   neighbour_triggers_ns_.assign(sim_.neighbours.size(), -1);
-  lcm_buffer_.resize(static_cast<std::size_t>(adpilot::neighbours_t().getEncodedSize()));
+  lcm_buffer_.resize(static_cast<std::size_t>(
+      std::max(adpilot::neighbours_t().getEncodedSize(), adpilot::leader_t().getEncodedSize())));
+  leader_channel_ = config.telemetry.inputs[telemetry::index(telemetry::Input::kLeader)];
+  for (std::size_t i = 0; i < sim_.neighbours.size(); ++i) {
+    if (sim_.neighbours[i].vehicle_id == sim_.platoon_leader_id) {
+      leader_index_ = static_cast<int>(i);
+    }
+  }
   check_trigger(now_ns_);
   update_neighbours(now_ns_);
 }
@@ -434,10 +441,43 @@ void SimBridge::publish_depth(std::int64_t t_ns) {
   }
 }
 
+void SimBridge::publish_leader(std::int64_t t_ns) {
+  // The platoon leader's own V2V broadcast: its map pose (reference point at the body centre, as
+  // the ego car's hedgehog), speed and acceleration, on a straight lane. Sent before the
+  // neighbour table so that its delivery is covered by the neighbour wait.
+  const NeighbourState& s = neighbour_states_[static_cast<std::size_t>(leader_index_)];
+  const double side =
+      config_.lane.convention == estimation::LateralConvention::kModelYLeft ? 1.0 : -1.0;
+  adpilot::leader_t m{};
+  m.utime = epoch_us(t_ns);
+  m.vehicle_id = s.vehicle_id;
+  m.lane = static_cast<std::int8_t>(s.lane);
+  m.x_m = config_.lane.road_start_x_m + s.position_m - 0.5 * config_.vehicle_length_m;
+  m.y_m = config_.lane.lane0_centre_y_m + side * s.lane * config_.lane.width_m;
+  m.yaw_rad = 0.0;
+  m.position_m = s.position_m - config_.vehicle_length_m;  // rear bumper
+  m.speed_mps = s.speed_mps;
+  m.accel_mps2 = leader_last_ns_ >= 0 && t_ns > leader_last_ns_
+                     ? (s.speed_mps - leader_last_speed_mps_) / ((t_ns - leader_last_ns_) * 1e-9)
+                     : 0.0;
+  m.yaw_rate_radps = 0.0;
+  m.curvature_1pm = 0.0;
+  leader_last_speed_mps_ = s.speed_mps;
+  leader_last_ns_ = t_ns;
+  const int size = m.encode(lcm_buffer_.data(), 0, static_cast<int>(lcm_buffer_.size()));
+  if (size > 0 && lcm_publish(lcm_->getUnderlyingLCM(), leader_channel_.c_str(), lcm_buffer_.data(),
+                              static_cast<unsigned>(size)) == 0) {
+    ++counters_.leader_messages;
+  }
+}
+
 void SimBridge::publish_neighbours(std::int64_t t_ns) {
   update_neighbours(t_ns);
   if (lcm_ == nullptr) {
     return;
+  }
+  if (leader_index_ >= 0) {
+    publish_leader(t_ns);
   }
   const std::int64_t utime = epoch_us(t_ns);
   auto send = [&](const adpilot::neighbours_t& m) {

@@ -145,7 +145,8 @@ SimRunResult run_simulation(const DaemonConfig& config_in, const SimRunOptions& 
       throw std::runtime_error(options.csv_path + ": cannot write the trajectory CSV");
     }
     *csv << "t_s,tick,phase,engaged,target_lane,X_m,Y_m,psi_rad,v_mps,x1,x2,x3,x4,"
-            "x1_true,x2_true,x3_true,x4_true,u_rad,steering_rad,speed_bin,k_learned,ego_s_m";
+            "x1_true,x2_true,x3_true,x4_true,u_rad,steering_rad,speed_bin,k_learned,ego_s_m,"
+            "platooning,leader_distance_m,spacing_m,speed_command_mps";
     for (const ScriptedNeighbour& n : config.sim->neighbours) {
       *csv << ",n" << n.vehicle_id << "_lane,n" << n.vehicle_id << "_s_m";
     }
@@ -176,6 +177,23 @@ SimRunResult run_simulation(const DaemonConfig& config_in, const SimRunOptions& 
     if (o.manoeuvre.phase == safety::Phase::kFollowLane) {
       result.change_completed = true;
     }
+    double leader_distance_m = std::numeric_limits<double>::quiet_NaN();
+    if (o.platooning) {
+      for (const NeighbourState& n : bridge.neighbours()) {
+        if (n.vehicle_id == config.platoon.leader_id) {  // front bumpers: same as centres
+          leader_distance_m = n.position_m - bridge.ego_position_m();
+        }
+      }
+      result.platoon_min_distance_m =
+          result.platoon_ticks == 0 ? leader_distance_m
+                                    : std::min(result.platoon_min_distance_m, leader_distance_m);
+      ++result.platoon_ticks;
+      result.platoon_fault_ticks += o.platoon.ok ? 0 : 1;
+      result.platoon_final_distance_m = leader_distance_m;
+      result.platoon_final_spacing_m = o.platoon.spacing_m;
+      result.platoon_final_lateral_m = truth(0);
+      result.platoon_final_speed_mps = bridge.true_speed_mps();
+    }
     if (csv) {
       const sim::VehicleState& v = bridge.vehicle_state();
       *csv << bridge.sim_time_s() << ',' << d.counters().ticks << ','
@@ -189,7 +207,9 @@ SimRunResult run_simulation(const DaemonConfig& config_in, const SimRunOptions& 
         *csv << ',' << truth(i);
       }
       *csv << ',' << o.u_request_rad << ',' << bridge.steering_rad() << ',' << o.speed_bin << ','
-           << (o.k_learned ? 1 : 0) << ',' << bridge.ego_position_m();
+           << (o.k_learned ? 1 : 0) << ',' << bridge.ego_position_m() << ','
+           << (o.platooning ? 1 : 0) << ',' << leader_distance_m << ','
+           << (o.platooning ? o.platoon.spacing_m : 0.0) << ',' << o.command.speed_mps;
       for (const NeighbourState& n : bridge.neighbours()) {
         *csv << ',' << n.lane << ',' << n.position_m;
       }
@@ -290,6 +310,13 @@ std::string format_summary(const SimRunResult& r) {
   os << "lane change: " << (r.change_completed ? "completed" : "not completed")
      << (r.aborted ? ", aborted at least once" : "") << "; " << r.change_ticks
      << " ticks changing, measured J over the change " << r.j_change << "\n";
+  if (r.platoon_ticks > 0) {
+    os << "platoon: " << r.platoon_ticks << " ticks following the leader (" << r.platoon_fault_ticks
+       << " with a fault), distance min " << r.platoon_min_distance_m << " m, final "
+       << r.platoon_final_distance_m << " m vs spacing d = " << r.platoon_final_spacing_m
+       << " m, lateral offset " << r.platoon_final_lateral_m << " m, speed "
+       << r.platoon_final_speed_mps << " m/s\n";
+  }
   if (r.depth_requests > 0 || r.emergency_stopped) {
     os << "depth camera: " << r.depth_requests << " change request(s)"
        << (r.emergency_stopped ? ", EMERGENCY STOP (outputs neutral)" : "") << "\n";

@@ -49,6 +49,9 @@ namespace {
 
 // Headings may be unwrapped by the sender, but not without bound.
 constexpr double kMaxAbsYawRad = 4.0 * 3.14159265358979323846;
+// A car cannot turn faster than ~10 rad/s, nor follow a path tighter than 0.01 m radius.
+constexpr double kMaxAbsYawRateRadps = 10.0;
+constexpr double kMaxAbsCurvature1pm = 100.0;
 
 bool finite_all(std::initializer_list<double> values) {
   return std::all_of(values.begin(), values.end(), [](double v) { return std::isfinite(v); });
@@ -139,7 +142,8 @@ Reject validate(const adpilot::depth_t& m, const InboundLimits& l, std::int64_t 
 }
 
 Reject validate(const adpilot::leader_t& m, const InboundLimits& l, std::int64_t now_us) noexcept {
-  if (!finite_all({m.x_m, m.y_m, m.yaw_rad, m.position_m, m.speed_mps, m.accel_mps2})) {
+  if (!finite_all({m.x_m, m.y_m, m.yaw_rad, m.position_m, m.speed_mps, m.accel_mps2,
+                   m.yaw_rate_radps, m.curvature_1pm})) {
     return Reject::kNotFinite;
   }
   if (!known(l.known_vehicle_ids, m.vehicle_id)) {
@@ -148,7 +152,9 @@ Reject validate(const adpilot::leader_t& m, const InboundLimits& l, std::int64_t
   if (!lane_ok(m.lane, l) || !within(m.x_m, l.max_abs_position_m) ||
       !within(m.y_m, l.max_abs_position_m) || !within(m.position_m, l.max_abs_position_m) ||
       !within(m.yaw_rad, kMaxAbsYawRad) || !within(m.speed_mps, l.max_abs_speed_mps) ||
-      !within(m.accel_mps2, l.max_abs_accel_mps2)) {
+      !within(m.accel_mps2, l.max_abs_accel_mps2) ||
+      !within(m.yaw_rate_radps, kMaxAbsYawRateRadps) ||
+      !within(m.curvature_1pm, kMaxAbsCurvature1pm)) {
     return Reject::kOutOfRange;
   }
   return check_age(m.utime, now_us, l.max_age_us_leader, l.max_future_us);

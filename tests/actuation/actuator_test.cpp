@@ -86,7 +86,14 @@ TEST_CASE("Table 1: the three driving types and their ranges", "[actuation]") {
   DrivingType t = DrivingType::kNoData;
   CHECK(driving_type_from_int(2, t));
   CHECK(t == DrivingType::kLaneFollowing);
-  CHECK_FALSE(driving_type_from_int(3, t));
+  const DrivingTypeSpec& t3 = spec(DrivingType::kPlatooning);  // our extension
+  CHECK(t3.steering_min_servo_deg == 60.0);
+  CHECK(t3.steering_max_servo_deg == 120.0);
+  CHECK(t3.speed_min_mps == 0.0);
+  CHECK(t3.speed_max_mps == 0.5);
+  CHECK(driving_type_from_int(3, t));
+  CHECK(t == DrivingType::kPlatooning);
+  CHECK_FALSE(driving_type_from_int(4, t));
   CHECK_FALSE(driving_type_from_int(-1, t));
   CHECK(servo_deg_from_steering_deg(-30.0) == 60.0);
   CHECK(steering_deg_from_servo_deg(120.0) == 30.0);

@@ -646,3 +646,79 @@ TEST_CASE(
   REQUIRE_FALSE(log_has(again, "learning in speed bin"));
   REQUIRE(again.change_completed);
 }
+
+TEST_CASE(
+    "platoon scenario: after the change the car follows the V2V leader at the spacing of "
+    "eq. (39), stops behind it and drives on",
+    "[daemon][sim][platoon]") {
+  test::TempDir dir;
+  const DaemonConfig c = sim_config(dir.path() + "/gains.txt", "platoon.yaml");
+  REQUIRE(c.platoon.enabled);
+  REQUIRE(c.platoon.leader_id == 3);
+  const double ds = c.platoon.standstill_m, th = c.platoon.headway_s;
+  // Truth: the distance between the simulated cars' reference points against eq. (39) with the
+  // simulated car's true speed, d = d_s + v·t_h, and where the leader stands still (63–75 s),
+  // against d_s.
+  double max_cruise_error = 0.0, max_stopped_error = 0.0, max_lateral = 0.0;
+  double min_distance = 1e9;
+  int cruise_ticks = 0, stopped_ticks = 0;
+  bool platooned_before_change_done = false;
+  SimRunOptions options;
+  options.on_tick = [&](const runtime::Daemon& d, runtime::SimBridge& bridge) {
+    const runtime::ControllerOutput& o = d.controller().output();
+    if (o.platooning && o.manoeuvre.phase != safety::Phase::kFollowLane) {
+      platooned_before_change_done = true;
+    }
+    if (!o.platooning) {
+      return;
+    }
+    REQUIRE(o.command.type == actuation::DrivingType::kPlatooning);
+    double leader_s = 0.0, leader_v = 0.0;
+    for (const runtime::NeighbourState& n : bridge.neighbours()) {
+      if (n.vehicle_id == 3) {
+        leader_s = n.position_m;
+        leader_v = n.speed_mps;
+      }
+    }
+    const double distance = leader_s - bridge.ego_position_m();
+    min_distance = std::min(min_distance, distance);
+    const double t = bridge.sim_time_s();
+    Eigen::Vector4d x = Eigen::Vector4d::Zero();
+    REQUIRE(bridge.true_lateral_state(o.lane_centre_y_m, &x));
+    if ((t > 48.0 && t < 60.0) || t > 88.0) {  // settled behind the 0.3 m/s leader
+      REQUIRE(leader_v == Approx(0.3));
+      max_cruise_error =
+          std::max(max_cruise_error, std::abs(distance - (ds + th * bridge.true_speed_mps())));
+      max_lateral = std::max(max_lateral, std::abs(x(0)));
+      ++cruise_ticks;
+    }
+    if (t > 70.0 && t < 75.0) {  // the leader has stood still since 63 s
+      REQUIRE(leader_v == 0.0);
+      max_stopped_error = std::max(max_stopped_error, std::abs(distance - ds));
+      CHECK(bridge.true_speed_mps() < 0.02);
+      ++stopped_ticks;
+    }
+  };
+  const SimRunResult r = runtime::run_simulation(c, options);
+  INFO(runtime::format_summary(r));
+  REQUIRE(r.daemon.exit_code == 0);
+  REQUIRE(r.change_completed);
+  REQUIRE(r.bins[0].learned);
+  REQUIRE_FALSE(platooned_before_change_done);
+  REQUIRE(log_has(r, "platoon: following the leader"));
+  REQUIRE(r.platoon_ticks > 700);
+  CHECK(r.platoon_fault_ticks == 0);
+  REQUIRE(r.sim.leader_messages > 800);
+  REQUIRE(cruise_ticks > 150);
+  REQUIRE(stopped_ticks > 50);
+  // Measured: 3.2 cm (the ESC's 0.035 m/s throttle counts make the speed alternate between
+  // 0.2903 and 0.3245 m/s), 0.9 cm at standstill, never closer than d_s (0.8013 m), lateral
+  // 2.5 cm (the 0.44° steering count against the look-ahead loop's low gain).
+  CHECK(max_cruise_error < 0.05);
+  CHECK(max_stopped_error < 0.02);
+  CHECK(min_distance > ds - 0.01);
+  CHECK(min_distance > c.platoon.min_distance_m);
+  CHECK(max_lateral < 0.05);
+  CHECK(r.platoon_final_speed_mps == Approx(0.3).margin(0.04));  // drove on after the stop
+  require_neutral(c, r.final_steering_pulse_us, r.final_throttle_pulse_us);
+}

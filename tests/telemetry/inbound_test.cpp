@@ -192,6 +192,15 @@ TEST_CASE("depth and leader messages out of range are refused", "[telemetry][inb
   m = good_leader();
   m.yaw_rad = kNaN;
   CHECK(validate(m, l, kNow) == Reject::kNotFinite);
+  m = good_leader();
+  m.yaw_rate_radps = 12.0;  // |ω| <= 10 rad/s
+  CHECK(validate(m, l, kNow) == Reject::kOutOfRange);
+  m = good_leader();
+  m.curvature_1pm = kNaN;
+  CHECK(validate(m, l, kNow) == Reject::kNotFinite);
+  m = good_leader();
+  m.curvature_1pm = -0.5;  // a right-hand curve of 2 m radius is fine
+  CHECK(validate(m, l, kNow) == Reject::kNone);
 }
 
 TEST_CASE("inbound messages reach the loop over memq only when valid and rejects are counted",

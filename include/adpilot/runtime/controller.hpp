@@ -42,6 +42,13 @@
 //   is zero. Learning (Algorithm 4) streams rows (u_k, y_k) of consecutive collecting ticks; a
 //   gap starts a new episode. An unlearned bin starts from K̃0 = K0·Θ(v) of its design speed
 //   unless control.output_feedback.k0 is given.
+// - Platoon mode (config `platoon:`, report part 3 after the lane change): once the change is
+//   complete (follow lane) and the V2V leader platoon.leader_id is in the target lane, the car
+//   follows it with runtime::PlatoonFollower (the report's follower controller scaled to this
+//   car): its speed command and steering replace the cruise speed and −K·x. The car's side slip
+//   is not estimated and is taken as 0. A platoon fault (stale, behind, too close, non-finite)
+//   keeps the lane with −K·x (or −K̃·z) and brakes at max_decel_mps2; the leader leaving the lane
+//   or the manoeuvre leaving follow lane ends platooning. No learning while platooning.
 #pragma once
 
 #include <Eigen/Core>
@@ -57,6 +64,7 @@
 #include "adpilot/hal/joystick.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/gain_store.hpp"
+#include "adpilot/runtime/platoon.hpp"
 #include "adpilot/safety/manoeuvre.hpp"
 
 namespace adpilot::runtime {
@@ -102,6 +110,11 @@ struct ControllerInput {
   // controller tracked on the previous tick, used for learning instead of the estimate.
   bool truth_valid = false;
   Eigen::Vector4d truth_x = Eigen::Vector4d::Zero();
+  // The newest leader_t of platoon.leader_id (V2V), for the platoon mode.
+  bool leader_valid = false;
+  std::int64_t leader_utime_us = 0;  // epoch µs
+  int leader_lane = -1;
+  follow::LeaderState leader;
 };
 
 enum class LearnPhase : std::uint8_t {  // adp_status_t.PHASE_*
@@ -141,8 +154,13 @@ struct ControllerOutput {
   safety::ManoeuvreOutput manoeuvre;
   bool engaged = false;
   bool manual = false;
-  bool depth_request = false;       // the depth rule asked for the change to the left this tick
-  bool emergency_stop = false;      // latched: an obstacle ahead in the new lane (depth rule)
+  bool depth_request = false;   // the depth rule asked for the change to the left this tick
+  bool emergency_stop = false;  // latched: an obstacle ahead in the new lane (depth rule)
+  // Platoon mode: following the leader this tick, and the follower's output (when platooning)
+  // or why not (platoon_reason).
+  bool platooning = false;
+  PlatoonOutput platoon;
+  const char* platoon_reason = "platoon mode off";
   std::uint32_t active_faults = 0;  // fault:: bits, including the shell's
   std::uint32_t new_faults = 0;     // bits that became active this tick
   // Control.
@@ -261,6 +279,7 @@ class Controller {
     std::array<double, OutputFeedbackConfig::kObservations> x3_rad{};
   };
   IoHistory history_;
+  std::unique_ptr<PlatoonFollower> platoon_;  // platoon.enabled: allocated at setup
   bool history_pushed_ = false;  // this tick's entry is history_[0] (set_applied_steering)
   std::array<BinStatus, kMaxBins> bins_{};
   std::array<bool, kMaxBins> learns_{};     // the bin collects (learning on, not learned at start)

@@ -67,6 +67,7 @@ struct DaemonEvent {
     kGainsSaveFailed,  // (the saver logs the message)
     kStopping,         // a = exit code
     kDepth,            // a = 1 depth request, 2 emergency stop; value = centre, left, right
+    kPlatoon,  // a = 1 platooning, 0 not; b = PlatoonFault; value = distance, spacing d, speed
   };
   Kind kind = Kind::kStarted;
   std::int64_t utime_us = 0;  // epoch µs
@@ -96,7 +97,7 @@ struct DaemonCounters {
   std::uint64_t serial_errors = 0;  // reads returning kDisconnected / kError
   std::uint64_t fixes = 0, imu_samples = 0;
   std::uint64_t pwm_writes = 0, pwm_write_failures = 0;
-  std::uint64_t neighbour_messages = 0, commands = 0, depth_messages = 0;
+  std::uint64_t neighbour_messages = 0, commands = 0, depth_messages = 0, leader_messages = 0;
   std::uint64_t events_dropped = 0;  // log ring full
   std::uint64_t fault_activations = 0;
   std::uint64_t gains_saved = 0, gain_save_failures = 0;
@@ -185,6 +186,11 @@ class Daemon {
   std::array<adpilot::depth_t, 8> depth_batch_{};
   adpilot::depth_t depth_{};
   bool depth_valid_ = false;
+  std::array<adpilot::leader_t, 8> leader_batch_{};
+  adpilot::leader_t leader_{};  // newest from platoon.leader_id
+  bool leader_valid_ = false;
+  bool last_platooning_ = false;
+  int last_platoon_fault_ = 0;
   std::int64_t last_command_us_ = 0;
   bool last_emergency_ = false;
   int pwm_failure_streak_ = 0;

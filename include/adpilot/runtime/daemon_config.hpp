@@ -22,6 +22,7 @@
 #include "adpilot/estimation/pose_filter.hpp"
 #include "adpilot/hal/joystick.hpp"
 #include "adpilot/model/lateral.hpp"
+#include "adpilot/runtime/platoon.hpp"
 #include "adpilot/runtime/realtime.hpp"
 #include "adpilot/safety/manoeuvre.hpp"
 #include "adpilot/telemetry/config.hpp"
@@ -186,11 +187,14 @@ struct SimConfig {
   double neighbour_rate_hz = 10.0;
   std::vector<ScriptedNeighbour> neighbours;  // from the scenario file
   std::vector<SimObstacle> obstacles;         // from the scenario file (depth camera)
-  double depth_rate_hz = 15.0;                // simulated depth_t publication
-  double depth_max_range_m = 4.0;             // what the simulated camera reports for "nothing"
-  std::vector<ScheduledRequest> requests;     // scenario requests (added to control's schedule)
-  double duration_s = 60.0;                   // headless run length
-  std::string scenario_path;                  // where neighbours/requests came from, for logs
+  // From the scenario file: this scripted neighbour also broadcasts leader_t (V2V) and the
+  // platoon mode follows it (sets platoon.enabled and platoon.leader_id); -1 = none.
+  std::int32_t platoon_leader_id = -1;
+  double depth_rate_hz = 15.0;             // simulated depth_t publication
+  double depth_max_range_m = 4.0;          // what the simulated camera reports for "nothing"
+  std::vector<ScheduledRequest> requests;  // scenario requests (added to control's schedule)
+  double duration_s = 60.0;                // headless run length
+  std::string scenario_path;               // where neighbours/requests came from, for logs
 };
 
 struct DaemonConfig {
@@ -204,6 +208,9 @@ struct DaemonConfig {
   std::vector<ScheduledRequest> schedule;  // lane-change requests from the config
   SafetyConfig safety;
   DepthConfig depth;
+  // platoon: after a completed lane change, follow the V2V leader (leader_t) in the new lane with
+  // the report's car-following controller scaled to this car (report part 3, issue 7).
+  PlatoonConfig platoon;
   estimation::PoseFilterConfig estimator;
   telemetry::TelemetryConfig telemetry;
   RuntimeConfig runtime;

@@ -70,6 +70,7 @@ struct SimCounters {
   std::uint64_t bytes_dropped = 0;
   std::uint64_t neighbour_messages = 0;  // published
   std::uint64_t depth_messages = 0;      // depth_t published (scenario obstacles)
+  std::uint64_t leader_messages = 0;     // leader_t published (scenario platoon_leader_id)
   std::uint64_t serial_delivery_timeouts = 0;
   std::uint64_t neighbour_delivery_timeouts = 0;
   std::uint64_t serial_backlog = 0;   // advances whose bytes could not all fit the tty queue
@@ -165,6 +166,7 @@ class SimBridge final : public Bridge {
   void emit_imu(std::int64_t t_ns);
   void publish_neighbours(std::int64_t t_ns);
   void publish_depth(std::int64_t t_ns);
+  void publish_leader(std::int64_t t_ns);
   double depth_to_obstacle_m(int lane) const noexcept;
   int ego_lane() const noexcept;
   void update_neighbours(std::int64_t t_ns) noexcept;
@@ -205,6 +207,10 @@ class SimBridge final : public Bridge {
 
   Schedule physics_, position_, imu_, neighbour_schedule_, depth_schedule_;
   std::string depth_channel_;
+  std::string leader_channel_;
+  int leader_index_ = -1;  // the scripted neighbour that broadcasts leader_t (platoon), or -1
+  double leader_last_speed_mps_ = 0.0;
+  std::int64_t leader_last_ns_ = -1;
   struct DepthReading {
     double centre_m = 0.0, left_m = 0.0, right_m = 0.0;
   } depth_;

@@ -63,6 +63,14 @@ struct SimRunResult {
   std::uint64_t change_ticks = 0;    // ticks spent in change lane
   // Σ xᵀQx + uᵀRu over the change-lane ticks (the measured J of eq. (7), true states).
   double j_change = 0.0;
+  // Platoon mode: ticks following the leader, the smallest and the last distance to it (between
+  // reference points, from the simulated truth) against the spacing d of eq. (39), and any fault.
+  std::uint64_t platoon_ticks = 0;
+  std::uint64_t platoon_fault_ticks = 0;
+  double platoon_min_distance_m = 0.0;
+  double platoon_final_distance_m = 0.0, platoon_final_spacing_m = 0.0;
+  double platoon_final_lateral_m = 0.0;  // true offset from the leader's lane centre
+  double platoon_final_speed_mps = 0.0;  // simulated car
   double sim_time_s = 0.0;
   double final_steering_pulse_us = 0.0, final_throttle_pulse_us = 0.0;  // mock PCA9685
   SimCounters sim;
