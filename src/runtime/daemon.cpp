@@ -543,6 +543,11 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   g.current_lane = static_cast<std::int8_t>(gs.current_lane);
   g.target_lane = static_cast<std::int8_t>(gs.target_lane);
   g.decision = static_cast<std::int8_t>(o.manoeuvre.phase);
+  g.platooning = o.platooning;
+  g.leader_id = config_.platoon.leader_id;
+  g.leader_distance_m = o.platooning ? o.platoon.distance_m : 0.0;
+  g.platoon_spacing_m = o.platooning ? o.platoon.spacing_m : 0.0;
+  g.platoon_fault = static_cast<std::int8_t>(o.platooning ? static_cast<int>(o.platoon.fault) : 0);
   g.abort_reason = static_cast<std::int8_t>(o.manoeuvre.abort_reason);
 
   // Health: the window's period, jitter and compute statistics.
