@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Plots an `adpilotd --sim --csv FILE` run: the car's path across the lanes, the lateral error
-x1 (estimate and truth) with the manoeuvre phases, the steering, and the gaps to the scripted
-neighbours.
+x1 (estimate and truth) with the manoeuvre phases, the steering, the gaps to the scripted
+neighbours, and (platoon scenario) the distance to the leader against the spacing of eq. (39).
 
     tools/plot_daemon_sim.py results/daemon_learn_and_change.csv -o results/daemon_learn_and_change.png
 """
@@ -31,7 +31,9 @@ def main():
     phase = [int(r["phase"]) for r in rows]
     neighbours = sorted({k[1:].split("_")[0] for k in rows[0] if k.startswith("n") and k.endswith("_s_m")})
 
-    fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=False)
+    platoon = "platooning" in rows[0] and any(r["platooning"] == "1" for r in rows)
+    fig, ax = plt.subplots(5 if platoon else 4, 1, figsize=(8, 12.5 if platoon else 10),
+                           sharex=False)
     # Phase shading on the time axes.
     def shade(axis):
         start = 0
@@ -74,6 +76,17 @@ def main():
     ax[3].set_ylabel("gap to the car (m)")
     ax[3].set_xlabel("t (s)")
     ax[3].legend(loc="upper right")
+    if platoon:
+        on = [r["platooning"] == "1" for r in rows]
+        tp = [ti for ti, o in zip(t, on) if o]
+        pick = lambda name: [float(r[name]) for r, o in zip(rows, on) if o]
+        shade(ax[4])
+        ax[4].plot(tp, pick("leader_distance_m"), label="distance to the leader (true)")
+        ax[4].plot(tp, pick("spacing_m"), label="spacing d = $d_s$ + v $t_h$ (39)", ls="--")
+        ax[4].plot(tp, pick("speed_command_mps"), label="speed command (m/s)", color="k", lw=0.7)
+        ax[4].set_ylabel("platoon (m, m/s)")
+        ax[4].set_xlabel("t (s)")
+        ax[4].legend(loc="upper right")
     for axis in ax[1:]:
         axis.set_xlim(t[0], t[-1])
     fig.tight_layout()
