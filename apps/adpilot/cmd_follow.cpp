@@ -330,6 +330,7 @@ int friction(const Common& c) {
                 .num("start_s", s.start_s)
                 .num("friction_scale", s.friction_scale)
                 .num("relearned_at_s", s.relearned_at_s)
+                .num("reverted_at_s", s.reverted_at_s)
                 .num("iterations", s.iterations)
                 .boolean("converged", s.converged)
                 .num("rank", s.rank)

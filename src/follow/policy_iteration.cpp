@@ -83,6 +83,8 @@ std::string validate(const PolicyIterationOptions& o) {
   if (!std::isfinite(o.policy_svd_threshold) || o.policy_svd_threshold < 0.0 ||
       o.policy_svd_threshold >= 1.0)
     return "policy_svd_threshold must be in [0, 1)";
+  if (!o.policy_prior.allFinite())
+    return "policy_prior must be finite";
   if (o.policy_svd_threshold > 0.0 && o.value_svd_threshold <= 0.0)
     return "policy_svd_threshold needs value_svd_threshold > 0 (the projected solve)";
   return "";
@@ -207,9 +209,14 @@ PolicyIterationResult learn_policy(const PolicyIterationData& data,
           result.policy_rank = kept;
           result.rank = result.value_rank + kept;
         }
-        mu_vec =
-            sv_b.matrixV().leftCols(kept) * (sb.head(kept).cwiseInverse().asDiagonal() *
-                                             (sv_b.matrixU().leftCols(kept).transpose() * g_perp));
+        // y = μ̂ / scale_b: prior plus the truncated correction of the residual.
+        Eigen::VectorXd prior(2 * na);
+        prior << options.policy_prior.col(0), options.policy_prior.col(1);
+        const Eigen::VectorXd prior_y = scale_b.cwiseInverse().cwiseProduct(prior);
+        mu_vec = prior_y +
+                 sv_b.matrixV().leftCols(kept) *
+                     (sb.head(kept).cwiseInverse().asDiagonal() *
+                      (sv_b.matrixU().leftCols(kept).transpose() * (g_perp - b_perp * prior_y)));
         mu_vec = scale_b.asDiagonal() * mu_vec;
       } else {
         mu_vec = scale_b.asDiagonal() * qr_b.solve(g_perp);

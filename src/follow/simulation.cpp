@@ -511,6 +511,8 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
     double t = s.start_s;
     MetricsAccumulator after(o.q, o.r), same(o.q, o.r), same_start(o.q, o.r);
     bool updated = false;
+    bool on_trial = false;  // a replaced controller is watched until the segment ends
+    FollowerController previous = current;
     FollowerPlant probe = adaptive;  // re-copied when the collection ends
     // The fixed car drives the collection window too, without exploration.
     auto drive_fixed = [&](double from, double to, MetricsAccumulator* m) {
@@ -530,7 +532,11 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
         result.message = "re-learning at t = " + std::to_string(s.start_s) + " s: " + d.message;
         return result;
       }
-      const PolicyIterationResult r = learn_policy(d.policy_data, pi);
+      PolicyIterationOptions pi_now = pi;
+      if (current.learned()) {
+        pi_now.policy_prior = current.weights();  // directions the new data do not excite
+      }
+      const PolicyIterationResult r = learn_policy(d.policy_data, pi_now);
       s.relearned_at_s = t;
       s.iterations = r.iterations;
       s.converged = r.converged;
@@ -542,7 +548,9 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
       s.policy_condition = r.policy_condition;
       updated = true;
       if (r.ok && r.converged) {
+        previous = current;
         current = FollowerController(d.feedforward.model, initial.spacing(), r.mu);
+        on_trial = true;
       } else {
         s.relearn_message = r.message.empty() ? "not converged" : r.message;
       }
@@ -558,7 +566,18 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
     int k = 0;
     for (; t < s.end_s - 0.5 * o.step_s; t += o.step_s, ++k) {
       const LeaderState l = leader.at(t);
-      const ControlOutput c = current.compute(l, adaptive.state());
+      ControlOutput c = current.compute(l, adaptive.state());
+      if (on_trial && (!c.ok || !(c.e.head<2>().norm() <= o.revert_z_m) ||
+                       !(std::abs(c.e(2)) <= o.revert_e3_rad))) {
+        // The trial failed: back to the controller that ran before (failure policy: a learned
+        // controller is used only while it behaves).
+        current = previous;
+        on_trial = false;
+        s.reverted_at_s = t;
+        s.relearn_message =
+            "reverted at t = " + std::to_string(t) + " s (|z| or |e3| over the limit)";
+        c = current.compute(l, adaptive.state());
+      }
       const ControlOutput cf = initial.compute(l, fixed.state());
       const ControlOutput cp = updated ? initial.compute(l, probe.state()) : cf;
       if (!c.ok || !cf.ok || !cp.ok) {

@@ -1,7 +1,8 @@
 // Fig. 29: re-learning after friction changes. Checks the projected solve of (74) against the
 // plain least squares where both apply, that on-the-fly data fail the full-rank test only in the
-// Φ_V block, and that the re-learned controllers beat the fixed (never re-learned) controller
-// driven from the same state on the same seeded run.
+// Φ_V block, that the re-learned controllers beat the fixed (never re-learned) controller driven
+// from the same state on the same seeded run, and that a re-learned controller failing its trial
+// is reverted.
 #include <catch2/catch.hpp>
 #include <cmath>
 
@@ -102,6 +103,7 @@ TEST_CASE("friction re-learning (Fig. 29) replaces the controller and lowers the
       CHECK(s.relearned_at_s == Approx(s.start_s + 10.5).margin(1e-6));
       CHECK(s.relearn_message.empty());
       CHECK(s.converged);
+      CHECK(s.reverted_at_s < 0.0);  // passed its trial
       // The deficiency is in Φ_V only; the μ problem keeps most of its directions.
       CHECK(s.value_rank < kFeatureValue);
       CHECK(s.policy_rank > kFeatureAlpha);
@@ -113,4 +115,38 @@ TEST_CASE("friction re-learning (Fig. 29) replaces the controller and lowers the
       CHECK(s.after_update.final_error.head<2>().norm() < 0.05);
     }
   }
+}
+
+TEST_CASE("a re-learned controller that fails its trial is reverted (seed 1)",
+          "[follow][friction]") {
+  // With seed 1 the on-the-fly data give policies that leave the lane within ~2 s (measured:
+  // reverted at 42.1 s and 75.6 s; the first change does not converge and is kept). The run must
+  // survive on the previous controller and end near the lane again.
+  TrainingOptions t;
+  t.seed = 1;
+  const TrainingData data = collect_training_data(t);
+  REQUIRE(data.ok);
+  const PolicyIterationResult pi0 = learn_policy(data.policy_data, PolicyIterationOptions{});
+  REQUIRE(pi0.ok);
+  const FollowerController learned(data.feedforward.model, t.spacing, pi0.mu);
+  const LeaderTrack leader(circle_path(50.0, 50.0, 100.0), SpeedProfile{20.0});
+  PolicyIterationOptions pio;
+  pio.value_svd_threshold = 1e-10;
+  pio.policy_svd_threshold = 1e-6;
+  const RunOptions o = friction_run();
+  const FrictionResult r = run_friction(leader, learned, t, pio, o);
+  REQUIRE(r.ok);
+  REQUIRE(r.segments.size() == 3);
+  int reverted = 0;
+  for (const FrictionSegment& s : r.segments) {
+    INFO("segment from " << s.start_s << " s: " << s.relearn_message);
+    if (s.reverted_at_s >= 0.0) {
+      ++reverted;
+      CHECK(s.reverted_at_s > s.relearned_at_s);
+      CHECK(s.relearn_message.find("reverted") != std::string::npos);
+      CHECK(s.after_update.max_abs_z <= o.revert_z_m + 0.01);  // caught at the limit
+    }
+    CHECK(s.after_update.final_error.head<2>().norm() < 0.5);  // back near the lane
+  }
+  CHECK(reverted >= 1);
 }

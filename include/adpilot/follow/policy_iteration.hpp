@@ -88,6 +88,11 @@ struct PolicyIterationOptions {
   // the iteration does not settle in 100 steps. With 1e-6 it keeps ~75 of 86 directions and
   // converges in 7–19 iterations (measured on `adpilot follow --scenario friction`).
   double policy_svd_threshold = 0.0;
+  // The truncated solve keeps μ̂ = policy_prior on the directions it drops (μ̂ = prior + the
+  // truncated least-squares correction). Re-learning passes the running policy's weights: what
+  // the new data cannot tell apart stays as the earlier, richer data learned it, instead of
+  // being set to zero (the minimum-norm μ̂).
+  PolicyWeights policy_prior = PolicyWeights::Zero();
 };
 
 struct PolicyIterationResult {

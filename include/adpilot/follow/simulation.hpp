@@ -162,6 +162,11 @@ struct RunOptions {
   Eigen::Matrix2d r = Eigen::Matrix2d::Identity();
   // Friction changes (time, scale) applied during the run (sorted by time).
   std::vector<std::pair<double, double>> friction_schedule;
+  // run_friction: a re-learned controller is on trial for the rest of its segment; when |z|
+  // exceeds revert_z_m or |e3| exceeds revert_e3_rad (or it fails) the previous controller is
+  // restored. The exploration itself leaves |z| < 0.9 m on the friction scenario.
+  double revert_z_m = 1.5;
+  double revert_e3_rad = 0.2;
 };
 
 struct RunResult {
@@ -181,6 +186,7 @@ RunResult run_platoon(const LeaderTrack& leader, const FollowerController& contr
 struct FrictionSegment {
   double start_s = 0.0, end_s = 0.0, friction_scale = 1.0;
   double relearned_at_s = -1.0;           // < 0: no update in this segment
+  double reverted_at_s = -1.0;            // >= 0: the re-learned controller failed its trial
   FollowerMetrics after_update;           // over [relearned_at_s, end_s]
   FollowerMetrics same_window_no_update;  // the fixed controller over the same window
   // The fixed (initial, never re-learned) controller over the same window from the *same*
