@@ -5,6 +5,7 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <string>
 
 #include "adpilot/args.hpp"
 #include "adpilot/command.hpp"
@@ -32,6 +33,15 @@ bool g_policy_constant = true;  // set once from --drop-policy-constant before a
 double g_step_s = 0.0005;
 double g_value_svd_threshold = 1e-10;  // friction re-learning, PolicyIterationOptions
 double g_policy_svd_threshold = 1e-6;
+// Friction re-learning: overrides of follow::relearning_options (for the measurements in its
+// comment); <= 0 / empty: as relearning_options.
+double g_relearn_max_frequency_radps = -1.0;
+double g_relearn_amplitude_scale = -1.0;  // phase-two ψ = this × the training's m_j
+double g_relearn_phase_two_s = -1.0;
+std::string g_relearn_collection;  // running | line12 | fl
+int g_relearn_max_iterations = 100;
+bool g_relearn_cold = false;
+double g_relearn_fl_gain_per_s = -1.0;  // k of the collection's feedback linearisation
 
 PolicyIterationResult relearn(const follow::TrainingData& d, double q_scale) {
   PolicyIterationOptions o;
@@ -314,15 +324,38 @@ int friction(const Common& c) {
   // variable projection, with phase one's relative SVD threshold for the value block.
   pi.value_svd_threshold = g_value_svd_threshold;
   pi.policy_svd_threshold = g_value_svd_threshold > 0.0 ? g_policy_svd_threshold : 0.0;
+  pi.max_iterations = g_relearn_max_iterations;
   Trace t;
+  follow::TrainingOptions on_the_fly = follow::relearning_options(c.training);
+  if (g_relearn_max_frequency_radps > 0.0)
+    on_the_fly.max_frequency_radps = g_relearn_max_frequency_radps;
+  if (g_relearn_amplitude_scale > 0.0)
+    on_the_fly.phase_two_amplitude = c.training.phase_two_amplitude * g_relearn_amplitude_scale;
+  if (g_relearn_phase_two_s > 0.0)
+    on_the_fly.phase_two_s = g_relearn_phase_two_s;
+  using Behaviour = follow::TrainingOptions::Behaviour;
+  if (g_relearn_collection == "running")
+    on_the_fly.on_the_fly_behaviour = Behaviour::running;
+  else if (g_relearn_collection == "line12")
+    on_the_fly.on_the_fly_behaviour = Behaviour::line12;
+  else if (g_relearn_collection == "fl")
+    on_the_fly.on_the_fly_behaviour = Behaviour::feedback_linearisation;
+  on_the_fly.on_the_fly_warm_start = !g_relearn_cold;
+  if (g_relearn_fl_gain_per_s > 0.0)
+    on_the_fly.initial_gain_per_s = g_relearn_fl_gain_per_s;
   const auto r = follow::run_friction(leader, learned_controller(l.data, c.training.spacing, l.pi),
-                                      c.training, pi, o, &t);
+                                      on_the_fly, pi, o, &t);
   if (!r.ok)
     throw std::runtime_error("friction scenario: " + r.message);
   if (!c.csv.empty())
     write_csv(c.csv, t);
   json::Object obj;
   obj.str("scenario", "friction");
+  obj.str("collection", on_the_fly.on_the_fly_behaviour == Behaviour::running  ? "running"
+                        : on_the_fly.on_the_fly_behaviour == Behaviour::line12 ? "line12"
+                                                                               : "fl");
+  obj.num("phase_two_m1", on_the_fly.phase_two_amplitude(0));
+  obj.num("phase_two_m2", on_the_fly.phase_two_amplitude(1));
   std::string segs = "[";
   for (const auto& s : r.segments) {
     segs += (segs.size() > 1 ? "," : "") +
@@ -331,6 +364,7 @@ int friction(const Common& c) {
                 .num("friction_scale", s.friction_scale)
                 .num("relearned_at_s", s.relearned_at_s)
                 .num("reverted_at_s", s.reverted_at_s)
+                .num("trial_limit_z_m", s.trial_limit_z_m)
                 .num("iterations", s.iterations)
                 .boolean("converged", s.converged)
                 .num("rank", s.rank)
@@ -373,7 +407,8 @@ int run_follow(const std::vector<std::string>& args) {
       "  platoon      seven followers, l2 string stability (79)-(80) for Q = 0.1, 1, 10, 100 I6\n"
       "  oscillating  v_L = 10 + 10 sin 2t on r = 101.6 m, Q = 0.5 I6 vs 10 I6\n"
       "  friction     mu x 0.9 -> 0.7 -> 0.5 (t = 0, 30, 60 s), re-learning 10.5 s after each\n"
-      "               change (projected solve of (74), see --value-svd-threshold)");
+      "               change (phase two driven by the feedback linearisation, see\n"
+      "               --relearn-collection; projected solve of (74), --value-svd-threshold)");
   p.add_option("--scenario", "NAME",
                "circle | mixed | platoon | oscillating | friction (required)");
   p.add_flag("--json", "print one JSON object instead of the summary");
@@ -389,6 +424,18 @@ int run_follow(const std::vector<std::string>& args) {
                "friction re-learning: Phi_V block SVD threshold (1e-10; 0: full rank, (73))");
   p.add_option("--policy-svd-threshold", "T",
                "friction re-learning: policy block SVD threshold (1e-6; 0: full rank)");
+  p.add_option("--relearn-collection", "NAME",
+               "friction re-learning: what drives phase two: fl (default: feedback\n"
+               "               linearisation), line12 (learned policy, new u_d), running");
+  p.add_option("--relearn-amplitude-scale", "A",
+               "friction re-learning: phase-two psi = A x the training's m_j (default 0.5)");
+  p.add_option("--relearn-max-frequency", "W",
+               "friction re-learning: w_max of (77), rad/s (default 250)");
+  p.add_option("--relearn-phase-two", "S", "friction re-learning: phase-two length, s (10)");
+  p.add_option("--relearn-max-iterations", "N", "friction re-learning: iteration limit (100)");
+  p.add_option("--relearn-fl-gain", "K",
+               "friction re-learning: k of the collection's feedback linearisation (0.5 1/s)");
+  p.add_flag("--relearn-cold", "friction re-learning: alpha_1 = FL, not the running policy");
   if (!p.parse(args)) {
     return 0;
   }
@@ -433,6 +480,32 @@ int run_follow(const std::vector<std::string>& args) {
     if (!(g_value_svd_threshold >= 0.0) || !(g_value_svd_threshold < 1.0))
       throw UsageError("--value-svd-threshold must be in [0, 1)");
   }
+  const auto positive = [&](const char* name, double* out) {
+    if (p.value(name)) {
+      *out = parse_double(name, *p.value(name));
+      if (!(*out > 0.0) || !std::isfinite(*out))
+        throw UsageError(std::string(name) + " must be > 0");
+    }
+  };
+  positive("--relearn-max-frequency", &g_relearn_max_frequency_radps);
+  positive("--relearn-amplitude-scale", &g_relearn_amplitude_scale);
+  positive("--relearn-phase-two", &g_relearn_phase_two_s);
+  positive("--relearn-fl-gain", &g_relearn_fl_gain_per_s);
+  if (g_relearn_phase_two_s > 19.0)
+    throw UsageError("--relearn-phase-two must leave part of the 30 s segment (<= 19 s)");
+  if (p.value("--relearn-collection")) {
+    g_relearn_collection = *p.value("--relearn-collection");
+    if (g_relearn_collection != "running" && g_relearn_collection != "line12" &&
+        g_relearn_collection != "fl")
+      throw UsageError("--relearn-collection must be fl, line12 or running");
+  }
+  if (p.value("--relearn-max-iterations")) {
+    const long n = parse_long("--relearn-max-iterations", *p.value("--relearn-max-iterations"));
+    if (n < 1 || n > 1000)
+      throw UsageError("--relearn-max-iterations must be in 1..1000");
+    g_relearn_max_iterations = static_cast<int>(n);
+  }
+  g_relearn_cold = p.has("--relearn-cold");
   const std::string s = *p.value("--scenario");
   try {
     if (s == "circle")

@@ -303,11 +303,21 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
   }
   data.initial = FeedbackLinearisation{data.feedforward.model, o.initial_gain_per_s};
   // Re-learning starts policy iteration from the running (learned, admissible) policy with the
-  // new feedforward; from scratch, α_1 is the feedback linearisation with the new estimates.
+  // new feedforward (warm start); from scratch, α_1 is the feedback linearisation with the new
+  // estimates. Phase two is driven by `driver` (TrainingOptions::on_the_fly_behaviour): off-policy,
+  // only the excitation depends on it.
   const FollowerController initial =
-      behaviour && behaviour->learned()
+      behaviour && behaviour->learned() && o.on_the_fly_warm_start
           ? FollowerController(data.feedforward.model, o.spacing, behaviour->weights())
           : FollowerController(data.feedforward.model, o.spacing, data.initial);
+  const FollowerController linearising(data.feedforward.model, o.spacing, data.initial);
+  const FollowerController* driver = behaviour;
+  if (behaviour && o.on_the_fly_behaviour == TrainingOptions::Behaviour::line12) {
+    driver = &initial;
+  } else if (behaviour &&
+             o.on_the_fly_behaviour == TrainingOptions::Behaviour::feedback_linearisation) {
+    driver = &linearising;
+  }
 
   // Phase two: the integrals of (72) for every interval.
   const int p_count = static_cast<int>(std::lround(o.phase_two_s / o.interval_s));
@@ -324,8 +334,8 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
     acc.begin(phi_value(c0.e, l0.speed_mps));
     for (int j = 0; j < steps_per_interval; ++j, ++step) {
       FollowInput u = explore2(*t);
-      if (behaviour) {
-        const ControlOutput b = behaviour->compute(l0, s0);
+      if (driver) {
+        const ControlOutput b = driver->compute(l0, s0);
         if (!b.ok) {
           data.message = "behaviour controller failed during phase two";
           return data;
@@ -381,6 +391,14 @@ TrainingData collect_training_data(const TrainingOptions& o, Trace* trace) {
   FollowerPlant plant(o.plant, f);
   double t = 0.0;
   return collect(o, leader, plant, &t, nullptr, trace);
+}
+
+TrainingOptions relearning_options(const TrainingOptions& training) {
+  TrainingOptions o = training;
+  o.on_the_fly_behaviour = TrainingOptions::Behaviour::feedback_linearisation;
+  o.initial_gain_per_s = 2.0;
+  o.phase_two_amplitude *= 0.5;
+  return o;
 }
 
 TrainingData collect_on_the_fly(const TrainingOptions& o, const LeaderTrack& leader,
@@ -564,11 +582,21 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
       return result;
     }
     int k = 0;
+    double limit_z_m = o.revert_z_m, limit_e3_rad = o.revert_e3_rad;
+    if (on_trial) {
+      const ControlOutput c0 = current.compute(leader.at(t), adaptive.state());
+      if (c0.ok) {
+        limit_z_m += c0.e.head<2>().norm();
+        limit_e3_rad += std::abs(c0.e(2));
+      }
+      s.trial_limit_z_m = limit_z_m;
+      s.trial_limit_e3_rad = limit_e3_rad;
+    }
     for (; t < s.end_s - 0.5 * o.step_s; t += o.step_s, ++k) {
       const LeaderState l = leader.at(t);
       ControlOutput c = current.compute(l, adaptive.state());
-      if (on_trial && (!c.ok || !(c.e.head<2>().norm() <= o.revert_z_m) ||
-                       !(std::abs(c.e(2)) <= o.revert_e3_rad))) {
+      if (on_trial &&
+          (!c.ok || !(c.e.head<2>().norm() <= limit_z_m) || !(std::abs(c.e(2)) <= limit_e3_rad))) {
         // The trial failed: back to the controller that ran before (failure policy: a learned
         // controller is used only while it behaves).
         current = previous;

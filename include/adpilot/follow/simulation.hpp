@@ -114,7 +114,36 @@ struct TrainingOptions {
   double phase_one_svd_threshold = 1e-10;  // FeedforwardLearner::solve()
   SpacingPolicy spacing;
   PlantOptions plant;
+  // Re-learning on a running car (collect_on_the_fly) only. What drives the car in phase two
+  // (the learning is off-policy, (66), so this only changes the excitation):
+  //  running   – the running controller (old û_d) + ψ;
+  //  line12    – Alg. 6 line 12 with α_1 = the running policy: new û_d + α_1 + ψ;
+  //  feedback_linearisation – Alg. 6 line 12 with the report's initial controller (§2.5.1):
+  //              new û_d + the feedback linearisation with the new estimates + ψ.
+  enum class Behaviour { running, line12, feedback_linearisation };
+  Behaviour on_the_fly_behaviour = Behaviour::running;
+  // Re-learning: α_1 of policy iteration is the running learned policy (warm start) when true,
+  // else the feedback linearisation with the new estimates.
+  bool on_the_fly_warm_start = true;
 };
+
+// The on-the-fly settings run_friction is meant to get (`adpilot follow --scenario friction`):
+// phase two is driven by the feedback linearisation with the new estimates and k = 2 1/s
+// (Alg. 6 line 12 with the report's kind of α_1, §2.5.1) and ψ at half the training amplitude
+// (m = 0.25, 0.01); policy iteration still starts from the running policy (warm start); phase one
+// and the rest as `training`. Why (measured, seeds 1, 3, 7, 2024, 42, three changes each): the
+// running learned controller holds |e3| ≈ 0.007 rad, and its data do not determine μ (6 of 15
+// changes re-learned and kept; no convergence in 100 iterations, or candidates that leave the
+// lane within 2 s). Larger or lower-frequency ψ (×2, ×3; w_max 10 or 25 rad/s), other SVD
+// thresholds, 400 iterations, or line 12 with the learned policy (4 of 9 on seeds 1, 3, 7) do
+// not fix that.
+// A feedback linearisation lets ψ move the car, which excites Φ_V and Φ_α: Θ_1 gets rank
+// 222–226 of 226 with the projected solve's 1e-10 threshold (the running controller: a dozen
+// Φ_V directions below 1e-12). Its gain trades excitation
+// against the excursion: k = 0.5 (the training's) re-learns all 15 changes but leaves the car up
+// to 3.9 m off the lane at the end of the collection, k = 2 at most 1.74 m, k = 4 1.2 m with the
+// rank down to 219; with full ψ the excursion doubles. k = 2 and half ψ re-learn all 15 changes.
+TrainingOptions relearning_options(const TrainingOptions& training);
 
 // Empty when the options are usable, else a message naming the bad field.
 std::string validate(const TrainingOptions& o);
@@ -163,8 +192,11 @@ struct RunOptions {
   // Friction changes (time, scale) applied during the run (sorted by time).
   std::vector<std::pair<double, double>> friction_schedule;
   // run_friction: a re-learned controller is on trial for the rest of its segment; when |z|
-  // exceeds revert_z_m or |e3| exceeds revert_e3_rad (or it fails) the previous controller is
-  // restored. The exploration itself leaves |z| < 0.9 m on the friction scenario.
+  // exceeds revert_z_m plus its value when the controller took over, or |e3| exceeds
+  // revert_e3_rad plus its value then (or the controller fails), the previous controller is
+  // restored. Relative to the take-over state because the collection (relearning_options) can
+  // leave the car metres off the lane: a stabilising controller may start far out but must not
+  // carry the car further out.
   double revert_z_m = 1.5;
   double revert_e3_rad = 0.2;
 };
@@ -185,8 +217,10 @@ RunResult run_platoon(const LeaderTrack& leader, const FollowerController& contr
 
 struct FrictionSegment {
   double start_s = 0.0, end_s = 0.0, friction_scale = 1.0;
-  double relearned_at_s = -1.0;           // < 0: no update in this segment
-  double reverted_at_s = -1.0;            // >= 0: the re-learned controller failed its trial
+  double relearned_at_s = -1.0;  // < 0: no update in this segment
+  double reverted_at_s = -1.0;   // >= 0: the re-learned controller failed its trial
+  double trial_limit_z_m = 0.0;  // the trial's limits (RunOptions::revert_z_m)
+  double trial_limit_e3_rad = 0.0;
   FollowerMetrics after_update;           // over [relearned_at_s, end_s]
   FollowerMetrics same_window_no_update;  // the fixed controller over the same window
   // The fixed (initial, never re-learned) controller over the same window from the *same*
@@ -210,12 +244,19 @@ struct FrictionResult {
 // Fig. 29: circle, constant leader speed, friction changes; at each change Algorithm 6 is run
 // (the report: "after the leading vehicle travels on the modified road conditions for 10
 // seconds, the data is collected, and the controller is updated using Algorithm 6")
-// again on the next phase_one_s + phase_two_s of driving (exploration added to the running
-// controller) and the controller is replaced — only if the least squares passed its rank test and
-// the iteration converged; otherwise the running controller is kept and relearn_message says why.
-// Data from a running car keep |e3| ≈ 0.01 rad and leave a dozen Φ_V directions unexcited, so
-// `pi` needs value_svd_threshold > 0 (and policy_svd_threshold > 0) for the update to happen:
-// with the report's full-rank test (73) on all of Θ_i the rank is 224–225 of 226.
+// again on the next phase_one_s + phase_two_s of driving (collect_on_the_fly with `training`;
+// pass relearning_options(...) for the robust setting) and the controller is replaced — only if
+// the least squares passed its rank test and the iteration converged; otherwise the running
+// controller is kept and relearn_message says why. The replaced one is on trial (RunOptions).
+// With Behaviour::running the data leave a dozen Φ_V directions unexcited, so `pi` needs
+// value_svd_threshold > 0 (and policy_svd_threshold > 0) for the update to happen: with the
+// report's full-rank test (73) on all of Θ_i the rank is 224–225 of 226. With
+// relearning_options (73) holds (rank 226 of 226 on all 15 changes below) and the report's plain
+// solve gives the same controllers as the projected one (J equal to 3 digits).
+// Measured (Q = 10 I6, thresholds 1e-10 / 1e-6): with Behaviour::running only seeds 2024 and 42
+// of {1, 3, 7, 2024, 42} re-learn every change (1, 3, 7: no convergence or reverted, 8 of 9);
+// larger or lower-frequency ψ (×3, w_max 10 or 25 rad/s), other SVD thresholds or 400
+// iterations do not fix that. relearning_options re-learns all 15 changes (see there).
 // A second car keeps the initial controller throughout; a third one, copied from the first when
 // its collection ends, drives the rest of the segment with the initial controller too
 // (same_start_fixed).
