@@ -40,7 +40,7 @@ double g_relearn_amplitude_scale = -1.0;  // phase-two ψ = this × the training
 double g_relearn_phase_two_s = -1.0;
 std::string g_relearn_collection;  // running | line12 | fl
 int g_relearn_max_iterations = 100;
-bool g_relearn_cold = false;
+bool g_relearn_warm = false;
 double g_relearn_fl_gain_per_s = -1.0;  // k of the collection's feedback linearisation
 
 PolicyIterationResult relearn(const follow::TrainingData& d, double q_scale) {
@@ -340,7 +340,8 @@ int friction(const Common& c) {
     on_the_fly.on_the_fly_behaviour = Behaviour::line12;
   else if (g_relearn_collection == "fl")
     on_the_fly.on_the_fly_behaviour = Behaviour::feedback_linearisation;
-  on_the_fly.on_the_fly_warm_start = !g_relearn_cold;
+  if (g_relearn_warm)
+    on_the_fly.on_the_fly_warm_start = true;
   if (g_relearn_fl_gain_per_s > 0.0)
     on_the_fly.initial_gain_per_s = g_relearn_fl_gain_per_s;
   const auto r = follow::run_friction(leader, learned_controller(l.data, c.training.spacing, l.pi),
@@ -435,7 +436,8 @@ int run_follow(const std::vector<std::string>& args) {
   p.add_option("--relearn-max-iterations", "N", "friction re-learning: iteration limit (100)");
   p.add_option("--relearn-fl-gain", "K",
                "friction re-learning: k of the collection's feedback linearisation (0.5 1/s)");
-  p.add_flag("--relearn-cold", "friction re-learning: alpha_1 = FL, not the running policy");
+  p.add_flag("--relearn-warm",
+             "friction re-learning: alpha_1 = the running policy (default: the collection's FL)");
   if (!p.parse(args)) {
     return 0;
   }
@@ -505,7 +507,7 @@ int run_follow(const std::vector<std::string>& args) {
       throw UsageError("--relearn-max-iterations must be in 1..1000");
     g_relearn_max_iterations = static_cast<int>(n);
   }
-  g_relearn_cold = p.has("--relearn-cold");
+  g_relearn_warm = p.has("--relearn-warm");
   const std::string s = *p.value("--scenario");
   try {
     if (s == "circle")

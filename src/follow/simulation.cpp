@@ -302,10 +302,10 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
     return data;
   }
   data.initial = FeedbackLinearisation{data.feedforward.model, o.initial_gain_per_s};
-  // Re-learning starts policy iteration from the running (learned, admissible) policy with the
-  // new feedforward (warm start); from scratch, α_1 is the feedback linearisation with the new
-  // estimates. Phase two is driven by `driver` (TrainingOptions::on_the_fly_behaviour): off-policy,
-  // only the excitation depends on it.
+  // With on_the_fly_warm_start, re-learning starts policy iteration from the running (learned,
+  // admissible) policy with the new feedforward; otherwise (and from scratch) α_1 is the
+  // feedback linearisation with the new estimates. Phase two is driven by `driver`
+  // (TrainingOptions::on_the_fly_behaviour): off-policy, only the excitation depends on it.
   const FollowerController initial =
       behaviour && behaviour->learned() && o.on_the_fly_warm_start
           ? FollowerController(data.feedforward.model, o.spacing, behaviour->weights())
@@ -398,6 +398,7 @@ TrainingOptions relearning_options(const TrainingOptions& training) {
   o.on_the_fly_behaviour = TrainingOptions::Behaviour::feedback_linearisation;
   o.initial_gain_per_s = 2.0;
   o.phase_two_amplitude *= 0.5;
+  o.on_the_fly_warm_start = false;
   return o;
 }
 

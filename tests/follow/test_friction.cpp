@@ -92,13 +92,15 @@ TEST_CASE("friction re-learning (Fig. 29) replaces the controller and lowers the
 
 TEST_CASE("friction re-learning (Fig. 29) re-learns every change on several seeds",
           "[follow][friction]") {
-  // relearning_options: phase two driven by the feedback linearisation (k = 2 1/s) with ψ at
-  // half the training amplitude. Seed 1 with the running controller driving the collection does not
-  // converge at the first change and is reverted at the other two (see the revert test).
+  // relearning_options: Algorithm 6 phase two with α_1 = the feedback linearisation
+  // (k = 2 1/s), ψ at half the training amplitude. Seed 1 with the running controller driving the
+  // collection does not converge at the first change and is reverted at the other two (see the
+  // revert test).
   const LeaderTrack leader(circle_path(50.0, 50.0, 100.0), SpeedProfile{20.0});
   const RunOptions o = friction_run();
   // Measured J re-learned vs fixed from the same state (changes 1, 2, 3):
-  // seed 2024: 1.02/59.0, 2.28/60.4, 1.29/57.9; seed 1: 0.38/12.0, 0.51/10.6, 0.63/8.16.
+  // seed 2024: 1.02/59.0, 2.28/60.4, 1.29/57.9; seed 1: 0.38/12.0, 0.51/10.6, 0.63/8.16;
+  // 12–14 iterations.
   for (const std::uint64_t seed : {std::uint64_t{2024}, std::uint64_t{1}}) {
     TrainingOptions t;
     t.seed = seed;
@@ -128,10 +130,11 @@ TEST_CASE("friction re-learning (Fig. 29) re-learns every change on several seed
       CHECK(s.relearned_at_s == Approx(s.start_s + 10.5).margin(1e-6));
       CHECK(s.relearn_message.empty());
       CHECK(s.converged);
+      CHECK(s.iterations < 30);
       CHECK(s.reverted_at_s < 0.0);  // passed its trial
       if (seed == 2024) {
         // Measured value rank 140, 139, 137 of 140 and policy rank 86 of 86 (the running-
-        // controller collection leaves 128 and ~75).
+        // controller collection: 128 and ~75).
         CHECK(s.value_rank >= kFeatureValue - 4);
         CHECK(s.policy_rank == 2 * kFeatureAlpha);
       } else {

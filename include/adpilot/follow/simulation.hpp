@@ -128,21 +128,24 @@ struct TrainingOptions {
 };
 
 // The on-the-fly settings run_friction is meant to get (`adpilot follow --scenario friction`):
-// phase two is driven by the feedback linearisation with the new estimates and k = 2 1/s
-// (Alg. 6 line 12 with the report's kind of α_1, §2.5.1) and ψ at half the training amplitude
-// (m = 0.25, 0.01); policy iteration still starts from the running policy (warm start); phase one
-// and the rest as `training`. Why (measured, seeds 1, 3, 7, 2024, 42, three changes each): the
-// running learned controller holds |e3| ≈ 0.007 rad, and its data do not determine μ (6 of 15
-// changes re-learned and kept; no convergence in 100 iterations, or candidates that leave the
-// lane within 2 s). Larger or lower-frequency ψ (×2, ×3; w_max 10 or 25 rad/s), other SVD
-// thresholds, 400 iterations, or line 12 with the learned policy (4 of 9 on seeds 1, 3, 7) do
-// not fix that.
-// A feedback linearisation lets ψ move the car, which excites Φ_V and Φ_α: Θ_1 gets rank
-// 222–226 of 226 with the projected solve's 1e-10 threshold (the running controller: a dozen
-// Φ_V directions below 1e-12). Its gain trades excitation
-// against the excursion: k = 0.5 (the training's) re-learns all 15 changes but leaves the car up
-// to 3.9 m off the lane at the end of the collection, k = 2 at most 1.74 m, k = 4 1.2 m with the
-// rank down to 219; with full ψ the excursion doubles. k = 2 and half ψ re-learn all 15 changes.
+// Algorithm 6 phase two as the report states it, with α_1 the feedback linearisation with the
+// new estimates and k = 2 1/s (§2.5.1's kind of α_1): the car is driven by û_d + α_1 + ψ
+// (line 12) with ψ at half the training amplitude (m = 0.25, 0.01), and policy iteration starts
+// from that α_1 (no warm start); phase one and the rest as `training`. Why (measured, seeds 1, 3,
+// 7, 2024, 42, three changes each): the running learned controller holds |e3| ≈ 0.007 rad, and
+// its data do not determine μ (6 of 15 changes re-learned and kept; no convergence in 100
+// iterations, or candidates that leave the lane within 2 s). Larger or lower-frequency ψ (×2, ×3;
+// w_max 10 or 25 rad/s), other SVD thresholds, 400 iterations, or line 12 with the learned policy
+// as α_1 (4 of 9 on seeds 1, 3, 7) do not fix that. A feedback linearisation lets ψ move the car,
+// which excites Φ_V and Φ_α: Θ_1 gets rank 218–226 of 226 with the projected solve's 1e-10
+// threshold (the running controller's data: 203–204) and 226 with the report's test (73). Its
+// gain trades excitation against the excursion: k = 0.5 (the training's) re-learns the 15
+// changes but leaves the car up to 3.9 m off the lane when the collection ends, k = 2 at most
+// 1.75 m, k = 4 1.2 m with the rank down to 219; full ψ doubles the excursion. Starting the
+// iteration from the running policy instead converges to the same controllers in fewer
+// iterations (4–11 instead of 12–14) but not at all when the running policy is poor (seed 11,
+// steady |z| 1.15 m; seed 100 at the first change). With these settings all 33 changes of
+// seeds 1, 3, 5, 7, 9, 11, 17, 42, 100, 123, 2024 are re-learned (converged, kept).
 TrainingOptions relearning_options(const TrainingOptions& training);
 
 // Empty when the options are usable, else a message naming the bad field.
@@ -251,12 +254,12 @@ struct FrictionResult {
 // With Behaviour::running the data leave a dozen Φ_V directions unexcited, so `pi` needs
 // value_svd_threshold > 0 (and policy_svd_threshold > 0) for the update to happen: with the
 // report's full-rank test (73) on all of Θ_i the rank is 224–225 of 226. With
-// relearning_options (73) holds (rank 226 of 226 on all 15 changes below) and the report's plain
-// solve gives the same controllers as the projected one (J equal to 3 digits).
+// relearning_options (73) holds (rank 226 of 226 on seeds 1, 3, 7, 2024, 42) and the report's
+// plain solve gives the same controllers as the projected one (J equal to 3 digits).
 // Measured (Q = 10 I6, thresholds 1e-10 / 1e-6): with Behaviour::running only seeds 2024 and 42
 // of {1, 3, 7, 2024, 42} re-learn every change (1, 3, 7: no convergence or reverted, 8 of 9);
 // larger or lower-frequency ψ (×3, w_max 10 or 25 rad/s), other SVD thresholds or 400
-// iterations do not fix that. relearning_options re-learns all 15 changes (see there).
+// iterations do not fix that. relearning_options re-learns all of them (see there).
 // A second car keeps the initial controller throughout; a third one, copied from the first when
 // its collection ends, drives the rest of the segment with the initial controller too
 // (same_start_fixed).
