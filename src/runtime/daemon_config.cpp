@@ -1377,6 +1377,16 @@ std::string describe(const DaemonConfig& c) {
     << (c.safety.command_timeout_us == 0 ? std::string("none")
                                          : std::to_string(c.safety.command_timeout_us) + " us")
     << "\n";
+  const PlatoonConfig& pl = c.platoon;
+  if (pl.enabled) {
+    o << "platoon: after a completed change follow leader " << pl.leader_id
+      << " (leader_t): d = " << pl.standstill_m << " m + v * " << pl.headway_s
+      << " s, k = " << pl.gain_per_s << " 1/s, speed <= " << pl.max_speed_mps << " m/s, accel "
+      << pl.max_accel_mps2 << " / decel " << pl.max_decel_mps2 << " m/s^2, floor "
+      << pl.min_distance_m << " m, leader stale after " << pl.leader_max_age_us << " us\n";
+  } else {
+    o << "platoon: off\n";
+  }
   o << "telemetry: " << c.telemetry.url << "\n";
   for (std::size_t i = 0; i < telemetry::kOutputCount; ++i) {
     const auto& out = c.telemetry.outputs[i];

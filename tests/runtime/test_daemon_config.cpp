@@ -433,6 +433,7 @@ TEST_CASE("describe() with output feedback: K~0 = K0 Theta closes the same loop 
   REQUIRE(std::regex_search(text, m, re));
   CHECK(std::stod(m[1]) == Approx(0.9999410958).margin(2e-10));
   CHECK_THAT(text, Contains("feedback: OUTPUT"));
+  CHECK_THAT(text, Contains("platoon: off"));
   // K~0 = K0·Θ reproduces u = −K0·x on a simulated trajectory of the model.
   model::LateralParams p = c.vehicle;
   p.speed_mps = 0.3;
