@@ -426,8 +426,8 @@ int run_follow(const std::vector<std::string>& args) {
   p.add_option("--policy-svd-threshold", "T",
                "friction re-learning: policy block SVD threshold (1e-6; 0: full rank)");
   p.add_option("--relearn-collection", "NAME",
-               "friction re-learning: what drives phase two: fl (default: feedback\n"
-               "               linearisation), line12 (learned policy, new u_d), running");
+               "friction re-learning: what drives phase two: fl (default; the feedback\n"
+               "linearisation), line12 (new u_d + alpha_1), running (the running controller)");
   p.add_option("--relearn-amplitude-scale", "A",
                "friction re-learning: phase-two psi = A x the training's m_j (default 0.5)");
   p.add_option("--relearn-max-frequency", "W",
@@ -435,7 +435,7 @@ int run_follow(const std::vector<std::string>& args) {
   p.add_option("--relearn-phase-two", "S", "friction re-learning: phase-two length, s (10)");
   p.add_option("--relearn-max-iterations", "N", "friction re-learning: iteration limit (100)");
   p.add_option("--relearn-fl-gain", "K",
-               "friction re-learning: k of the collection's feedback linearisation (0.5 1/s)");
+               "friction re-learning: k of the collection's feedback linearisation (2 1/s)");
   p.add_flag("--relearn-warm",
              "friction re-learning: alpha_1 = the running policy (default: the collection's FL)");
   if (!p.parse(args)) {
