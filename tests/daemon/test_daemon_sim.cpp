@@ -722,3 +722,44 @@ TEST_CASE(
   CHECK(r.platoon_final_speed_mps == Approx(0.3).margin(0.04));  // drove on after the stop
   require_neutral(c, r.final_steering_pulse_us, r.final_throttle_pulse_us);
 }
+
+TEST_CASE("platoon scenario with a stale leader: the car brakes to a stop and keeps its lane",
+          "[daemon][sim][platoon]") {
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "platoon.yaml");
+  // The leader broadcasts at sim.neighbour_rate_hz (10 Hz): with a 1 ms age limit nearly every
+  // tick sees a stale leader, as if V2V had failed the moment platooning started.
+  c.platoon.leader_max_age_us = 1000;
+  double max_lateral = 0.0, min_distance = 1e9;
+  double speed_at_start = -1.0;
+  SimRunOptions options;
+  options.on_tick = [&](const runtime::Daemon& d, runtime::SimBridge& bridge) {
+    const runtime::ControllerOutput& o = d.controller().output();
+    if (!o.platooning) {
+      return;
+    }
+    if (speed_at_start < 0.0) {
+      speed_at_start = bridge.true_speed_mps();
+    }
+    Eigen::Vector4d x = Eigen::Vector4d::Zero();
+    REQUIRE(bridge.true_lateral_state(o.lane_centre_y_m, &x));
+    max_lateral = std::max(max_lateral, std::abs(x(0)));
+    for (const runtime::NeighbourState& n : bridge.neighbours()) {
+      if (n.vehicle_id == 3) {
+        min_distance = std::min(min_distance, n.position_m - bridge.ego_position_m());
+      }
+    }
+  };
+  const SimRunResult r = runtime::run_simulation(c, options);
+  INFO(runtime::format_summary(r));
+  REQUIRE(r.daemon.exit_code == 0);
+  REQUIRE(r.change_completed);
+  REQUIRE(r.platoon_ticks > 100);
+  REQUIRE(r.platoon_fault_ticks > r.platoon_ticks / 2);
+  REQUIRE(log_has(r, "platoon: FAULT leader message too old: braking"));
+  CHECK(speed_at_start > 0.25);
+  CHECK(r.platoon_final_speed_mps < 0.02);  // braked to a stop at max_decel_mps2
+  CHECK(min_distance > c.platoon.standstill_m);
+  CHECK(max_lateral < 0.05);  // −K·x kept the lane while the follower's steering was unusable
+  require_neutral(c, r.final_steering_pulse_us, r.final_throttle_pulse_us);
+}
