@@ -34,6 +34,12 @@ if(ADPILOT_SANITIZE)
   add_compile_options(-fsanitize=${ADPILOT_SANITIZE} -fno-omit-frame-pointer
                       -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${ADPILOT_SANITIZE})
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # With the sanitizers' instrumentation and optimisation GCC reports maybe-uninitialized in
+    # libstdc++'s own <regex> and std::function (GCC 12, false positives); the normal build
+    # keeps the warning as an error.
+    add_compile_options(-Wno-maybe-uninitialized)
+  endif()
 endif()
 
 # The one core library: every layer of include/adpilot/<layer> and src/<layer>.
