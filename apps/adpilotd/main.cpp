@@ -140,8 +140,7 @@ int main(int argc, char* argv[]) {
       "--learning-state", "WHICH",
       "--sim: learn from the estimator (estimate, as on the car) or the simulated truth");
   args.add_option("--feedback", "WHICH",
-                  "lane controller: state (u = -K x) or output (u = -K~ z from measured\n"
-                  "outputs only, Algorithm 4) instead of control.feedback");
+                  "lane controller: state (u = -K x) or output (u = -K~ z, outputs only)");
   args.add_option("--gains", "FILE",
                   "gain file instead of storage.gains_path (output_gains_path with output "
                   "feedback)");
