@@ -89,6 +89,23 @@ TEST_CASE("adpilotd rejects bad command lines with exit 2 and explains --help") 
   const auto state = adpilotd("--sim " + kConfigDir + "/sim.yaml --learning-state oracle");
   CHECK(state.status == 2);
   CHECK_THAT(state.out, Contains("estimate or truth"));
+  const auto feedback = adpilotd("--sim " + kConfigDir + "/sim.yaml --feedback velocity");
+  CHECK(feedback.status == 2);
+  CHECK_THAT(feedback.out, Contains("state or output"));
+}
+
+TEST_CASE("adpilotd --sim --feedback output drives from outputs and keeps its own gain file") {
+  adpilot::test::TempDir dir;
+  const std::string gains = dir.path() + "/out-gains.txt";
+  const auto r = adpilotd("--sim " + kConfigDir + "/sim.yaml --feedback output --quiet " +
+                          "--lcm-url memq:// --ticks 200 --gains " + gains);
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Contains("OUTPUT FEEDBACK"));
+  CHECK_THAT(r.out, Contains("bin 0 at 0.2903 m/s: learned"));
+  // --gains names the output-feedback file in this mode: 6 gains per learned bin.
+  const std::string text = read(gains);
+  CHECK_THAT(text, Contains("gain_size=6"));
 }
 
 TEST_CASE("adpilotd on the car without its devices fails at set-up, before any output") {
