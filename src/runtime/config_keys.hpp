@@ -8,12 +8,12 @@
 namespace adpilot::runtime::config_keys {
 
 inline constexpr std::initializer_list<const char*> kSections = {
-    "devices", "pwm",       "vehicle",   "lane",    "control", "exploration", "schedule",
-    "safety",  "estimator", "telemetry", "runtime", "storage", "sim",         "depth", "platoon"};
+    "devices",   "pwm",       "vehicle", "lane",    "control", "exploration", "schedule", "safety",
+    "estimator", "telemetry", "runtime", "storage", "sim",     "depth",       "platoon"};
 
 inline constexpr std::initializer_list<const char*> kPlatoon = {
-    "enabled",          "leader_id",      "standstill_m",      "headway_s",
-    "gain_per_s",       "max_speed_mps",  "max_accel_mps2",    "max_decel_mps2",
+    "enabled",          "leader_id",         "standstill_m",   "headway_s",
+    "gain_per_s",       "max_speed_mps",     "max_accel_mps2", "max_decel_mps2",
     "max_steering_rad", "leader_max_age_us", "min_distance_m"};
 
 inline constexpr std::initializer_list<const char*> kVehicle = {"mass_kg",
