@@ -513,6 +513,15 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
                            pending_.lane == target_lane;
   Eigen::Matrix<double, 1, 1> u_k;
   u_k(0, 0) = pending_.u_rad;
+  // After a sample: the bin's counters, and Algorithm 2 / 4 once it has enough data.
+  auto count_and_learn = [&](const auto& learner) {
+    bins_[bin].samples = learner.sample_count();
+    bins_[bin].rejected_samples = learner.rejected_count();
+    if (learner.sample_count() >= config_.control.learning_samples) {
+      learn_bin(out_.speed_bin, in.now_us);
+      bins_[bin].samples = learner.sample_count();
+    }
+  };
   if (output_mode_ && collecting) {
     OutputLearner& learner = *output_learners_[bin];
     if (consecutive) {
@@ -522,21 +531,11 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
     } else {
       learner.start_episode();  // rows must be consecutive ticks about one lane centre
     }
-    bins_[bin].samples = learner.sample_count();
-    bins_[bin].rejected_samples = learner.rejected_count();
-    if (learner.sample_count() >= config_.control.learning_samples) {
-      learn_bin(out_.speed_bin, in.now_us);
-      bins_[bin].samples = learner.sample_count();
-    }
+    count_and_learn(learner);
   } else if (!output_mode_ && consecutive) {
     Learner& learner = *learners_[bin];
     learner.add_sample(pending_.x, u_k, x_learn);
-    bins_[bin].samples = learner.sample_count();
-    bins_[bin].rejected_samples = learner.rejected_count();
-    if (learner.sample_count() >= config_.control.learning_samples) {
-      learn_bin(out_.speed_bin, in.now_us);
-      bins_[bin].samples = learner.sample_count();
-    }
+    count_and_learn(learner);
   }
   pending_.valid = collecting && learns_[bin];
   pending_.bin = out_.speed_bin;
