@@ -65,13 +65,18 @@ void require_neutral(const DaemonConfig& c, double steering_us, double throttle_
 
 // K* of the simulated car at `speed_mps` by model-based policy iteration (Algorithm 1), the
 // independent truth for the data-driven learner inside the daemon.
-Eigen::Matrix<double, 1, 4> k_star(const DaemonConfig& c, double speed_mps) {
+model::LateralModel car_model(const DaemonConfig& c, double speed_mps) {
   model::LateralParams p = c.vehicle;
   p.speed_mps = speed_mps;
   p.sample_time_s = c.control.sample_time_s;
-  const model::LateralModel m = model::zoh_lateral_model(p);
-  Eigen::MatrixXd q = Eigen::MatrixXd::Identity(4, 4);
-  Eigen::MatrixXd r = Eigen::MatrixXd::Identity(1, 1);
+  return model::zoh_lateral_model(p);
+}
+
+// The state cost defaults to Q = I (config/sim.yaml: q_diag all 1), R = 1.
+Eigen::Matrix<double, 1, 4> k_star(const DaemonConfig& c, double speed_mps,
+                                   const Eigen::MatrixXd& q = Eigen::MatrixXd::Identity(4, 4)) {
+  const model::LateralModel m = car_model(c, speed_mps);
+  const Eigen::MatrixXd r = Eigen::MatrixXd::Identity(1, 1);
   math::PolicyIterationOptions o;
   o.epsilon = 1e-13;
   o.max_iterations = 200;
@@ -536,23 +541,14 @@ struct OutputTruth {
 };
 
 OutputTruth output_truth(const DaemonConfig& c, double speed_mps) {
-  model::LateralParams p = c.vehicle;
-  p.speed_mps = speed_mps;
-  p.sample_time_s = c.control.sample_time_s;
-  const model::LateralModel m = model::zoh_lateral_model(p);
+  const model::LateralModel m = car_model(c, speed_mps);
   Eigen::MatrixXd cm = Eigen::MatrixXd::Zero(2, 4);
   cm(0, 0) = 1.0;
   cm(1, 2) = 1.0;
-  const Eigen::MatrixXd q = cm.transpose() * cm;  // Q_y = I (config/sim.yaml: q_diag all 1)
-  const Eigen::MatrixXd r = Eigen::MatrixXd::Identity(1, 1);
-  math::PolicyIterationOptions o;
-  o.epsilon = 1e-13;
-  o.max_iterations = 200;
-  const auto pi = math::policy_iteration(m.a, m.b, q, r, c.control.k0, o);
-  REQUIRE(math::dare_residual(m.a, m.b, q, r, pi.p) < 1e-8);
+  const Eigen::Matrix<double, 1, 4> k = k_star(c, speed_mps, cm.transpose() * cm);  // Q_y = I
   OutputTruth t;
   t.theta = math::state_reconstruction(m.a, m.b, cm, 2).theta;
-  t.k_tilde = pi.k * t.theta;
+  t.k_tilde = k * t.theta;
   return t;
 }
 
