@@ -30,6 +30,28 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(spdlog REQUIRED)
 find_package(yaml-cpp REQUIRED)
 
+# The project's one Python (README, "Python"): the .venv that tools/install-deps makes from the
+# distribution's /usr/bin/python3, or -DPython3_EXECUTABLE=...; never the python3 first on PATH.
+# Only tests and tools use it (the daemon and the CLI do not); without it those tests are skipped
+# with a warning that says how to enable them.
+if(NOT Python3_EXECUTABLE AND EXISTS "${PROJECT_SOURCE_DIR}/.venv/bin/python")
+  set(Python3_EXECUTABLE "${PROJECT_SOURCE_DIR}/.venv/bin/python" CACHE FILEPATH
+      "The project's Python interpreter (tools/install-deps makes .venv)")
+endif()
+set(ADPILOT_PYTHON "")
+if(Python3_EXECUTABLE)
+  find_package(Python3 3.8 COMPONENTS Interpreter)
+  if(Python3_Interpreter_FOUND)
+    set(ADPILOT_PYTHON "${Python3_EXECUTABLE}")
+  else()
+    message(WARNING "Python3_EXECUTABLE=${Python3_EXECUTABLE} does not run: the Python-based tests "
+                    "are skipped (run tools/install-deps, then configure again)")
+  endif()
+else()
+  message(WARNING "no project Python (.venv): the Python-based tests are skipped "
+                  "(run tools/install-deps, then configure again)")
+endif()
+
 if(ADPILOT_SANITIZE)
   add_compile_options(-fsanitize=${ADPILOT_SANITIZE} -fno-omit-frame-pointer
                       -fno-sanitize-recover=all)

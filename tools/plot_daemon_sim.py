@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Plots an `adpilotd --sim --csv FILE` run: the car's path across the lanes, the lateral error
 x1 (estimate and truth) with the manoeuvre phases, the steering, the gaps to the scripted
 neighbours, and (platoon scenario) the distance to the leader against the spacing of eq. (39).

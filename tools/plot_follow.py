@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Plots the CSV files of `adpilot follow --scenario NAME --csv FILE` (report Figs. 24-29).
 
   adpilot follow --scenario circle --csv circle.csv && tools/plot_follow.py circle.csv
@@ -44,7 +43,7 @@ def main():
             matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        sys.exit("plot_follow.py needs matplotlib (pip install matplotlib)")
+        sys.exit("plot_follow.py needs matplotlib: run tools/install-deps tools/deps/extra/demo.txt")
     d = read(a.csv)
     if "vehicle" in d:  # platoon table: Q, vehicle, z_norm_eq80, z_norm_l2
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))

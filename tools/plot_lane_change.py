@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Plots `adpilot sim lane-change --csv FILE` like the report's Fig. 9: the four lateral error
 states during training (u = -K0 x + eta) and during the two test runs (K0 and the learned K).
 

@@ -30,11 +30,13 @@ if(CMAKE_CXX_COMPILER_ID MATCHES Clang)
   adpilot_set_warnings(fuzz_marvelmind)
 endif()
 
-# End to end: adpilot gps --file --json on a generated capture with garbage and corrupted frames.
-find_program(ADPILOT_PYTHON3 python3)
-if(ADPILOT_PYTHON3)
+# End to end: adpilot gps --file --json on a generated capture with garbage and corrupted frames,
+# through the project's Python (ADPILOT_PYTHON, top-level CMakeLists.txt).
+if(ADPILOT_PYTHON)
   add_test(NAME test_drivers_gps_cli_decodes_capture
-           COMMAND ${ADPILOT_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/gps_cli_check.py
-                   $<TARGET_FILE:adpilot> ${PROJECT_SOURCE_DIR}/tools/make-marvelmind-capture
+           COMMAND ${ADPILOT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/gps_cli_check.py
+                   $<TARGET_FILE:adpilot> ${PROJECT_SOURCE_DIR}/tools/make_marvelmind_capture.py
                    ${CMAKE_CURRENT_BINARY_DIR}/gps_cli)
+else()
+  message(WARNING "skipped test_drivers_gps_cli_decodes_capture: no project Python")
 endif()

@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """The same full-state learning (the report's Algorithm 2) in plain numpy, for the benchmark.
 
 Reads the CSV that `adpilot bench` reads (k,x1..xn,u1..um), stacks Psi_j and solves eq. (16)

@@ -1,10 +1,9 @@
-#!/usr/bin/env python3
 """Known-answer vectors for tests/model/test_single_track.cpp.
 
 Evaluates vehicle_dynamics_st of the `commonroad-vehicle-models` package (version 3.0.2, pinned:
-`pip install commonroad-vehicle-models==3.0.2`) with parameters_vehicle1 at a few states and
-inputs (normal range, load transfer, both input constraints active, the low-speed switch) and
-prints them as C++ initialisers. Re-run it and paste the output if the vectors need to change.
+`.venv/bin/pip install commonroad-vehicle-models==3.0.2`, then `tools/python` this file) with
+parameters_vehicle1 at a few states and inputs (normal range, load transfer, both input
+constraints active, the low-speed switch) and prints them as C++ initialisers. Re-run it and paste the output if the vectors need to change.
 """
 import importlib.metadata
 

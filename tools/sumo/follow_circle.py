@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """SUMO co-simulation of the report's circle test (Fig. 24) with our learned follower in the loop.
 
 SUMO drives the leader (and other traffic) on a two-lane ring road: centre (50, 50), lanes of
@@ -11,11 +10,11 @@ into SUMO with moveToXY (keepRoute=2) and setSpeed, as the CommonRoad-SUMO inter
 follower starts in the inner lane at the desired spacing, as in the C++ scenario. It prints J
 (Q = 10 I6, R = I2) beside the C++ simulator's J_learned.
 
-Set-up (Python >= 3.8; nothing here is needed by the C++ build or CI):
-  python3 -m venv venv && venv/bin/pip install eclipse-sumo==1.28.0 traci==1.28.0 \
-      commonroad-vehicle-models==3.0.2
+Set-up, in the project's Python (tools/install-deps makes .venv; nothing here is needed by the
+C++ build or CI):
+  .venv/bin/pip install eclipse-sumo==1.28.0 traci==1.28.0 commonroad-vehicle-models==3.0.2
   build/apps/adpilot follow --scenario circle --json > circle.json
-  venv/bin/python tools/sumo/follow_circle.py --weights circle.json [--gui] [--csv out.csv]
+  tools/python tools/sumo/follow_circle.py --weights circle.json [--gui] [--csv out.csv]
 
 The controller code here is a line-by-line port of include/adpilot/follow/{geometry,basis,
 feedforward,controller}.hpp (learned policy only); the numbers of both implementations are
