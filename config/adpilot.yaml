@@ -132,6 +132,8 @@ safety:
     standstill_m: 0.5          # L ("length of vehicle"); (0, 100]
     max_age_us: 200000         # neighbour data older than this is stale; (0, 10000000]
     max_future_us: 100000      # allowed clock offset between hosts; [0, 10000000]
+    forget_after_us: 2000000   # a neighbour not reported for this long is forgotten; until then
+                               # its stale track keeps its slot unsafe; [max_age_us, 6e7]
   manoeuvre:
     start_margin_m: 0.05       # extra margin over S_i to start a change; [0, 100]
     converged_x1_m: 0.03       # |x1| bound for "converged"; (0, 10] and < lane.width_m / 2
@@ -146,6 +148,13 @@ safety:
   on_fault: hold               # hold (neutral until cleared and ENGAGE) | exit (systemd restarts)
   engage_on_start: true        # drive as soon as arming and the first fix are done
   command_timeout_us: 0        # 0 = none; else no operator heartbeat this long → neutral; [0, 6e7]
+  plausibility:                # fixes and estimates that cannot be real → FAULT_IMPLAUSIBLE_POSITION
+    map_x_m: [-50, 50]         # fixes outside the beacons' map are dropped; [min, max] in m
+    map_y_m: [-50, 50]         #   (the lane centres must lie inside map_y_m)
+    max_speed_mps: 2.0         # a fix farther than max_jump_m + max_speed_mps·dt from the
+    max_jump_m: 0.5            #   previous one is dropped; (0, 20] m/s, (0, 100] m
+    off_road_m: 0.5            # the estimate this far outside the outer lane edges: neutral; [0, 100]
+    hold_us: 1000000           # the fault holds until fixes are plausible this long; [0, 6e7]
 
 estimator:                     # pose filter (EKF); 1σ noises
   position_std_m: 0.02         # Marvelmind ±2 cm; (0, 1]

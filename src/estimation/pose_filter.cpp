@@ -118,6 +118,8 @@ const char* to_string(SampleResult r) {
       return "gated";
     case SampleResult::kNotInitialised:
       return "not initialised";
+    case SampleResult::kImplausible:
+      return "implausible";
   }
   return "unknown";
 }

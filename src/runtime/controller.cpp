@@ -31,6 +31,7 @@ Controller::Controller(const DaemonConfig& config, GainStore& gains)
     : config_(config),
       gains_(gains),
       filter_(config.estimator),
+      plausibility_(config.safety.plausibility),
       manoeuvre_(config.safety.manoeuvre, config.lane.start_lane),
       actuator_(config.pwm.actuation),
       exploration_(config.control.exploration, config.control.sample_time_s, 1) {
@@ -90,6 +91,10 @@ Controller::Controller(const DaemonConfig& config, GainStore& gains)
 }
 
 estimation::SampleResult Controller::add_fix(const estimation::PositionFix& fix) noexcept {
+  if (fix.valid &&
+      plausibility_.check(fix.utime_us, fix.x_m, fix.y_m) != safety::FixVerdict::kPlausible) {
+    return estimation::SampleResult::kImplausible;  // never reaches the filter
+  }
   return filter_.add_fix(fix);
 }
 
@@ -190,6 +195,14 @@ double Controller::lane_centre_y(int lane) const noexcept {
   const double side =
       config_.lane.convention == estimation::LateralConvention::kModelYLeft ? 1.0 : -1.0;
   return config_.lane.lane0_centre_y_m + side * lane * config_.lane.width_m;
+}
+
+bool Controller::off_road(double y_m) const noexcept {
+  // The road spans lane 0's outer edge to lane count−1's: centres ± width/2.
+  const double a = lane_centre_y(0);
+  const double b = lane_centre_y(config_.lane.count - 1);
+  const double margin = 0.5 * config_.lane.width_m + config_.safety.plausibility.off_road_m;
+  return !(y_m >= std::min(a, b) - margin && y_m <= std::max(a, b) + margin);
 }
 
 int Controller::lane_of(double y_m) const noexcept {
@@ -358,6 +371,16 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   std::uint32_t faults = in.shell_faults;
   if (!pose_ok) {
     faults |= fault::kPositionStale;
+  }
+  if (plausibility_.fault(in.now_us) || (pose_ok && off_road(pose.y_m))) {
+    faults |= fault::kImplausiblePosition;
+  }
+  if (filter_.stats().resets != filter_resets_seen_) {
+    // The filter re-initialised at a fix it had refused: wherever the car now is, only the
+    // operator may engage again.
+    filter_resets_seen_ = filter_.stats().resets;
+    engaged_ = false;
+    auto_engage_ = false;
   }
   if (config_.safety.command_timeout_us > 0 &&
       in.now_epoch_us - std::max(in.last_command_epoch_us, start_epoch_us_) >

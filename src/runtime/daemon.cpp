@@ -35,7 +35,6 @@ std::vector<double> store_k0(const DaemonConfig& c) {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDegToRad = kPi / 180.0;
 constexpr int kMaxSerialReadsPerTick = 16;
-constexpr std::int64_t kV2vExpiryUs = 1'000'000;  // a V2V entry not refreshed for 1 s is gone
 
 std::int8_t manoeuvre_code(safety::Phase phase, bool engaged) noexcept {
   using V = adpilot::vehicle_state_t;
@@ -79,11 +78,13 @@ const char* request_name(int r) {
 }
 
 std::string faults_text(std::uint32_t bits) {
+  // Bits 8 and 128 are retired (controller.hpp, namespace fault).
   static const char* const names[] = {
-      "position stale", "i2c",    "non-finite",      "invalid gain",
-      "overrun streak", "serial", "command timeout", "telemetry down"};
+      "position stale",      "i2c",    "non-finite",      "(retired)",
+      "overrun streak",      "serial", "command timeout", "(retired)",
+      "implausible position"};
   std::string s;
-  for (int i = 0; i < 8; ++i) {
+  for (int i = 0; i < 9; ++i) {
     if ((bits & (1u << i)) != 0) {
       if (!s.empty()) {
         s += ", ";
@@ -201,26 +202,6 @@ class Daemon::Sink final : public drivers::marvelmind::Sink {
   Daemon& d_;
 };
 
-// The device stamps samples on its own clock (time since wake-up, or Unix time with an unknown
-// offset, marvelmind.md §3). The host receive time is the device time plus a latency that is
-// never negative, so the smallest (receive − device) seen is the best offset; it is allowed to
-// creep up slowly (crystal drift, 100 ppm) and re-learnt when the device restarts.
-std::int64_t Daemon::TimeMap::map(std::int64_t device_us, std::int64_t receive_us) noexcept {
-  if (device_us == 0) {
-    return receive_us;
-  }
-  const std::int64_t candidate = receive_us - device_us;
-  if (!valid || candidate < offset_us - 2'000'000 || candidate > offset_us + 2'000'000) {
-    valid = true;
-    offset_us = candidate;
-  } else if (candidate < offset_us) {
-    offset_us = candidate;
-  } else {
-    offset_us += std::min<std::int64_t>(candidate - offset_us, 10);  // ≤ 10 µs per sample
-  }
-  return device_us + offset_us;
-}
-
 // --- set-up ---------------------------------------------------------------------------------
 
 Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry* telemetry,
@@ -240,6 +221,7 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
       }()),
       timer_(bridge.clock(),
              static_cast<std::int64_t>(std::llround(config.control.sample_time_s * 1e9))),
+      neighbour_tracks_(config.safety.manoeuvre.gap),
       saver_gains_(active_gains_path(config), config.control.speed_bin_edges_mps,
                    store_k0(config)) {
   gain_load_ = gains_.load();
@@ -344,44 +326,20 @@ void Daemon::read_serial(std::int64_t now_us) noexcept {
 
 void Daemon::merge_neighbours(const adpilot::neighbours_t& m) noexcept {
   ++counters_.neighbour_messages;
-  safety::NeighbourTable& t = neighbours_;
-  const int count = std::clamp<int>(m.count, 0, 8);
-  if (m.source == adpilot::neighbours_t::SOURCE_ROADSIDE) {
-    // A roadside unit reports everyone it sees: its list replaces the table.
-    t.count = 0;
-  } else {
-    // V2V: each car reports itself; forget cars that stopped reporting.
-    std::size_t kept = 0;
-    for (std::size_t i = 0; i < t.count; ++i) {
-      if (m.utime - t.vehicles[i].utime_us <= kV2vExpiryUs) {
-        t.vehicles[kept++] = t.vehicles[i];
-      }
-    }
-    t.count = kept;
-  }
-  for (int j = 0; j < count; ++j) {
+  // V2V (a car reporting itself) and roadside lists (everyone a unit sees) merge alike: per
+  // sender and vehicle id, and a vehicle left out of a list ages instead of vanishing
+  // (safety/neighbour_tracks.hpp).
+  std::array<safety::Neighbour, 8> list{};
+  const std::size_t count = static_cast<std::size_t>(std::clamp<int>(m.count, 0, 8));
+  for (std::size_t j = 0; j < count; ++j) {
     const adpilot::neighbour_t& v = m.vehicles[j];
-    std::size_t slot = t.count;
-    for (std::size_t i = 0; i < t.count; ++i) {
-      if (t.vehicles[i].vehicle_id == v.vehicle_id) {
-        slot = i;
-        break;
-      }
-    }
-    if (slot == t.count) {
-      if (t.count >= safety::kMaxNeighbours) {
-        continue;
-      }
-      ++t.count;
-    }
-    safety::Neighbour& n = t.vehicles[slot];
-    n.vehicle_id = v.vehicle_id;
-    n.lane = v.lane;
-    n.utime_us = v.utime;
-    n.position_m = v.position_m;
-    n.speed_mps = v.speed_mps;
+    list[j].vehicle_id = v.vehicle_id;
+    list[j].lane = v.lane;
+    list[j].utime_us = v.utime;
+    list[j].position_m = v.position_m;
+    list[j].speed_mps = v.speed_mps;
   }
-  t.list_utime_us = std::max(t.list_utime_us, m.utime);
+  neighbour_tracks_.merge(m.sender_id, m.utime, list.data(), count);
 }
 
 void Daemon::drain_inbound(std::int64_t now_epoch_us, OperatorInput* op) noexcept {
@@ -777,6 +735,7 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     in.now_us = now_us;
     in.now_epoch_us = epoch_us;
     in.dt_s = dt_s;
+    neighbour_tracks_.table(epoch_us, neighbours_);
     in.neighbours = &neighbours_;
     in.op = op;
     std::uint32_t shell = 0;
@@ -842,12 +801,10 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     ++counters_.ticks;
     log_events_of_tick(epoch_us);
     fill_telemetry(epoch_us, tick);
-    if (o.active_faults == 0 || (o.active_faults == fault::kPositionStale && o.manual)) {
-      notifier_->watchdog();
-    } else if ((o.active_faults & ~fault::kPositionStale) == 0 &&
-               !controller_->filter().initialised()) {
-      notifier_->watchdog();  // waiting for the first fix is not a hang
-    }
+    // The watchdog proves that the loop is alive — healthy or holding neutral on a fault — not
+    // that the sensors are: a sensor outage is the controller's fault to handle (neutral, then
+    // hold or exit per safety.on_fault), a stalled loop is systemd's to restart.
+    notifier_->watchdog();
     if (observer_) {
       observer_(*this);
     }

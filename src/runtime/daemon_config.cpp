@@ -724,22 +724,59 @@ void read_control(const Reader& r, DaemonConfig& c, const YAML::Node& vehicle_no
   check_message(r, adp::validate(x, k.sample_time_s), xf, ex, ep);
 }
 
+// safety.plausibility: [min, max] pairs for the map, limits between fixes, the road margin.
+void read_plausibility(const Reader& r, const YAML::Node& s, DaemonConfig& c) {
+  const std::string pp = "safety.plausibility";
+  const YAML::Node n =
+      r.map(s, "safety", "plausibility",
+            {"map_x_m", "map_y_m", "max_speed_mps", "max_jump_m", "off_road_m", "hold_us"}, false);
+  safety::PlausibilityConfig& v = c.safety.plausibility;
+  constexpr double kMapLimit = 1e5;  // m: Marvelmind maps are tens of metres
+  for (const char* key : {"map_x_m", "map_y_m"}) {
+    if (!has(n, key)) {
+      continue;
+    }
+    const std::vector<double> b = r.reals(n, pp, key, 2, -kMapLimit, kMapLimit);
+    if (!(b[0] < b[1])) {
+      r.fail_key(n, pp, key, "must be [min, max] with min < max (m)");
+    }
+    (std::string(key) == "map_x_m" ? v.map_x_min_m : v.map_y_min_m) = b[0];
+    (std::string(key) == "map_x_m" ? v.map_x_max_m : v.map_y_max_m) = b[1];
+  }
+  v.max_speed_mps = r.real_or(n, pp, "max_speed_mps", 0.01, 20.0, v.max_speed_mps);
+  v.max_jump_m = r.real_or(n, pp, "max_jump_m", 0.01, 100.0, v.max_jump_m);
+  v.off_road_m = r.real_or(n, pp, "off_road_m", 0.0, 100.0, v.off_road_m);
+  v.hold_us = r.integer_or(n, pp, "hold_us", 0, 60'000'000, v.hold_us);
+  // The lanes must lie on the map, or every fix on the road would be a fault.
+  const double side = c.lane.convention == estimation::LateralConvention::kModelYLeft ? 1.0 : -1.0;
+  for (int lane : {0, c.lane.count - 1}) {
+    const double y = c.lane.lane0_centre_y_m + side * lane * c.lane.width_m;
+    if (y < v.map_y_min_m || y > v.map_y_max_m) {
+      r.fail_key(n.IsDefined() ? n : s, pp, "map_y_m",
+                 "lane " + std::to_string(lane) + "'s centre y = " + std::to_string(y) +
+                     " m is outside the map: widen map_y_m or fix lane.lane0_centre_y_m");
+    }
+  }
+}
+
 void read_safety(const Reader& r, DaemonConfig& c) {
   const std::string p = "safety";
   const YAML::Node s =
       r.map(r.yaml().root(), "", p,
             {"gap", "manoeuvre", "position_stale_us", "overrun_streak_limit", "i2c_failure_limit",
-             "on_fault", "engage_on_start", "command_timeout_us"},
+             "on_fault", "engage_on_start", "command_timeout_us", "plausibility"},
             false);
   SafetyConfig& v = c.safety;
   safety::ManoeuvreConfig& m = v.manoeuvre;
   const std::string gp = "safety.gap";
   const YAML::Node g =
-      r.map(s, p, "gap", {"headway_s", "standstill_m", "max_age_us", "max_future_us"}, false);
+      r.map(s, p, "gap",
+            {"headway_s", "standstill_m", "max_age_us", "max_future_us", "forget_after_us"}, false);
   m.gap.headway_s = r.any_real_or(g, gp, "headway_s", m.gap.headway_s);
   m.gap.standstill_m = r.any_real_or(g, gp, "standstill_m", m.gap.standstill_m);
   m.gap.max_age_us = r.any_integer_or(g, gp, "max_age_us", m.gap.max_age_us);
   m.gap.max_future_us = r.any_integer_or(g, gp, "max_future_us", m.gap.max_future_us);
+  m.gap.forget_after_us = r.any_integer_or(g, gp, "forget_after_us", m.gap.forget_after_us);
   const std::string mp = "safety.manoeuvre";
   const YAML::Node mn = r.map(s, p, "manoeuvre",
                               {"start_margin_m", "converged_x1_m", "converged_x3_rad", "dwell_s",
@@ -752,8 +789,8 @@ void read_safety(const Reader& r, DaemonConfig& c) {
   m.request_wait_s = r.any_real_or(mn, mp, "request_wait_s", m.request_wait_s);
   m.follow_after_abort = r.flag_or(mn, mp, "follow_after_abort", m.follow_after_abort);
   m.lane_count = c.lane.count;  // one source: lane.count
-  std::vector<Field> f =
-      fields_of(g, gp, {"headway_s", "standstill_m", "max_age_us", "max_future_us"});
+  std::vector<Field> f = fields_of(
+      g, gp, {"headway_s", "standstill_m", "max_age_us", "max_future_us", "forget_after_us"});
   for (Field& x : fields_of(
            mn, mp,
            {"start_margin_m", "converged_x1_m", "converged_x3_rad", "dwell_s", "request_wait_s"})) {
@@ -778,6 +815,7 @@ void read_safety(const Reader& r, DaemonConfig& c) {
   v.engage_on_start = r.flag_or(s, p, "engage_on_start", v.engage_on_start);
   v.command_timeout_us =
       r.integer_or(s, p, "command_timeout_us", 0, 60'000'000, v.command_timeout_us);
+  read_plausibility(r, s, c);
 }
 
 void read_estimator(const Reader& r, DaemonConfig& c) {
@@ -1377,6 +1415,11 @@ std::string describe(const DaemonConfig& c) {
     << (c.safety.command_timeout_us == 0 ? std::string("none")
                                          : std::to_string(c.safety.command_timeout_us) + " us")
     << "\n";
+  const safety::PlausibilityConfig& pc = c.safety.plausibility;
+  o << "  plausible fixes: x in [" << pc.map_x_min_m << ", " << pc.map_x_max_m << "] m, y in ["
+    << pc.map_y_min_m << ", " << pc.map_y_max_m << "] m, within " << pc.max_jump_m << " m + "
+    << pc.max_speed_mps << " m/s x dt of the previous fix; off road beyond " << pc.off_road_m
+    << " m outside the outer lane edges; fault held " << pc.hold_us << " us\n";
   const PlatoonConfig& pl = c.platoon;
   if (pl.enabled) {
     o << "platoon: after a completed change follow leader " << pl.leader_id

@@ -2,6 +2,7 @@
 target_sources(adpilot_core PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/loop_timer.cpp
   ${CMAKE_CURRENT_LIST_DIR}/realtime.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/gain_store.cpp)
+  ${CMAKE_CURRENT_LIST_DIR}/gain_store.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/device_clock.cpp)
 # The simulator's bridge (issue 5 item 8).
 target_sources(adpilot_core PRIVATE ${CMAKE_CURRENT_LIST_DIR}/sim_bridge.cpp)

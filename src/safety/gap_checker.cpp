@@ -65,6 +65,10 @@ std::string validate(const GapConfig& c, const std::string& prefix) {
     return range_message(prefix, "max_future_us", "[0, 10000000] us",
                          static_cast<double>(c.max_future_us));
   }
+  if (c.forget_after_us < c.max_age_us || c.forget_after_us > 60'000'000) {
+    return range_message(prefix, "forget_after_us", "[max_age_us, 60000000] us",
+                         static_cast<double>(c.forget_after_us));
+  }
   return {};
 }
 

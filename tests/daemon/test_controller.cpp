@@ -2,6 +2,8 @@
 // manual override and e-stop, and operator requests, without any device or simulator.
 #include <catch2/catch.hpp>
 
+#include <cmath>
+
 #include "adpilot/runtime/controller.hpp"
 #include "support/temp_dir.hpp"
 
@@ -17,7 +19,9 @@ struct Rig {
   safety::NeighbourTable neighbours;
   std::int64_t now_us = 1'000'000;
   double x_m = 0.0;
-  bool heartbeat = false;  // an operator command arrives with every tick
+  bool heartbeat = false;       // an operator command arrives with every tick
+  double fix_x_offset_m = 0.0;  // the fix reports the car here (relative to x_m) ...
+  double fix_y_m = 0.0;         // ... and at this y
   std::int64_t last_command_us = 0;
 
   Rig() {
@@ -37,8 +41,8 @@ struct Rig {
     if (fix) {
       estimation::PositionFix f;
       f.utime_us = now_us;
-      f.x_m = x_m;
-      f.y_m = 0.0;
+      f.x_m = x_m + fix_x_offset_m;
+      f.y_m = fix_y_m;
       f.valid = true;
       controller->add_fix(f);
     }
@@ -211,4 +215,88 @@ TEST_CASE("with a command timeout, a silent ground station is a fault (neutral)"
   CHECK(ticks + 1 == 7);  // the first tick more than 500 ms after the last command (7 × 83 ms)
   CHECK(rig.controller->output().actuator.neutral);
   CHECK_FALSE(rig.controller->output().engaged);
+}
+
+TEST_CASE("a CRC-valid absurd fix (+2147 km, -2147 km) never steers: neutral until plausible",
+          "[daemon][controller][failsafe][plausibility]") {
+  // Reproduces the adversarial run: fixes at x = +2147 km, y = -2147 km used to be gated for
+  // 4 ticks, then the filter re-initialised there and the car re-engaged at +30° steering.
+  Rig rig;
+  for (int i = 0; i < 20; ++i) {
+    rig.tick();
+  }
+  REQUIRE(rig.controller->output().engaged);
+  const double centre_us = rig.config.pwm.actuation.steering.centre_pulse_us;
+  rig.fix_x_offset_m = 2'147'483.647;
+  rig.fix_y_m = -2'147'483.648;
+  for (int i = 0; i < 40; ++i) {  // 3.3 s of absurd fixes
+    const auto& o = rig.tick();
+    INFO("tick " << i);
+    REQUIRE((o.active_faults & runtime::fault::kImplausiblePosition) != 0);
+    REQUIRE(o.actuator.neutral);
+    REQUIRE_FALSE(o.engaged);
+    REQUIRE(o.actuator.steering_pulse_us == Approx(centre_us));
+    REQUIRE(std::abs(o.x(0)) < 1.0);  // the filter never took the absurd position
+  }
+  REQUIRE(rig.controller->plausibility().counters().outside_map == 40);
+  // Good fixes again: the fault holds for hold_us (1 s = 12 ticks) after the last absurd fix,
+  // then engage_on_start re-engages 1 s after every fault has cleared.
+  rig.fix_x_offset_m = 0.0;
+  rig.fix_y_m = 0.0;
+  const std::int64_t last_bad_us = rig.now_us;
+  while (!rig.tick().engaged) {
+    REQUIRE(rig.now_us - last_bad_us < 5'000'000);
+  }
+  CHECK(rig.now_us - last_bad_us >=
+        rig.config.safety.plausibility.hold_us + runtime::Controller::kAutoReengageUs);
+}
+
+TEST_CASE("a filter re-initialisation never re-engages by itself",
+          "[daemon][controller][failsafe]") {
+  // The car is carried 5 m down the road: the first fix there is unreachable (dropped), the
+  // next ones are consistent, the filter gates them until max_consecutive_gated and then
+  // re-initialises there. Only an ENGAGE may drive again, even with engage_on_start.
+  Rig rig;
+  for (int i = 0; i < 20; ++i) {
+    rig.tick();
+  }
+  REQUIRE(rig.controller->output().engaged);
+  REQUIRE(rig.config.safety.engage_on_start);
+  const std::uint64_t resets = rig.controller->filter().stats().resets;
+  rig.fix_x_offset_m = 5.0;
+  for (int i = 0; i < 100; ++i) {
+    const auto& o = rig.tick();
+    REQUIRE_FALSE(o.engaged);
+    REQUIRE(o.actuator.neutral);
+  }
+  REQUIRE(rig.controller->filter().stats().resets == resets + 1);
+  REQUIRE(rig.controller->output().active_faults == 0);  // healthy again, but not engaged
+  runtime::OperatorInput engage;
+  engage.engage = true;
+  CHECK(rig.tick(engage).engaged);
+}
+
+TEST_CASE("the controller never steers from an estimate beyond the road's edges",
+          "[daemon][controller][failsafe][plausibility]") {
+  // config/sim.yaml: two 0.3 m lanes, lane 0 centred on y = 0, so the road spans
+  // [-0.15, 0.45] m; off_road_m = 0.5 makes [-0.65, 0.95] the drivable band.
+  Rig rig;
+  REQUIRE(rig.config.lane.count == 2);
+  REQUIRE(rig.config.lane.width_m == Approx(0.3));
+  const double margin = rig.config.safety.plausibility.off_road_m;
+  const double y = GENERATE(0.45 + 0.5 - 0.05, 0.45 + 0.5 + 0.05, -0.15 - 0.5 - 0.05);
+  CAPTURE(y);
+  REQUIRE(margin == Approx(0.5));
+  const bool on_road = y <= 0.95 && y >= -0.65;
+  rig.fix_y_m = y;
+  bool engaged = false;
+  for (int i = 0; i < 40; ++i) {
+    const auto& o = rig.tick();
+    engaged = engaged || o.engaged;
+    if (!on_road) {
+      REQUIRE((o.active_faults & runtime::fault::kImplausiblePosition) != 0);
+      REQUIRE(o.actuator.neutral);
+    }
+  }
+  CHECK(engaged == on_road);
 }

@@ -243,6 +243,52 @@ TEST_CASE("outputs go neutral within the stale limit after position data stops",
   }
 }
 
+TEST_CASE("the watchdog is fed by every tick, also while a sensor outage holds neutral",
+          "[daemon][sim][failsafe][systemd]") {
+  // Before: pings stopped during any fault, so each outage longer than WatchdogSec (1 s) became
+  // a SIGABRT and a restart, and 5 of them in 60 s left the unit failed with the car parked.
+  struct CountingNotifier final : runtime::ServiceNotifier {
+    void watchdog() noexcept override { ++pings; }
+    std::uint64_t pings = 0;
+  };
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  c.safety.on_fault = runtime::SafetyConfig::OnFault::kHold;
+  lcm::LCM lcm("memq://");
+  REQUIRE(lcm.good());
+  telemetry::Telemetry telemetry(c.telemetry, lcm);
+  REQUIRE(telemetry.start());
+  runtime::SimBridge sim(c, &lcm, [&telemetry] {
+    return telemetry.inbound().stats(telemetry::Input::kNeighbours).received;
+  });
+  CuttableBridge bridge(sim);
+  CountingNotifier notifier;
+  runtime::Daemon daemon(c, bridge, &telemetry, &notifier);
+  constexpr std::uint64_t kCutTick = 60;
+  constexpr std::uint64_t kTicks = kCutTick + 40;  // 3.3 s of outage: over 3 WatchdogSec
+  std::uint64_t faulted_ticks = 0;
+  bool pings_per_tick = true;
+  daemon.set_tick_observer([&](const runtime::Daemon& d) {
+    const std::uint64_t t = d.counters().ticks;
+    if (t == kCutTick) {
+      bridge.cut = true;
+    }
+    if ((d.controller().output().active_faults & runtime::fault::kPositionStale) != 0) {
+      ++faulted_ticks;
+    }
+    pings_per_tick = pings_per_tick && notifier.pings == t;  // one ping per completed tick
+  });
+  runtime::DaemonOptions o;
+  o.max_ticks = kTicks;
+  o.log = [](const std::string&) {};
+  const runtime::DaemonResult r = daemon.run(o);
+  telemetry.stop();
+  REQUIRE(r.exit_code == 0);
+  REQUIRE(faulted_ticks >= kTicks - kCutTick - 5);  // held neutral for the whole outage
+  CHECK(pings_per_tick);
+  CHECK(notifier.pings == kTicks);
+}
+
 TEST_CASE("a stop request (SIGTERM's flag) ends the run with neutral outputs",
           "[daemon][sim][failsafe]") {
   test::TempDir dir;

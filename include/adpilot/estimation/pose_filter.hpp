@@ -102,6 +102,8 @@ enum class SampleResult {
   kTooOld,          // older than the history / max_sample_lag_us: dropped
   kGated,           // failed the innovation gate
   kNotInitialised,  // IMU before the first fix: nothing to update yet
+  kImplausible,     // refused before the filter: outside the map or unreachable
+                    // (safety/fix_plausibility.hpp, checked by the daemon's controller)
 };
 const char* to_string(SampleResult r);
 

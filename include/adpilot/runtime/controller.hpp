@@ -26,6 +26,13 @@
 //   lane in the lane nearest the car. Re-engaging needs an ENGAGE (operator command or joystick)
 //   after every fault has cleared, or — with safety.engage_on_start — happens by itself once
 //   the faults have been clear for kAutoReengageUs.
+// - Implausible position (FAULT_IMPLAUSIBLE_POSITION, safety.plausibility): a fix outside the map
+//   or unreachable from the previous one never reaches the filter (safety/fix_plausibility.hpp)
+//   and holds the fault until fixes have been plausible for hold_us; the estimate more than
+//   off_road_m outside the road's outer lane edges is the same fault, so the controller never
+//   steers from a lateral error beyond the road. A filter re-initialisation (it accepted a jump
+//   after a run of gated fixes) disengages and needs an explicit ENGAGE, even with
+//   engage_on_start.
 // - Depth rules (config `depth:`, the report's Figs. 16-17), on fresh readings only: holding a
 //   lane, centre < obstacle_centre_m and left > clear_left_m request a change to the left (once);
 //   once the car is in the new lane (its nearest lane is the target), centre <
@@ -65,6 +72,7 @@
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/gain_store.hpp"
 #include "adpilot/runtime/platoon.hpp"
+#include "adpilot/safety/fix_plausibility.hpp"
 #include "adpilot/safety/manoeuvre.hpp"
 
 namespace adpilot::runtime {
@@ -79,10 +87,12 @@ using OutputHistory = OutputFeedbackConfig::Learner::Z;
 
 // Bits of health_t.active_faults.
 namespace fault {
-constexpr std::uint32_t kPositionStale = 1, kI2c = 2, kNonFinite = 4, kInvalidGain = 8,
-                        kOverrunStreak = 16, kSerial = 32, kCommandTimeout = 64,
-                        kTelemetryDown = 128;
-}
+// 8 and 128 (invalid gain, telemetry down) were never raised and are retired: an unusable gain
+// is refused where it is learned or loaded, and losing telemetry does not make driving unsafe
+// (the operator's heartbeat, safety.command_timeout_us, covers the link). Never reuse a bit.
+constexpr std::uint32_t kPositionStale = 1, kI2c = 2, kNonFinite = 4, kOverrunStreak = 16,
+                        kSerial = 32, kCommandTimeout = 64, kImplausiblePosition = 256;
+}  // namespace fault
 
 // What the operator (LCM command, joystick) asked for this tick.
 struct OperatorInput {
@@ -227,6 +237,7 @@ class Controller {
     return output_mode_ ? OutputLearner::kUnknowns : Learner::kUnknowns;
   }
   const estimation::PoseFilter& filter() const noexcept { return filter_; }
+  const safety::FixPlausibility& plausibility() const noexcept { return plausibility_; }
   const safety::Manoeuvre& manoeuvre() const noexcept { return manoeuvre_; }
   const actuation::Actuator& actuator() const noexcept { return actuator_; }
   const GainStore& gains() const noexcept { return gains_; }
@@ -248,6 +259,7 @@ class Controller {
   };
 
   int lane_of(double y_m) const noexcept;
+  bool off_road(double y_m) const noexcept;  // beyond the road's outer edges by off_road_m
   double lane_centre_y(int lane) const noexcept;
   void update_engagement(const ControllerInput& in, std::uint32_t faults) noexcept;
   void learn_bin(int bin, std::int64_t now_us) noexcept;
@@ -263,6 +275,8 @@ class Controller {
   DaemonConfig config_;
   GainStore& gains_;
   estimation::PoseFilter filter_;
+  safety::FixPlausibility plausibility_;
+  std::uint64_t filter_resets_seen_ = 0;  // PoseFilterStats::resets at the last tick
   safety::Manoeuvre manoeuvre_;
   actuation::Actuator actuator_;
   adp::SumOfSinusoids exploration_;

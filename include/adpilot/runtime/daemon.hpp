@@ -30,8 +30,10 @@
 #include "adpilot/runtime/bridge.hpp"
 #include "adpilot/runtime/controller.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/runtime/device_clock.hpp"
 #include "adpilot/runtime/gain_store.hpp"
 #include "adpilot/runtime/loop_timer.hpp"
+#include "adpilot/safety/neighbour_tracks.hpp"
 #include "adpilot/telemetry/messages.hpp"
 #include "adpilot/telemetry/spsc.hpp"
 
@@ -147,13 +149,7 @@ class Daemon {
   }
 
  private:
-  class Sink;       // Marvelmind samples → estimator
-  struct TimeMap {  // device clock → host monotonic µs (minimum-latency offset)
-    bool valid = false;
-    std::int64_t offset_us = 0;
-    std::int64_t map(std::int64_t device_us, std::int64_t receive_us) noexcept;
-  };
-
+  class Sink;  // Marvelmind samples → estimator
   void read_serial(std::int64_t now_us) noexcept;
   void drain_inbound(std::int64_t now_epoch_us, OperatorInput* op) noexcept;
   void merge_neighbours(const adpilot::neighbours_t& m) noexcept;
@@ -177,10 +173,11 @@ class Daemon {
   drivers::marvelmind::Parser parser_;
   std::unique_ptr<Sink> sink_;
   LoopTimer timer_;
-  TimeMap position_time_, imu_time_;
+  DeviceClockMap position_time_, imu_time_;  // device clock → host monotonic µs
   std::array<std::uint8_t, 512> serial_buffer_{};
   bool serial_down_ = false;
-  safety::NeighbourTable neighbours_;
+  safety::NeighbourTracks neighbour_tracks_;  // per sender and vehicle id
+  safety::NeighbourTable neighbours_;         // built from the tracks every tick
   std::array<adpilot::neighbours_t, 8> neighbour_batch_{};
   std::array<adpilot::operator_command_t, 8> command_batch_{};
   std::array<adpilot::depth_t, 8> depth_batch_{};

@@ -24,6 +24,7 @@
 #include "adpilot/model/lateral.hpp"
 #include "adpilot/runtime/platoon.hpp"
 #include "adpilot/runtime/realtime.hpp"
+#include "adpilot/safety/fix_plausibility.hpp"
 #include "adpilot/safety/manoeuvre.hpp"
 #include "adpilot/telemetry/config.hpp"
 
@@ -117,6 +118,8 @@ struct SafetyConfig {
   enum class OnFault { kHold, kExit } on_fault = OnFault::kHold;
   bool engage_on_start = true;  // drive autonomously as soon as arming and the first fix are done
   std::int64_t command_timeout_us = 0;  // 0 = none; else no operator heartbeat → neutral
+  // Map bounds, reach between fixes, road edges (FAULT_IMPLAUSIBLE_POSITION).
+  safety::PlausibilityConfig plausibility;
 };
 
 // depth: the depth-camera rules of the report's Figs. 16-17 (depth_t on ADPILOT_DEPTH): an

@@ -58,6 +58,9 @@ struct GapConfig {
   double standstill_m = 0.5;          // L, "length of vehicle"; (0, 100] m (the car body is 0.5 m)
   std::int64_t max_age_us = 200'000;  // neighbour data older than this is stale; (0, 10 s]
   std::int64_t max_future_us = 100'000;  // allowed clock offset between hosts; [0, 10 s]
+  // A neighbour track not refreshed for this long is forgotten (neighbour_tracks.hpp); until
+  // then a stale track keeps its slot unsafe. [max_age_us, 60 s]
+  std::int64_t forget_after_us = 2'000'000;
 };
 
 // Empty when valid, else a message naming the first offending field (prefixed by `prefix`, e.g.
