@@ -52,6 +52,18 @@ else()
                   "(run tools/install-deps, then configure again)")
 endif()
 
+# Floating point: no contraction of a*b+c into fused multiply-adds, so x86 (where the baseline ISA
+# has no FMA) and the Jetson's aarch64 (where GCC fuses by default) compute bit-identical results
+# and the tests' exact checks (e.g. lambda2 == 0 of a symmetric car) hold on both.
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  add_compile_options(-ffp-contract=off)
+endif()
+
+# glibc < 2.34 (the Jetson's Ubuntu 20.04 has 2.31) keeps pthread in its own library: link it
+# explicitly instead of relying on other packages' flags.
+set(THREADS_PREFER_PTHREAD_FLAG ON)
+find_package(Threads REQUIRED)
+
 if(ADPILOT_SANITIZE)
   add_compile_options(-fsanitize=${ADPILOT_SANITIZE} -fno-omit-frame-pointer
                       -fno-sanitize-recover=all)
@@ -69,7 +81,7 @@ add_library(adpilot_core STATIC)
 add_library(adpilot::core ALIAS adpilot_core)
 target_include_directories(adpilot_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_link_libraries(adpilot_core PUBLIC Eigen3::Eigen spdlog::spdlog yaml-cpp)
+target_link_libraries(adpilot_core PUBLIC Eigen3::Eigen spdlog::spdlog yaml-cpp Threads::Threads)
 adpilot_set_warnings(adpilot_core)
 add_subdirectory(src)
 

@@ -255,7 +255,10 @@ OutputFeedbackLaneChangeResult run_output_feedback_lane_change(
   const Eigen::Matrix<double, 1, 1> r = Eigen::Matrix<double, 1, 1>::Constant(b.r);
   LaneGain k_start = b.k0;
   if (!math::is_schur(plant.a - plant.b * k_start)) {
-    k_start = out.k0 * out.theta.completeOrthogonalDecomposition().pseudoInverse();
+    // Θ⁺ as the minimum-norm solution of Θ·X = I (Eigen 3.3 gives a fixed-size pseudoInverse()
+    // Θ's own 4×6 shape and refuses the product; solve() is right on 3.3 and 3.4).
+    k_start =
+        out.k0 * out.theta.completeOrthogonalDecomposition().solve(Eigen::Matrix4d::Identity());
     if (!math::is_schur(plant.a - plant.b * k_start)) {
       throw std::invalid_argument(
           "no stabilising state gain to start the model-based Algorithm 3 from: control k0 does "
