@@ -11,6 +11,7 @@ endif()
 target_sources(adpilot_core PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/i2c_bus.cpp
   ${CMAKE_CURRENT_LIST_DIR}/linux/linux_i2c_bus.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/linux/device_lock.cpp
   ${CMAKE_CURRENT_LIST_DIR}/mock/mock_pca9685.cpp)
 target_include_directories(adpilot_core PRIVATE ${ADPILOT_I2C_INCLUDE_DIR})
 target_link_libraries(adpilot_core PUBLIC ${ADPILOT_I2C_LIBRARY})
