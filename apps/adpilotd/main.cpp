@@ -6,14 +6,17 @@
 #include <csignal>
 #include <exception>
 #include <fstream>
+#include <initializer_list>
 #include <iostream>
 #include <string>
 #include <vector>
 
 #include "adpilot/args.hpp"
+#include "adpilot/hal/linux/device_lock.hpp"
 #include "adpilot/runtime/config_error.hpp"
 #include "adpilot/runtime/daemon.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/runtime/fatal_neutral.hpp"
 #include "adpilot/runtime/hardware_bridge.hpp"
 #include "adpilot/runtime/realtime.hpp"
 #include "adpilot/runtime/sim_run.hpp"
@@ -25,18 +28,55 @@ namespace {
 using namespace adpilot;
 
 std::atomic<bool> g_stop{false};
+volatile std::sig_atomic_t g_stop_signal = 0;
 static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler needs a lock-free flag");
 
-extern "C" void on_signal(int) {
+extern "C" void on_signal(int sig) {
+  g_stop_signal = sig;
   g_stop.store(true);
 }
 
+// SIGTERM (systemctl stop), SIGINT (Ctrl-C), SIGHUP (a closed terminal, `systemctl kill -s HUP`;
+// it does not reload the configuration) and SIGQUIT all end the loop at the top of the next tick,
+// which leaves the outputs neutral. SIGPIPE is ignored: a write to a closed pipe or socket fails
+// with EPIPE instead of killing the process with the car driving (issue 13 item 6). The fatal
+// signals are runtime::FatalNeutralGuard's.
 void install_signals() {
   struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
-  sigaction(SIGTERM, &sa, nullptr);
-  sigaction(SIGINT, &sa, nullptr);
+  for (const int sig : {SIGTERM, SIGINT, SIGHUP, SIGQUIT}) {
+    sigaction(sig, &sa, nullptr);
+  }
+  struct sigaction ignore {};
+  ignore.sa_handler = SIG_IGN;
+  sigemptyset(&ignore.sa_mask);
+  sigaction(SIGPIPE, &ignore, nullptr);
+}
+
+const char* signal_name(int sig) {
+  switch (sig) {
+    case SIGTERM:
+      return "SIGTERM";
+    case SIGINT:
+      return "SIGINT";
+    case SIGHUP:
+      return "SIGHUP";
+    case SIGQUIT:
+      return "SIGQUIT";
+    default:
+      return "";
+  }
+}
+
+void report_stop_signal() {
+  const int sig = g_stop_signal;
+  if (sig != 0) {
+    std::cerr << "adpilotd: " << signal_name(sig) << " received: stopping"
+              << (sig == SIGHUP ? " (SIGHUP stops adpilotd, it does not reload the configuration)"
+                                : "")
+              << "\n";
+  }
 }
 
 // systemd notifications from the loop: WATCHDOG=1 at most every quarter of WatchdogSec (well
@@ -54,7 +94,15 @@ class SystemdAdapter final : public runtime::ServiceNotifier {
   runtime::MonotonicClock& clock_;
 };
 
-int run_car(const runtime::DaemonConfig& config) {
+int run_car(const runtime::DaemonConfig& config, const std::string& lock_dir) {
+  install_signals();
+  // One process per PCA9685 (issue 13 item 10), before anything else is touched: a second daemon
+  // exits with DeviceBusyError::kExitCode naming the holder's PID.
+  const hal::linux_::DeviceLock lock(
+      {config.devices.i2c_device, config.devices.pca9685_address, lock_dir});
+  if (!lock.warning().empty()) {
+    std::cerr << "adpilotd: warning: " << lock.warning() << "\n";
+  }
   // Real-time set-up first (before any thread exists, so mlockall covers everything).
   runtime::PosixRealtimeSyscalls sys;
   const runtime::RealtimeReport rt = runtime::apply_realtime_setup(config.runtime.realtime, sys);
@@ -67,13 +115,21 @@ int run_car(const runtime::DaemonConfig& config) {
               << (lcm.good() ? error : "LCM could not start on " + config.telemetry.url) << "\n";
   }
   runtime::HardwareBridge bridge(config);
+  // Neutral on a crash: the same pulses as the daemon's own neutral and ExecStopPost=. Declared
+  // after the bridge, so it is disarmed before the devices close.
+  const runtime::NeutralOutput neutral[2] = {
+      {config.devices.steering_channel, config.pwm.actuation.steering.centre_pulse_us},
+      {config.devices.throttle_channel, config.pwm.actuation.esc.neutral_pulse_us}};
+  const runtime::FatalNeutralGuard fatal(
+      config.devices.i2c_device, config.devices.pca9685_address,
+      runtime::make_fatal_neutral_plan(config.pwm.chip, neutral, 2));
   SystemdAdapter notifier(bridge.clock());
   runtime::Daemon daemon(config, bridge, &telemetry, &notifier);
-  install_signals();
   runtime::DaemonOptions options;
   options.stop = &g_stop;
   const runtime::DaemonResult r = daemon.run(options);
   telemetry.stop();
+  report_stop_signal();
   std::cerr << "adpilotd: " << r.reason << " after " << r.ticks << " ticks; outputs neutral\n";
   return r.exit_code;
 }
@@ -109,6 +165,7 @@ int run_sim(const runtime::DaemonConfig& config, const cli::ArgParser& args) {
   install_signals();
   std::cout << "adpilotd --sim: running " << config.source_path << std::endl;  // flushed: READY
   const runtime::SimRunResult r = runtime::run_simulation(config, options);
+  report_stop_signal();
   std::cout << runtime::format_summary(r);
   if (auto v = args.value("--summary")) {
     std::ofstream f(*v);
@@ -125,9 +182,20 @@ int main(int argc, char* argv[]) {
       "The adpilot controller daemon: Marvelmind position + IMU -> Kalman filter -> gap checker\n"
       "and lane-change manoeuvre -> u = -K(speed) x learned by data-driven ADP -> PCA9685\n"
       "servo/ESC pulses, with LCM telemetry. On the car it runs as the systemd service\n"
-      "adpilotd.service; with --sim it runs unchanged against a simulated car.");
+      "adpilotd.service; with --sim it runs unchanged against a simulated car.\n\n"
+      "Signals: SIGTERM, SIGINT, SIGHUP and SIGQUIT stop the loop with the outputs neutral\n"
+      "(SIGHUP stops, it does not reload the configuration: restart the unit after an edit);\n"
+      "SIGPIPE is ignored. On SIGSEGV, SIGBUS, SIGFPE, SIGILL or SIGABRT (the watchdog's\n"
+      "kill) the neutral pulses are written to the PCA9685 before the process dies of it.\n"
+      "Only one process drives a PCA9685: the i2c-dev node is flock'ed and the lock file\n"
+      "pca9685-i2c-N-0xNN.lock in --lock-dir holds the PID.\n"
+      "Exit status: 0 stopped or finished, 1 configuration or setup error, 2 usage error,\n"
+      "3 a fault with safety.on_fault: exit, 4 the PCA9685 is in use by another process.");
   args.add_option("--config", "FILE", "configuration (default /etc/adpilot/adpilot.yaml)");
   args.add_option("--check-config", "FILE", "validate FILE, print what it configures, exit 0/1");
+  args.add_option("--lock-dir", "DIR",
+                  "directory of the PCA9685 lock file (default $RUNTIME_DIRECTORY, else "
+                  "/run/adpilot); not with --sim");
   args.add_flag("--sim", "simulated car: FILE (positional, default config/sim.yaml) needs sim:");
   args.add_option("--ticks", "N", "--sim: stop after N ticks (default: sim.duration_s)");
   args.add_option("--realtime-factor", "F",
@@ -195,6 +263,9 @@ int main(int argc, char* argv[]) {
           "--scenario, --learning-state, --ticks, --realtime-factor, --lcm-url, "
           "--csv, --summary and --quiet need --sim");
     }
+    if (sim && args.has("--lock-dir")) {
+      throw cli::UsageError("--lock-dir is for the car: --sim drives no PCA9685");
+    }
     if (sim && !config.sim) {
       throw cli::UsageError(path + " has no `sim:` section: it is a car configuration");
     }
@@ -210,10 +281,15 @@ int main(int argc, char* argv[]) {
         throw cli::UsageError("--learning-state: estimate or truth, not '" + *v + "'");
       }
     }
-    return sim ? run_sim(config, args) : run_car(config);
+    return sim ? run_sim(config, args)
+               : run_car(config,
+                         args.value("--lock-dir").value_or(hal::linux_::default_lock_dir()));
   } catch (const cli::UsageError& e) {
     std::cerr << "adpilotd: error: " << e.what() << "\n(try adpilotd --help)\n";
     return 2;
+  } catch (const hal::linux_::DeviceBusyError& e) {
+    std::cerr << "adpilotd: " << e.what() << "\n";
+    return hal::linux_::DeviceBusyError::kExitCode;
   } catch (const runtime::ConfigError& e) {
     std::cerr << "adpilotd: configuration error: " << e.what() << "\n";
     return 1;
