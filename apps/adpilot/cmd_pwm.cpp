@@ -14,10 +14,12 @@
 #include "adpilot/args.hpp"
 #include "adpilot/command.hpp"
 #include "adpilot/drivers/pca9685.hpp"
+#include "adpilot/hal/linux/device_lock.hpp"
 #include "adpilot/hal/linux/linux_i2c_bus.hpp"
 #include "adpilot/hal/mock/mock_pca9685.hpp"
 #include "adpilot/json.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/runtime/stop_path_config.hpp"
 
 namespace adpilot::cli {
 namespace {
@@ -78,7 +80,46 @@ std::string register_name(std::uint8_t reg) {
   return "reserved";
 }
 
-int run_pwm(const std::vector<std::string>& args) {
+// The PCA9685 lock (issue 13 item 10), the same one adpilotd holds. --set, --sweep and --off are
+// refused while another process holds it (DeviceBusyError). --neutral is the stop path
+// (ExecStopPost=): it waits up to --lock-wait-ms for the lock, which a daemon that has just died
+// has already released (flock goes with the process), and then writes neutral even if another
+// process still holds it, with a warning naming that PID: neutral only makes the car safer.
+std::unique_ptr<hal::linux_::DeviceLock> take_lock(const ArgParser& p, const std::string& device,
+                                                   std::uint8_t address) {
+  const hal::linux_::DeviceLockConfig c{
+      device, address, p.value("--lock-dir").value_or(hal::linux_::default_lock_dir())};
+  const bool neutral = p.has("--neutral");
+  const long wait_ms = parse_long("--lock-wait-ms", p.value("--lock-wait-ms").value_or("1000"));
+  if (wait_ms < 0 || wait_ms > 60000) {
+    throw UsageError("--lock-wait-ms: 0..60000");
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(wait_ms);
+  for (;;) {
+    try {
+      auto lock = std::make_unique<hal::linux_::DeviceLock>(c);
+      if (!lock->warning().empty()) {
+        std::cerr << "adpilot pwm: warning: " << lock->warning() << "\n";
+      }
+      return lock;
+    } catch (const hal::linux_::DeviceBusyError& e) {
+      if (!neutral) {
+        throw;
+      }
+      if (std::chrono::steady_clock::now() >= deadline) {
+        std::cerr << "adpilot pwm: warning: " << e.what()
+                  << (e.holder() > 0 && !hal::linux_::process_exists(e.holder())
+                          ? " (that PID no longer exists)"
+                          : "")
+                  << "; writing neutral anyway (--neutral only makes the car safer)\n";
+        return nullptr;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));  // bounded poll on the lock
+    }
+  }
+}
+
+int run_pwm_locked(const std::vector<std::string>& args) {
   ArgParser p(
       "adpilot pwm",
       "[--mock] [--config FILE] [--bus N] [--addr A] [--freq HZ] [--osc HZ] [--set CH=US ...] "
@@ -87,11 +128,22 @@ int run_pwm(const std::vector<std::string>& args) {
       "OUTDRV, sleep, prescale, wake, 500 us, restart, read-back), then sets pulses.\n"
       "The chip keeps emitting the last pulses after the tool exits; --off stops them\n"
       "(ALL_LED_OFF_H full-off, no bring-up, no sleep). On the AGX Xavier the header\n"
-      "pins 3/5 are /dev/i2c-8 (bus 1 has the on-module power monitors at 0x40/0x41).");
+      "pins 3/5 are /dev/i2c-8 (bus 1 has the on-module power monitors at 0x40/0x41).\n\n"
+      "--neutral --config FILE is the stop path (ExecStopPost= of adpilotd.service): it\n"
+      "reads only devices.i2c_device, pca9685_address, steering_channel, throttle_channel,\n"
+      "pwm.chip.frequency_hz, oscillator_hz, pwm.steering.centre_pulse_us and\n"
+      "pwm.esc.neutral_pulse_us; any other error in FILE, a bad one of these, an unreadable\n"
+      "or invalid file is a warning, and the value falls back to its default (/dev/i2c-8,\n"
+      "0x40, channels 0 and 1, 50 Hz, 25 MHz, 1500 us).\n"
+      "The PCA9685 is locked like adpilotd does (flock on the i2c-dev node and the lock\n"
+      "file pca9685-i2c-N-0xNN.lock in --lock-dir holding the PID): --set, --sweep and\n"
+      "--off exit with status 4 while another process holds it; --neutral waits\n"
+      "--lock-wait-ms for it and then writes neutral anyway, with a warning.");
   p.add_flag("--mock", "use the MockPca9685 register model: print register writes and pulses");
   p.add_option("--config", "FILE",
                "take the I2C device, address, frame rate, oscillator, channels and neutral "
-               "pulses from adpilotd's configuration (ExecStopPost of adpilotd.service)");
+               "pulses from adpilotd's configuration (ExecStopPost of adpilotd.service); "
+               "the whole file must be valid except with --neutral");
   p.add_option("--bus", "N", "I2C bus number, /dev/i2c-N (default 8)");
   p.add_option("--addr", "A", "7-bit address, decimal or 0x.. (default 0x40)");
   p.add_option("--freq", "HZ", "frame rate (default 50)");
@@ -108,6 +160,11 @@ int run_pwm(const std::vector<std::string>& args) {
   p.add_option("--channels", "LIST", "channels for --neutral, e.g. 0,1 (default 0,1)");
   p.add_option("--neutral-us", "US", "neutral pulse (default 1500)");
   p.add_flag("--off", "all outputs off (full-off) and exit");
+  p.add_option(
+      "--lock-dir", "DIR",
+      "directory of the PCA9685 lock file (default $RUNTIME_DIRECTORY, else /run/adpilot)");
+  p.add_option("--lock-wait-ms", "MS",
+               "--neutral: how long to wait for the lock before writing anyway (default 1000)");
   p.add_flag("--json", "print one JSON object");
   if (!p.parse(args)) {
     return 0;
@@ -126,19 +183,33 @@ int run_pwm(const std::vector<std::string>& args) {
     throw UsageError("--off cannot be combined with --set, --sweep or --neutral");
   }
 
-  std::optional<runtime::DaemonConfig> daemon;
+  // --config: the daemon's devices, chip and neutral pulses. The stop path (--neutral, the unit's
+  // ExecStopPost=) reads only those keys and tolerates everything else (issue 13 item 5); the
+  // other modes need the whole file to be valid, as adpilotd does.
+  std::optional<runtime::StopPathConfig> daemon;
   if (auto v = p.value("--config")) {
     for (const char* o : {"--bus", "--addr", "--freq", "--osc", "--channels", "--neutral-us"}) {
       if (p.has(o)) {
         throw UsageError(std::string("--config already gives what ") + o + " sets");
       }
     }
-    daemon = runtime::load_daemon_config(*v);
+    if (p.has("--neutral")) {
+      std::vector<std::string> warnings;
+      daemon = runtime::load_stop_path_config(*v, warnings);
+      for (const std::string& w : warnings) {
+        std::cerr << "adpilot pwm: warning: " << w << "\n";
+      }
+    } else {
+      std::vector<std::string> unused;
+      const runtime::DaemonConfig strict = runtime::load_daemon_config(*v);  // throws
+      daemon = runtime::load_stop_path_config(*v, unused);
+      daemon->chip = strict.pwm.chip;  // all of it (oscillator_wait_us, ...), not just two keys
+    }
   }
   hal::linux_::LinuxI2cBusConfig bus_config;
   if (daemon) {
-    bus_config.device_path = daemon->devices.i2c_device;
-    bus_config.address = daemon->devices.pca9685_address;
+    bus_config.device_path = daemon->i2c_device;
+    bus_config.address = daemon->pca9685_address;
   }
   if (auto v = p.value("--bus")) {
     const long bus = parse_long("--bus", *v);
@@ -155,9 +226,13 @@ int run_pwm(const std::vector<std::string>& args) {
     }
     bus_config.address = static_cast<std::uint8_t>(a);
   }
+  // The node this run drives: the configuration's device, else /dev/i2c-<--bus>.
+  const std::string device = bus_config.device_path.empty()
+                                 ? "/dev/i2c-" + std::to_string(bus_config.bus)
+                                 : bus_config.device_path;
   drivers::Pca9685Config config;
   if (daemon) {
-    config = daemon->pwm.chip;
+    config = daemon->chip;
   }
   if (auto v = p.value("--freq")) {
     config.frequency_hz = parse_double("--freq", *v);
@@ -173,9 +248,10 @@ int run_pwm(const std::vector<std::string>& args) {
   std::vector<ChannelSet> plan;
   if (p.has("--neutral") && daemon) {
     // The car's own neutral: servo centre (trim) and ESC neutral from the calibration.
-    plan.push_back(
-        {daemon->devices.steering_channel, daemon->pwm.actuation.steering.centre_pulse_us});
-    plan.push_back({daemon->devices.throttle_channel, daemon->pwm.actuation.esc.neutral_pulse_us});
+    plan.push_back({daemon->steering_channel, daemon->steering_neutral_us});
+    if (daemon->throttle_channel != daemon->steering_channel) {
+      plan.push_back({daemon->throttle_channel, daemon->throttle_neutral_us});
+    }
   } else if (p.has("--neutral")) {
     const double neutral_us = parse_pulse("--neutral-us", p.value("--neutral-us").value_or("1500"));
     const std::string list = p.value("--channels").value_or("0,1");
@@ -200,6 +276,7 @@ int run_pwm(const std::vector<std::string>& args) {
 
   // The bus: the register model or the real adapter (which throws with advice on failure).
   std::unique_ptr<hal::mock::MockPca9685> chip;
+  std::unique_ptr<hal::linux_::DeviceLock> lock;  // outlives the bus (declared first)
   std::unique_ptr<hal::linux_::LinuxI2cBus> linux_bus;
   hal::I2cBus* bus = nullptr;
   if (mock) {
@@ -208,6 +285,7 @@ int run_pwm(const std::vector<std::string>& args) {
     chip = std::make_unique<hal::mock::MockPca9685>(true_osc);
     bus = chip.get();
   } else {
+    lock = take_lock(p, device, bus_config.address);
     linux_bus = std::make_unique<hal::linux_::LinuxI2cBus>(bus_config);
     bus = linux_bus.get();
   }
@@ -318,7 +396,7 @@ int run_pwm(const std::vector<std::string>& args) {
     channels += "]";
     json::Object out;
     out.boolean("mock", mock)
-        .num("bus", bus_config.bus)
+        .str("device", device)
         .num("address", bus_config.address)
         .num("requested_frequency_hz", config.frequency_hz)
         .num("oscillator_hz", config.oscillator_hz)
@@ -358,8 +436,7 @@ int run_pwm(const std::vector<std::string>& args) {
       line, sizeof line,
       "PCA9685%s on %s at %s: prescale %u, %.3f Hz (requested %.3f Hz), oscillator "
       "%.6f MHz, %.3f us per count\n",
-      mock ? " (mock)" : "",
-      mock ? "the register model" : ("/dev/i2c-" + std::to_string(bus_config.bus)).c_str(),
+      mock ? " (mock)" : "", mock ? ("the register model of " + device).c_str() : device.c_str(),
       hex(bus_config.address).c_str(), static_cast<unsigned>(driver.prescale()),
       driver.achieved_frequency_hz(), config.frequency_hz, config.oscillator_hz / 1e6, tick_us);
   std::cout << line;
@@ -397,6 +474,15 @@ int run_pwm(const std::vector<std::string>& args) {
     std::cout << "all channels off (no --set, --sweep or --neutral given)\n";
   }
   return 0;
+}
+
+int run_pwm(const std::vector<std::string>& args) {
+  try {
+    return run_pwm_locked(args);
+  } catch (const hal::linux_::DeviceBusyError& e) {
+    std::cerr << "adpilot pwm: error: " << e.what() << "\n";
+    return hal::linux_::DeviceBusyError::kExitCode;
+  }
 }
 
 const Registration kReg{"pwm", "PCA9685 bench tool: set pulses, sweep, neutral, off (--mock)",

@@ -1,8 +1,9 @@
-// Ctrl-C / SIGTERM handling for the CLI.
+// Ctrl-C / SIGTERM / SIGHUP / SIGQUIT handling for the CLI.
 #include "adpilot/stop_signal.hpp"
 
 #include <atomic>
 #include <csignal>
+#include <initializer_list>
 
 namespace adpilot::cli {
 namespace {
@@ -18,8 +19,9 @@ extern "C" void on_stop_signal(int) {
 
 void install_stop_signals() {
   g_stop.store(false);
-  std::signal(SIGINT, on_stop_signal);
-  std::signal(SIGTERM, on_stop_signal);
+  for (const int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT}) {
+    std::signal(sig, on_stop_signal);
+  }
 }
 
 bool stop_requested() {
