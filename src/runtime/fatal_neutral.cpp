@@ -9,6 +9,7 @@
 #include <sys/ioctl.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <stdexcept>
@@ -114,6 +115,7 @@ void arm_fatal_neutral(int fd, const FatalNeutralPlan& plan, FatalTransport tran
     throw std::invalid_argument("arm_fatal_neutral: no descriptor or no channels");
   }
   g_active = 0;  // a signal while the plan is rewritten writes nothing rather than half a plan
+  std::atomic_signal_fence(std::memory_order_seq_cst);  // ... so no store below moves above it
   g_armed.fd = fd;
   g_armed.count = plan.count;
   g_armed.transport = transport;
@@ -144,11 +146,13 @@ void arm_fatal_neutral(int fd, const FatalNeutralPlan& plan, FatalTransport tran
     }
   }
   g_armed.installed = true;
+  std::atomic_signal_fence(std::memory_order_seq_cst);  // the plan is complete before it is active
   g_active = 1;
 }
 
 void disarm_fatal_neutral() noexcept {
   g_active = 0;
+  std::atomic_signal_fence(std::memory_order_seq_cst);
   if (!g_armed.installed) {
     return;
   }

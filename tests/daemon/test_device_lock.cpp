@@ -85,7 +85,7 @@ void kill_and_reap(pid_t pid) {
 
 }  // namespace
 
-TEST_CASE("a second open of a locked PCA9685 fails naming the holder's PID; release frees it",
+TEST_CASE("a second open of a locked PCA9685 fails naming the holder's PID, and release frees it",
           "[stop-path][lock]") {
   adpilot::test::TempDir dir;
   const std::string node = dir.write("i2c-7", "");
@@ -160,7 +160,7 @@ TEST_CASE("the lock file is keyed by bus (symlinks resolved) and address", "[sto
   REQUIRE(try_lock({alias, 0x41, dir.path()}).busy);
 }
 
-TEST_CASE("a missing lock directory is created; an unusable one leaves the node lock and a warning",
+TEST_CASE("a missing lock directory is created, an unusable one leaves the node lock and a warning",
           "[stop-path][lock]") {
   adpilot::test::TempDir dir;
   const std::string node = dir.write("i2c-8", "");

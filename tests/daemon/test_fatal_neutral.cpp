@@ -100,6 +100,10 @@ ChildResult run_child(const FatalNeutralPlan& plan, Fault f, bool disarm_first =
   REQUIRE(pid >= 0);
   if (pid == 0) {
     close(p[0]);
+    // A fresh process's dispositions, not the test runner's own crash reporters.
+    for (const int sig : {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT}) {
+      signal(sig, SIG_DFL);
+    }
     try {
       adpilot::runtime::arm_fatal_neutral(p[1], plan,
                                           adpilot::runtime::detect_fatal_transport(p[1]));

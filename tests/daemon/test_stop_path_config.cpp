@@ -98,8 +98,9 @@ TEST_CASE("a valid configuration gives the daemon's own values and no warning", 
   REQUIRE(c.throttle_neutral_us == d.pwm.actuation.esc.neutral_pulse_us);
 }
 
-TEST_CASE("a bad unrelated key is a warning naming file, line and key; the needed keys are read",
-          "[stop-path]") {
+TEST_CASE(
+    "a bad unrelated key is a warning naming file, line and key, and the needed keys are read",
+    "[stop-path]") {
   adpilot::test::TempDir dir;
   std::vector<std::string> none;
   const StopPathConfig valid = adpilot::runtime::load_stop_path_config(kCarConfig, none);

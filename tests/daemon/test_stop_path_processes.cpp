@@ -403,8 +403,8 @@ TEST_CASE(
 }
 
 TEST_CASE(
-    "the real adpilotd: a second daemon and adpilot pwm are refused; on SIGABRT it writes "
-    "neutral and dies of it; then the stop path gets the lock at once",
+    "the real adpilotd refuses a second daemon and adpilot pwm, writes neutral on SIGABRT and "
+    "dies of it, and then the stop path gets the lock at once",
     "[stop-path][process][i2c-shim][fatal][lock]") {
   ShimBus bus;
   adpilot::hal::linux_::PseudoTerminal gps;  // the Marvelmind port (silent: no fixes)

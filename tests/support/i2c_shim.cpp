@@ -82,6 +82,7 @@ int smbus(i2c_smbus_ioctl_data* d) {
         n += std::snprintf(line + n, sizeof line - static_cast<std::size_t>(n), " %u",
                            static_cast<unsigned>(d->data->byte));
         break;
+      case I2C_SMBUS_I2C_BLOCK_BROKEN:  // what libi2c's i2c_smbus_write_i2c_block_data sends
       case I2C_SMBUS_I2C_BLOCK_DATA:
         for (unsigned i = 0; i < d->data->block[0] && i < I2C_SMBUS_BLOCK_MAX; ++i) {
           store(d->command + i, d->data->block[i + 1]);  // MODE1.AI is set by the driver
