@@ -380,6 +380,51 @@ bool wait_for_text(const std::string& path, const std::string& text) {
   return false;
 }
 
+// The car's adpilotd on the shim bus; returns once its loop has written the neutral LEDn block
+// (the fatal-signal handler is armed before the loop starts). No core dump.
+pid_t start_car_daemon(const ShimBus& bus, const std::string& config, const std::string& err,
+                       bool smbus_only) {
+  const pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    const rlimit no_core{0, 0};
+    setrlimit(RLIMIT_CORE, &no_core);
+    const int e = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    dup2(e, STDERR_FILENO);
+    dup2(e, STDOUT_FILENO);
+    setenv("LD_PRELOAD", ADPILOT_I2C_SHIM, 1);
+    setenv("ADPILOT_I2C_SHIM_NODE", bus.node.c_str(), 1);
+    setenv("ADPILOT_I2C_SHIM_LOG", bus.log.c_str(), 1);
+    if (smbus_only) {
+      setenv("ADPILOT_I2C_SHIM_SMBUS_ONLY", "1", 1);
+    }
+    execl(ADPILOTD, ADPILOTD, "--config", config.c_str(), "--lock-dir", bus.dir.path().c_str(),
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // The loop's first LEDn write (neutral: no fixes) shows it runs.
+  const bool running = wait_for_text(bus.log, smbus_led_line(0, {1500.0, 1500.0}));
+  INFO(slurp(err));
+  INFO(slurp(bus.log));
+  if (!running) {
+    kill(pid, SIGKILL);
+    waitpid(pid, nullptr, 0);
+    FAIL("adpilotd did not start driving the (shim) PCA9685");
+  }
+  return pid;
+}
+
+// config/adpilot.yaml on the shim bus and a pty, LCM in memory, no real-time set-up.
+std::string car_daemon_config(const ShimBus& bus, const adpilot::hal::linux_::PseudoTerminal& gps) {
+  return bus.dir.write("car.yaml", car_config({{"serial_device", gps.slave_path()},
+                                               {"i2c_device", bus.node},
+                                               {"url", "\"memq://\""},
+                                               {"lock_memory", "false"},
+                                               {"fifo_priority", "0"},
+                                               {"cpu_affinity", "[]"},
+                                               {"gains_path", bus.dir.path() + "/gains.txt"}}));
+}
+
 }  // namespace
 
 TEST_CASE(
@@ -408,39 +453,8 @@ TEST_CASE(
     "[stop-path][process][i2c-shim][fatal][lock]") {
   ShimBus bus;
   adpilot::hal::linux_::PseudoTerminal gps;  // the Marvelmind port (silent: no fixes)
-  const std::string config =
-      bus.dir.write("car.yaml", car_config({{"serial_device", gps.slave_path()},
-                                            {"i2c_device", bus.node},
-                                            {"url", "\"memq://\""},
-                                            {"lock_memory", "false"},
-                                            {"fifo_priority", "0"},
-                                            {"cpu_affinity", "[]"},
-                                            {"gains_path", bus.dir.path() + "/gains.txt"}}));
-  const std::string err = bus.dir.path() + "/adpilotd.err";
-  const pid_t pid = fork();
-  REQUIRE(pid >= 0);
-  if (pid == 0) {
-    const rlimit no_core{0, 0};
-    setrlimit(RLIMIT_CORE, &no_core);
-    const int e = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
-    dup2(e, STDERR_FILENO);
-    dup2(e, STDOUT_FILENO);
-    setenv("LD_PRELOAD", ADPILOT_I2C_SHIM, 1);
-    setenv("ADPILOT_I2C_SHIM_NODE", bus.node.c_str(), 1);
-    setenv("ADPILOT_I2C_SHIM_LOG", bus.log.c_str(), 1);
-    execl(ADPILOTD, ADPILOTD, "--config", config.c_str(), "--lock-dir", bus.dir.path().c_str(),
-          static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  // Armed before the loop starts; the loop's first LEDn write (neutral: no fixes) shows it runs.
-  const bool running = wait_for_text(bus.log, smbus_led_line(0, {1500.0, 1500.0}));
-  INFO(slurp(err));
-  INFO(slurp(bus.log));
-  if (!running) {
-    kill(pid, SIGKILL);
-    waitpid(pid, nullptr, 0);
-    FAIL("adpilotd did not start driving the (shim) PCA9685");
-  }
+  const std::string config = car_daemon_config(bus, gps);
+  const pid_t pid = start_car_daemon(bus, config, bus.dir.path() + "/adpilotd.err", false);
   REQUIRE(slurp(bus.node).empty());  // nothing but ioctls so far
   const std::string in_use =
       "PCA9685 on " + bus.node + " address 0x40 is in use by PID " + std::to_string(pid);
@@ -494,5 +508,26 @@ TEST_CASE(
   INFO(written);
   REQUIRE(written.find(smbus_led_line(0, {1500.0})) != std::string::npos);
   REQUIRE(written.find(smbus_led_line(1, {1500.0})) != std::string::npos);
+}
+
+TEST_CASE("on an SMBus-only adapter the fatal-signal neutral goes out as I2C-block ioctls",
+          "[stop-path][process][i2c-shim][fatal]") {
+  ShimBus bus;
+  adpilot::hal::linux_::PseudoTerminal gps;
+  const std::string config = car_daemon_config(bus, gps);
+  const pid_t pid = start_car_daemon(bus, config, bus.dir.path() + "/adpilotd.err", true);
+  const std::size_t before = slurp(bus.log).size();
+  REQUIRE(kill(pid, SIGABRT) == 0);
+  int status = 0;
+  REQUIRE(waitpid(pid, &status, 0) == pid);
+  REQUIRE(WIFSIGNALED(status));
+  REQUIRE(WTERMSIG(status) == SIGABRT);
+  REQUIRE(slurp(bus.node).empty());  // no write(2): the adapter cannot do plain I2C messages
+  // The last two SMBus writes are the handler's, one channel each (the loop writes both at once).
+  const std::string log = slurp(bus.log);
+  const std::string tail = smbus_led_line(0, {1500.0}) + smbus_led_line(1, {1500.0});
+  INFO(log.substr(before));
+  REQUIRE(log.size() >= tail.size());
+  REQUIRE(log.compare(log.size() - tail.size(), tail.size(), tail) == 0);
 }
 #endif

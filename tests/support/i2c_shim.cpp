@@ -3,6 +3,7 @@
 //   ADPILOT_I2C_SHIM_NODE  the file that stands in for /dev/i2c-N (compared by device and inode)
 //   ADPILOT_I2C_SHIM_LOG   every SMBus write is appended here as one line "W <reg> <byte>...\n"
 //                          (decimal), every failed or unknown request as "E ...".
+//   ADPILOT_I2C_SHIM_SMBUS_ONLY  when set, I2C_FUNCS reports no plain-I2C support.
 // ioctl() on that file answers I2C_FUNCS (plain I2C + SMBus emulation), I2C_SLAVE, and I2C_SMBUS
 // against a 256-byte register file with the chip's power-on values (datasheet Table 3 / §7.3.1:
 // MODE1 0x11, MODE2 0x04, PRE_SCALE 0x1E, every LEDn_OFF_H 0x10 = full off) and the RESTART bit
@@ -132,7 +133,10 @@ extern "C" int ioctl(int fd, unsigned long request, ...) noexcept {
   }
   switch (request) {
     case I2C_FUNCS:
-      *static_cast<unsigned long*>(arg) = I2C_FUNC_I2C | I2C_FUNC_SMBUS_EMUL;
+      // ADPILOT_I2C_SHIM_SMBUS_ONLY=1: an SMBus-only adapter (no plain I2C messages).
+      *static_cast<unsigned long*>(arg) =
+          (std::getenv("ADPILOT_I2C_SHIM_SMBUS_ONLY") != nullptr ? 0 : I2C_FUNC_I2C) |
+          I2C_FUNC_SMBUS_EMUL;
       return 0;
     case I2C_SLAVE:
       return 0;
