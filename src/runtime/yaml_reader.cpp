@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 namespace adpilot::runtime {
@@ -12,6 +13,65 @@ std::string range(double lo, double hi) {
   std::ostringstream s;
   s << "[" << lo << ", " << hi << "]";
   return s.str();
+}
+
+// A configuration nests 3 or 4 levels and has a few hundred nodes; these bounds only stop
+// pathological files (an alias inside its own anchor is a cycle, nested aliases grow the tree
+// exponentially while the text stays small).
+constexpr int kMaxDepth = 64;
+constexpr std::size_t kMaxNodes = 20000;
+
+int line_of(const YAML::Node& n) {
+  return n.Mark().line >= 0 ? n.Mark().line + 1 : 0;
+}
+
+std::string at_line(const YAML::Node& n) {
+  return line_of(n) > 0 ? ":" + std::to_string(line_of(n)) : std::string();
+}
+
+std::string child(const std::string& where, const std::string& key) {
+  return where.empty() ? key : where + "." + key;
+}
+
+// yaml-cpp keeps every pair of a mapping whose key repeats (iteration sees both, a lookup finds
+// one of them), so a repeated key or section would silently hide the other value. Refuses
+// repeated keys and keys that are not plain strings anywhere in the tree, naming both lines.
+// Uses only API present in yaml-cpp 0.6 (Node iteration, Mark(), Scalar()).
+void check_tree(const std::string& path, const YAML::Node& node, const std::string& where,
+                int depth, std::size_t& nodes) {
+  if (++nodes > kMaxNodes) {
+    throw ConfigError(path + ": more than " + std::to_string(kMaxNodes) +
+                      " YAML nodes (each alias use counted); a configuration has a few hundred");
+  }
+  if (depth > kMaxDepth) {
+    throw ConfigError(path + at_line(node) + ": " + where + ": nested deeper than " +
+                      std::to_string(kMaxDepth) + " levels (or an alias refers to itself)");
+  }
+  if (node.IsMap()) {
+    std::map<std::string, int> seen;  // key -> its line
+    for (const auto& item : node) {
+      if (!item.first.IsScalar()) {
+        throw ConfigError(path + at_line(item.first) + ": " +
+                          (where.empty() ? "top level" : where) +
+                          ": a key must be a plain string, not a " +
+                          (item.first.IsMap()        ? "mapping"
+                           : item.first.IsSequence() ? "list"
+                                                     : "null"));
+      }
+      const std::string key = item.first.Scalar();
+      const auto [first, inserted] = seen.emplace(key, line_of(item.first));
+      if (!inserted) {
+        throw ConfigError(path + at_line(item.first) + ": " + child(where, key) + ": key '" + key +
+                          "' duplicates line " + std::to_string(first->second));
+      }
+      check_tree(path, item.second, child(where, key), depth + 1, nodes);
+    }
+  } else if (node.IsSequence()) {
+    std::size_t i = 0;
+    for (const auto& item : node) {
+      check_tree(path, item, where + "[" + std::to_string(i++) + "]", depth + 1, nodes);
+    }
+  }
 }
 }  // namespace
 
@@ -28,6 +88,8 @@ YamlReader::YamlReader(std::string path) : path_(std::move(path)) {
   if (!root_.IsMap()) {
     throw ConfigError(path_ + ": the top level must be a mapping of sections");
   }
+  std::size_t nodes = 0;
+  check_tree(path_, root_, "", 0, nodes);
 }
 
 void YamlReader::fail(const YAML::Node& at, const std::string& where,

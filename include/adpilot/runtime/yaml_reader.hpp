@@ -1,5 +1,7 @@
 // Strict typed access to a YAML configuration file: unknown keys, missing keys, wrong types and
 // out-of-range values all throw ConfigError("FILE:LINE: section.key: what, allowed range").
+// A key or section written twice is refused when the file is loaded ("FILE:LINE: section.key: key
+// 'key' duplicates line N"), as are keys that are not plain strings.
 #pragma once
 
 #include <yaml-cpp/yaml.h>
@@ -15,7 +17,8 @@ namespace adpilot::runtime {
 
 class YamlReader {
  public:
-  // Loads and parses `path`; throws ConfigError when it cannot be read or is not valid YAML.
+  // Loads and parses `path`; throws ConfigError when it cannot be read, is not valid YAML, repeats
+  // a key within a mapping, has a key that is not a string, or is absurdly deep or large.
   explicit YamlReader(std::string path);
 
   const YAML::Node& root() const { return root_; }
