@@ -242,6 +242,7 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
              static_cast<std::int64_t>(std::llround(config.control.sample_time_s * 1e9))),
       saver_gains_(active_gains_path(config), config.control.speed_bin_edges_mps,
                    store_k0(config)) {
+  gain_cleanup_ = gains_.remove_orphan_temp_files().message;  // before the saver thread starts
   gain_load_ = gains_.load();
   saver_gains_.load();
   controller_ = std::make_unique<Controller>(config_, gains_);
@@ -700,6 +701,9 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
 
   MonotonicClock& clock = bridge_.clock();
   DaemonResult result;
+  if (!gain_cleanup_.empty()) {
+    log_(gain_cleanup_);
+  }
   {
     std::string g = gain_load_.message;
     if (gain_load_.status == GainLoadResult::Status::kLoaded) {

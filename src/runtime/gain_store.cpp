@@ -1,7 +1,9 @@
 // Speed-scheduled gain table with versioned, checksummed, atomically replaced persistence.
 #include "adpilot/runtime/gain_store.hpp"
 
+#include <dirent.h>
 #include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -61,7 +63,9 @@ std::string join(const std::vector<double>& v) {
   return out;
 }
 
-// Strict: the whole field must be a finite number.
+// Strict: the whole field must be a finite number. ERANGE alone is not an error: strtod() also
+// sets it on underflow (C11 7.22.1.3), which includes every subnormal value the writer prints
+// exactly; overflow gives HUGE_VAL, refused as not finite.
 bool parse_double(const std::string& s, double& out) {
   if (s.empty() || std::isspace(static_cast<unsigned char>(s[0])) != 0) {
     return false;
@@ -69,7 +73,7 @@ bool parse_double(const std::string& s, double& out) {
   char* end = nullptr;
   errno = 0;
   out = std::strtod(s.c_str(), &end);
-  return errno == 0 && end == s.c_str() + s.size() && std::isfinite(out);
+  return (errno == 0 || errno == ERANGE) && end == s.c_str() + s.size() && std::isfinite(out);
 }
 
 bool parse_list(const std::string& s, std::vector<double>& out) {
@@ -108,6 +112,59 @@ std::string directory_of(const std::string& path) {
   return slash == 0 ? "/" : path.substr(0, slash);
 }
 
+std::string base_of(const std::string& path) {
+  const std::size_t slash = path.rfind('/');
+  return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+// The suffix write_file_atomically() appends; mkstemp(3) replaces the six X by characters of
+// [A-Za-z0-9] (glibc's tempname.c alphabet).
+constexpr const char* kTempInfix = ".tmp.";
+constexpr const char* kTempSuffix = ".tmp.XXXXXX";
+constexpr std::size_t kTempRandomChars = 6;
+
+bool is_temp_name_of(const std::string& name, const std::string& base) {
+  const std::string prefix = base + kTempInfix;
+  if (name.size() != prefix.size() + kTempRandomChars ||
+      name.compare(0, prefix.size(), prefix) != 0) {
+    return false;
+  }
+  return std::all_of(name.begin() + static_cast<std::ptrdiff_t>(prefix.size()), name.end(),
+                     [](char c) { return std::isalnum(static_cast<unsigned char>(c)) != 0; });
+}
+
+std::string file_type(mode_t mode) {
+  if (S_ISDIR(mode)) {
+    return "a directory";
+  }
+  if (S_ISFIFO(mode)) {
+    return "a FIFO";
+  }
+  if (S_ISCHR(mode)) {
+    return "a character device";
+  }
+  if (S_ISBLK(mode)) {
+    return "a block device";
+  }
+  if (S_ISSOCK(mode)) {
+    return "a socket";
+  }
+  return "not a regular file";
+}
+
+std::size_t decimal_digits(std::size_t v) {
+  std::size_t n = 1;
+  while (v >= 10) {
+    v /= 10;
+    ++n;
+  }
+  return n;
+}
+
+// The longest "%.17g" text of a finite double: "-1.2345678901234567e-308" (sign, 17 significant
+// digits with the point, "e", exponent sign, 3 exponent digits).
+constexpr std::size_t kMaxNumberChars = 24;
+
 }  // namespace
 
 std::uint32_t crc32(const void* data, std::size_t size, std::uint32_t previous) {
@@ -123,7 +180,15 @@ std::uint32_t crc32(const void* data, std::size_t size, std::uint32_t previous) 
 
 int PosixFileOps::create_temp(std::string& path_template) {
   const int fd = mkostemp(path_template.data(), O_CLOEXEC);  // O_EXCL, mode 0600
-  return fd >= 0 ? fd : -errno;
+  if (fd < 0) {
+    return -errno;
+  }
+  // Held until the file is closed, so that remove_orphan_temp_files() in another process leaves
+  // a save in progress alone (flock(2): the lock goes with the open file description, and the
+  // kernel drops it when a killed saver's descriptors close). Advisory only: a file system
+  // without flock support (ENOLCK) still saves.
+  ::flock(fd, LOCK_EX);
+  return fd;
 }
 
 int PosixFileOps::write_all(int fd, const char* data, std::size_t size) {
@@ -173,7 +238,7 @@ int PosixFileOps::remove_file(const std::string& path) {
 
 std::string write_file_atomically(const std::string& path, const std::string& contents,
                                   FileOps& ops) {
-  std::string tmp = path + ".tmp.XXXXXX";
+  std::string tmp = path + kTempSuffix;
   const int fd = ops.create_temp(tmp);
   if (fd < 0) {
     return path + ": cannot create a temporary file in " + directory_of(path) + ": " +
@@ -402,47 +467,106 @@ std::string GainStore::parse_into(const std::string& text, std::vector<std::vect
   return {};
 }
 
+std::size_t GainStore::max_file_size(std::size_t bins, std::size_t gain_size) {
+  // The layout of serialize() with every bin learned and every number at its longest.
+  const std::size_t edges = bins + 1;
+  std::size_t n = std::strlen(kMagic) + 1;
+  n += std::strlen("version=") + decimal_digits(static_cast<std::size_t>(kVersion)) + 1;
+  n += std::strlen("gain_size=") + decimal_digits(gain_size) + 1;
+  n += std::strlen("bin_edges_mps=") + edges * kMaxNumberChars + (edges - 1) + 1;
+  const std::size_t row = gain_size * kMaxNumberChars + (gain_size - 1) + 1;
+  for (std::size_t b = 0; b < bins; ++b) {
+    n += std::strlen("bin.") + decimal_digits(b) + 1 + row;
+  }
+  return n + std::strlen("crc32=0x12345678\n");
+}
+
+std::size_t GainStore::max_file_size() const {
+  return max_file_size(bin_count(), gain_size());
+}
+
+GainLoadResult GainStore::rejected(GainLoadResult result, const std::string& what) const {
+  result.status = GainLoadResult::Status::kRejected;
+  result.learned_bins = 0;
+  result.message = path_ + ": " + what + "; ignoring it, using K0 for every speed bin";
+  return result;
+}
+
 GainLoadResult GainStore::load() {
   GainLoadResult result;
   for (std::size_t b = 0; b < bin_count(); ++b) {
     clear_learned(b);
   }
+  // O_NONBLOCK: opening a FIFO without a writer returns at once instead of blocking (fifo(7));
+  // for a regular file it changes nothing. The type and size are then taken from the opened
+  // descriptor, so a file swapped after a path check cannot slip through.
+  const int fd = ::open(path_.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) {
+    const int e = errno;
+    if (e == ENOENT) {
+      result.status = GainLoadResult::Status::kMissing;
+      result.message = path_ + ": no gains file yet; using K0 for every speed bin";
+      return result;
+    }
+    return rejected(result, "cannot open: " + errno_text(e));
+  }
+  const std::size_t limit = max_file_size();
   std::string text;
-  const int fd = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
-  int e = fd < 0 ? errno : 0;
-  if (fd >= 0) {
-    char chunk[4096];
-    while (true) {
-      const ssize_t n = ::read(fd, chunk, sizeof(chunk));
+  std::string error;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) {
+    error = "cannot read: fstat failed: " + errno_text(errno);
+  } else if (!S_ISREG(st.st_mode)) {
+    error = "cannot read: it is " + file_type(st.st_mode) + ", not a regular file";
+  } else if (static_cast<std::uint64_t>(st.st_size) > limit) {
+    error = too_large(static_cast<std::uint64_t>(st.st_size), limit);
+  } else {
+    // Never more than limit + 1 bytes, even if the file grows while it is read.
+    text.resize(limit + 1);
+    std::size_t got = 0;
+    while (got < text.size()) {
+      const ssize_t n = ::read(fd, &text[got], text.size() - got);
       if (n < 0 && errno == EINTR) {
         continue;
       }
-      if (n <= 0) {
-        e = n < 0 ? errno : 0;
+      if (n < 0) {
+        error = "cannot read: " + errno_text(errno);
         break;
       }
-      text.append(chunk, static_cast<std::size_t>(n));
+      if (n == 0) {
+        break;
+      }
+      got += static_cast<std::size_t>(n);
     }
-    ::close(fd);
+    text.resize(got);
   }
-  if (e == ENOENT) {
-    result.status = GainLoadResult::Status::kMissing;
-    result.message = path_ + ": no gains file yet; using K0 for every speed bin";
-    return result;
+  ::close(fd);
+  if (!error.empty()) {
+    return rejected(result, error);
   }
-  if (e != 0) {
-    result.status = GainLoadResult::Status::kRejected;
-    result.message =
-        path_ + ": cannot read: " + errno_text(e) + "; ignoring it, using K0 for every speed bin";
-    return result;
+  return load_text(text);
+}
+
+std::string GainStore::too_large(std::uint64_t size, std::size_t limit) const {
+  return "too large: " + std::to_string(size) + " bytes, more than the " + std::to_string(limit) +
+         " bytes a version-" + std::to_string(kVersion) + " gains file for " +
+         std::to_string(bin_count()) + " speed bins of " + std::to_string(gain_size()) +
+         " gains can have";
+}
+
+GainLoadResult GainStore::load_text(const std::string& text) {
+  GainLoadResult result;
+  for (std::size_t b = 0; b < bin_count(); ++b) {
+    clear_learned(b);
+  }
+  if (text.size() > max_file_size()) {
+    return rejected(result, too_large(text.size(), max_file_size()));
   }
   std::vector<std::vector<double>> gains(bin_count(), k0_);
   std::vector<bool> learned(bin_count(), false);
   const std::string error = parse_into(text, gains, learned);
   if (!error.empty()) {
-    result.status = GainLoadResult::Status::kRejected;
-    result.message = path_ + ": " + error + "; ignoring it, using K0 for every speed bin";
-    return result;
+    return rejected(result, error);
   }
   for (std::size_t b = 0; b < bin_count(); ++b) {
     if (learned[b]) {
@@ -454,6 +578,67 @@ GainLoadResult GainStore::load() {
   result.message = path_ + ": loaded learned gains for " + std::to_string(result.learned_bins) +
                    " of " + std::to_string(bin_count()) + " speed bins";
   return result;
+}
+
+TempCleanup GainStore::remove_orphan_temp_files() const {
+  TempCleanup out;
+  const std::string dir = directory_of(path_);
+  const std::string base = base_of(path_);
+  DIR* d = ::opendir(dir.c_str());
+  if (d == nullptr) {
+    if (errno != ENOENT) {
+      out.problems.push_back("cannot list " + dir + ": " + errno_text(errno));
+    }
+  } else {
+    const int dfd = ::dirfd(d);
+    while (const dirent* e = ::readdir(d)) {
+      const std::string name = e->d_name;
+      if (!is_temp_name_of(name, base)) {
+        continue;
+      }
+      // O_NOFOLLOW: a symbolic link with a temp name is not ours; it and its target stay.
+      const int fd =
+          ::openat(dfd, name.c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+      if (fd < 0) {
+        out.problems.push_back(name + " kept: cannot open: " + errno_text(errno));
+        continue;
+      }
+      struct stat st {};
+      std::string keep;
+      if (::fstat(fd, &st) != 0) {
+        keep = "fstat failed: " + errno_text(errno);
+      } else if (!S_ISREG(st.st_mode)) {
+        keep = "it is " + file_type(st.st_mode);
+      } else if (st.st_uid != ::geteuid()) {
+        keep = "owned by uid " + std::to_string(st.st_uid) + ", not by this process's user";
+      } else if (::flock(fd, LOCK_EX | LOCK_NB) != 0 && errno == EWOULDBLOCK) {
+        keep = "a save in progress holds its lock";
+      } else if (::unlinkat(dfd, name.c_str(), 0) != 0) {
+        keep = "cannot remove: " + errno_text(errno);
+      }
+      ::close(fd);
+      if (keep.empty()) {
+        out.removed.push_back(name);
+      } else {
+        out.problems.push_back(name + " kept: " + keep);
+      }
+    }
+    ::closedir(d);
+  }
+  std::sort(out.removed.begin(), out.removed.end());
+  std::sort(out.problems.begin(), out.problems.end());
+  if (!out.removed.empty()) {
+    out.message = "removed " + std::to_string(out.removed.size()) + " temporary file" +
+                  (out.removed.size() == 1 ? "" : "s") + " of " + path_ +
+                  " left by an interrupted save:";
+    for (const std::string& n : out.removed) {
+      out.message += " " + n;
+    }
+  }
+  for (const std::string& p : out.problems) {
+    out.message += (out.message.empty() ? "" : "; ") + std::string("temporary file ") + p;
+  }
+  return out;
 }
 
 std::string GainStore::save(FileOps& ops) const {

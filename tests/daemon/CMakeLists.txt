@@ -1,4 +1,5 @@
-adpilot_add_test(test_daemon_parts test_loop_timer.cpp test_realtime.cpp test_gain_store.cpp)
+adpilot_add_test(test_daemon_parts test_loop_timer.cpp test_realtime.cpp test_gain_store.cpp
+                 test_gain_store_files.cpp)
 adpilot_add_test(test_controller test_controller.cpp)
 include(${CMAKE_CURRENT_SOURCE_DIR}/systemd.cmake OPTIONAL)
 # The daemon against the simulated car (issue 5 item 9); the process test runs adpilotd itself.

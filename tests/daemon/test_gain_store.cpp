@@ -256,7 +256,7 @@ TEST_CASE("A path that is a directory is reported, not a crash") {
   GainStore store(dir.path(), kEdges, kK0);
   const GainLoadResult r = store.load();
   CHECK(r.status == Status::kRejected);
-  CHECK_THAT(r.message, Contains("cannot read") && Contains("Is a directory"));
+  CHECK_THAT(r.message, Contains("cannot read") && Contains("a directory, not a regular file"));
 }
 
 TEST_CASE("A failing save leaves the previous file intact and no temp file behind") {

@@ -172,6 +172,7 @@ class Daemon {
   ServiceNotifier null_notifier_;
   GainStore gains_;
   GainLoadResult gain_load_;
+  std::string gain_cleanup_;  // orphan temp files removed at start (log line; empty: none)
   std::unique_ptr<Controller> controller_;
   drivers::Pca9685 pca_;
   drivers::marvelmind::Parser parser_;

@@ -11,6 +11,14 @@
 //   bin_edges_mps=0,0.5,1,1.5
 //   bin.0=k1,k2,k3,k4      (only learned bins; values printed with 17 significant digits)
 //   crc32=0x1234abcd       (CRC-32/ISO-HDLC of all bytes before this line)
+//
+// Reading is bounded: only a regular file is read (a FIFO, device or directory is refused at
+// once, never blocked on), and only up to max_file_size(), the longest file the writer can
+// produce for the configured bins and gain size (every bin learned, every number 24 characters:
+// 485 bytes for 3 bins of 4 gains, 2994 bytes for the largest configuration, 16 bins of 6
+// gains).
+// A save interrupted by a kill leaves "<file>.tmp.XXXXXX"; remove_orphan_temp_files() deletes
+// those at start.
 #pragma once
 
 #include <cstddef>
@@ -68,6 +76,13 @@ struct GainLoadResult {
   std::string message;  // "<path>: <what>" — for the log and the health message
 };
 
+// Outcome of GainStore::remove_orphan_temp_files().
+struct TempCleanup {
+  std::vector<std::string> removed;   // file names (in the gains file's directory), sorted
+  std::vector<std::string> problems;  // "<name> kept: <why>" for candidates left in place
+  std::string message;                // one line for the log; empty when there was nothing
+};
+
 // The speed-scheduled gain table: bins [e_i, e_{i+1}) over the edges e_0 < ... < e_N; a speed
 // below e_0 uses bin 0, one at or above e_N the last bin. gain_for_speed() returns the bin's
 // learned gain if there is one, else K0.
@@ -96,8 +111,22 @@ class GainStore {
   void clear_learned(std::size_t bin);
 
   // Reads the file at path(); never throws for file contents (only std::bad_alloc). On
-  // kRejected / kMissing every bin is back to K0. Not RT-safe.
+  // kRejected / kMissing every bin is back to K0. Refuses, without blocking or reading it, a
+  // path that is not a regular file or is larger than max_file_size(). Not RT-safe.
   GainLoadResult load();
+  // load() on file contents already in memory (the same checks after reading; for tests and
+  // the fuzz target).
+  GainLoadResult load_text(const std::string& text);
+  // The longest file serialize() can produce for this store's bins and gain size; larger files
+  // are refused unread.
+  std::size_t max_file_size() const;
+  static std::size_t max_file_size(std::size_t bins, std::size_t gain_size);
+
+  // Deletes the files an interrupted save() left beside path(): exactly the names
+  // "<file name>.tmp." + 6 characters of [A-Za-z0-9] that mkstemp makes, and only regular files
+  // of this user that no save in progress holds locked (symbolic links, directories and any
+  // other name are left alone). For the daemon's start, before the first save. Not RT-safe.
+  TempCleanup remove_orphan_temp_files() const;
   // Writes the learned bins atomically; empty string on success, else "<path>: <what>". The
   // previous file survives any failure. Not RT-safe; call from a non-real-time thread.
   std::string save(FileOps& ops) const;
@@ -109,6 +138,8 @@ class GainStore {
  private:
   std::string parse_into(const std::string& text, std::vector<std::vector<double>>& gains,
                          std::vector<bool>& learned) const;
+  GainLoadResult rejected(GainLoadResult result, const std::string& what) const;
+  std::string too_large(std::uint64_t size, std::size_t limit) const;
 
   std::string path_;
   std::vector<double> edges_mps_;
