@@ -1,8 +1,13 @@
 // Strict typed access to YAML configuration files.
 #include "adpilot/runtime/yaml_reader.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cmath>
-#include <fstream>
+#include <cstring>
 #include <map>
 #include <sstream>
 
@@ -73,15 +78,61 @@ void check_tree(const std::string& path, const YAML::Node& node, const std::stri
     }
   }
 }
+// A configuration or scenario file is a few KB; 1 MiB leaves room for any hand-written one.
+constexpr std::size_t kMaxFileBytes = 1U << 20;
+
+// Reads a configuration file with the same care as the gain file: O_NONBLOCK so that a FIFO
+// without a writer (or a path such as /dev/stdin) cannot block the start, type and size taken
+// from the opened descriptor, and never more than kMaxFileBytes + 1 bytes (/dev/zero).
+std::string read_file(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) {
+    throw ConfigError(path + ": cannot open the configuration file: " + std::strerror(errno));
+  }
+  std::string error;
+  std::string text;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) {
+    error = std::string("cannot read the configuration file: ") + std::strerror(errno);
+  } else if (!S_ISREG(st.st_mode)) {
+    error = "cannot read the configuration file: not a regular file";
+  } else if (static_cast<std::uint64_t>(st.st_size) > kMaxFileBytes) {
+    error = "the configuration file is " + std::to_string(st.st_size) + " bytes, more than " +
+            std::to_string(kMaxFileBytes);
+  } else {
+    text.resize(kMaxFileBytes + 1);
+    std::size_t got = 0;
+    while (got < text.size()) {
+      const ssize_t n = ::read(fd, &text[got], text.size() - got);
+      if (n < 0 && errno == EINTR) {
+        continue;
+      }
+      if (n < 0) {
+        error = std::string("cannot read the configuration file: ") + std::strerror(errno);
+        break;
+      }
+      if (n == 0) {
+        break;
+      }
+      got += static_cast<std::size_t>(n);
+    }
+    text.resize(got);
+    if (error.empty() && got > kMaxFileBytes) {
+      error = "the configuration file is more than " + std::to_string(kMaxFileBytes) + " bytes";
+    }
+  }
+  ::close(fd);
+  if (!error.empty()) {
+    throw ConfigError(path + ": " + error);
+  }
+  return text;
+}
 }  // namespace
 
 YamlReader::YamlReader(std::string path) : path_(std::move(path)) {
-  std::ifstream in(path_);
-  if (!in) {
-    throw ConfigError(path_ + ": cannot open the configuration file");
-  }
+  const std::string text = read_file(path_);
   try {
-    root_ = YAML::Load(in);
+    root_ = YAML::Load(text);
   } catch (const YAML::ParserException& e) {
     throw ConfigError(path_ + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
   }

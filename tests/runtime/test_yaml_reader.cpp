@@ -3,6 +3,12 @@
 // that are not strings, self-referring aliases and alias bombs. Lines in the expected messages are
 // counted from the test's own text, independently of yaml-cpp's marks.
 #include <catch2/catch.hpp>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -58,6 +64,34 @@ std::string reader_error(const std::string& path) {
     return e.what();
   }
   return "no error";
+}
+
+std::string reader_error_within_5_s(const std::string& path) {
+  int fds[2];
+  REQUIRE(::pipe(fds) == 0);
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    ::close(fds[0]);
+    ::alarm(5);  // default action: the child ends, and the parent sees SIGALRM
+    const std::string e = reader_error(path);
+    const bool ok = ::write(fds[1], e.data(), e.size()) == static_cast<ssize_t>(e.size());
+    ::_exit(ok ? 0 : 1);
+  }
+  ::close(fds[1]);
+  std::string out;
+  char buf[512];
+  ssize_t n = 0;
+  while ((n = ::read(fds[0], buf, sizeof buf)) > 0) {  // EOF when the child exits
+    out.append(buf, static_cast<std::size_t>(n));
+  }
+  ::close(fds[0]);
+  int status = 0;
+  REQUIRE(::waitpid(pid, &status, 0) == pid);
+  if (WIFSIGNALED(status)) {
+    FAIL("YamlReader blocked on " << path << " (child ended by signal " << WTERMSIG(status) << ")");
+  }
+  return out;
 }
 
 std::string insert_after(std::string text, const std::string& line_start, const std::string& add) {
@@ -159,4 +193,25 @@ TEST_CASE("Pathological trees are refused promptly: deep nesting, self alias, al
     bomb += "]\n";
   }
   CHECK_THAT(reader_error(dir.write("bomb.yaml", bomb)), Contains("more than 20000 YAML nodes"));
+}
+
+TEST_CASE("A configuration path that is a FIFO, a directory or too large is refused at once") {
+  test::TempDir dir;
+  // A FIFO with no writer: a blocking open would wait forever, so the reader runs in a child
+  // that SIGALRM ends after 5 s if it blocks.
+  const std::string fifo = dir.path() + "/fifo.yaml";
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  CHECK(reader_error_within_5_s(fifo) ==
+        fifo + ": cannot read the configuration file: not a regular file");
+  CHECK(reader_error(dir.path()) ==
+        dir.path() + ": cannot read the configuration file: not a regular file");
+  // A scenario path in the configuration goes through the same reader.
+  const std::string big = dir.path() + "/big.yaml";
+  const int fd = ::open(big.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+  REQUIRE(fd >= 0);
+  REQUIRE(::ftruncate(fd, (1 << 20) + 1) == 0);  // sparse
+  ::close(fd);
+  CHECK(reader_error(big) == big + ": the configuration file is 1048577 bytes, more than 1048576");
+  CHECK_THAT(reader_error(dir.path() + "/none.yaml"),
+             Contains("none.yaml: cannot open the configuration file: No such file or directory"));
 }
