@@ -22,7 +22,8 @@ function(adpilot_add_test name)
   catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 300)
 endfunction()
 
-foreach(layer math model adp follow safety estimation actuation hal drivers telemetry sim runtime daemon apps)
+foreach(layer math model adp follow safety estimation actuation hal drivers telemetry sim runtime daemon apps
+              fuzz)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt")
     add_subdirectory(${layer})
   endif()
