@@ -1,8 +1,14 @@
 // Strict typed access to YAML configuration files.
 #include "adpilot/runtime/yaml_reader.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cmath>
-#include <fstream>
+#include <cstring>
+#include <map>
 #include <sstream>
 
 namespace adpilot::runtime {
@@ -13,21 +19,128 @@ std::string range(double lo, double hi) {
   s << "[" << lo << ", " << hi << "]";
   return s.str();
 }
+
+// A configuration nests 3 or 4 levels and has a few hundred nodes; these bounds only stop
+// pathological files (an alias inside its own anchor is a cycle, nested aliases grow the tree
+// exponentially while the text stays small).
+constexpr int kMaxDepth = 64;
+constexpr std::size_t kMaxNodes = 20000;
+
+int line_of(const YAML::Node& n) {
+  return n.Mark().line >= 0 ? n.Mark().line + 1 : 0;
+}
+
+std::string at_line(const YAML::Node& n) {
+  return line_of(n) > 0 ? ":" + std::to_string(line_of(n)) : std::string();
+}
+
+std::string child(const std::string& where, const std::string& key) {
+  return where.empty() ? key : where + "." + key;
+}
+
+// yaml-cpp keeps every pair of a mapping whose key repeats (iteration sees both, a lookup finds
+// one of them), so a repeated key or section would silently hide the other value. Refuses
+// repeated keys and keys that are not plain strings anywhere in the tree, naming both lines.
+// Uses only API present in yaml-cpp 0.6 (Node iteration, Mark(), Scalar()).
+void check_tree(const std::string& path, const YAML::Node& node, const std::string& where,
+                int depth, std::size_t& nodes) {
+  if (++nodes > kMaxNodes) {
+    throw ConfigError(path + ": more than " + std::to_string(kMaxNodes) +
+                      " YAML nodes (each alias use counted); a configuration has a few hundred");
+  }
+  if (depth > kMaxDepth) {
+    throw ConfigError(path + at_line(node) + ": " + where + ": nested deeper than " +
+                      std::to_string(kMaxDepth) + " levels (or an alias refers to itself)");
+  }
+  if (node.IsMap()) {
+    std::map<std::string, int> seen;  // key -> its line
+    for (const auto& item : node) {
+      if (!item.first.IsScalar()) {
+        throw ConfigError(path + at_line(item.first) + ": " +
+                          (where.empty() ? "top level" : where) +
+                          ": a key must be a plain string, not a " +
+                          (item.first.IsMap()        ? "mapping"
+                           : item.first.IsSequence() ? "list"
+                                                     : "null"));
+      }
+      const std::string key = item.first.Scalar();
+      const auto [first, inserted] = seen.emplace(key, line_of(item.first));
+      if (!inserted) {
+        throw ConfigError(path + at_line(item.first) + ": " + child(where, key) + ": key '" + key +
+                          "' duplicates line " + std::to_string(first->second));
+      }
+      check_tree(path, item.second, child(where, key), depth + 1, nodes);
+    }
+  } else if (node.IsSequence()) {
+    std::size_t i = 0;
+    for (const auto& item : node) {
+      check_tree(path, item, where + "[" + std::to_string(i++) + "]", depth + 1, nodes);
+    }
+  }
+}
+// A configuration or scenario file is a few KB; 1 MiB leaves room for any hand-written one.
+constexpr std::size_t kMaxFileBytes = 1U << 20;
+
+// Reads a configuration file with the same care as the gain file: O_NONBLOCK so that a FIFO
+// without a writer (or a path such as /dev/stdin) cannot block the start, type and size taken
+// from the opened descriptor, and never more than kMaxFileBytes + 1 bytes (/dev/zero).
+std::string read_file(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) {
+    throw ConfigError(path + ": cannot open the configuration file: " + std::strerror(errno));
+  }
+  std::string error;
+  std::string text;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) {
+    error = std::string("cannot read the configuration file: ") + std::strerror(errno);
+  } else if (!S_ISREG(st.st_mode)) {
+    error = "cannot read the configuration file: not a regular file";
+  } else if (static_cast<std::uint64_t>(st.st_size) > kMaxFileBytes) {
+    error = "the configuration file is " + std::to_string(st.st_size) + " bytes, more than " +
+            std::to_string(kMaxFileBytes);
+  } else {
+    text.resize(kMaxFileBytes + 1);
+    std::size_t got = 0;
+    while (got < text.size()) {
+      const ssize_t n = ::read(fd, &text[got], text.size() - got);
+      if (n < 0 && errno == EINTR) {
+        continue;
+      }
+      if (n < 0) {
+        error = std::string("cannot read the configuration file: ") + std::strerror(errno);
+        break;
+      }
+      if (n == 0) {
+        break;
+      }
+      got += static_cast<std::size_t>(n);
+    }
+    text.resize(got);
+    if (error.empty() && got > kMaxFileBytes) {
+      error = "the configuration file is more than " + std::to_string(kMaxFileBytes) + " bytes";
+    }
+  }
+  ::close(fd);
+  if (!error.empty()) {
+    throw ConfigError(path + ": " + error);
+  }
+  return text;
+}
 }  // namespace
 
 YamlReader::YamlReader(std::string path) : path_(std::move(path)) {
-  std::ifstream in(path_);
-  if (!in) {
-    throw ConfigError(path_ + ": cannot open the configuration file");
-  }
+  const std::string text = read_file(path_);
   try {
-    root_ = YAML::Load(in);
+    root_ = YAML::Load(text);
   } catch (const YAML::ParserException& e) {
     throw ConfigError(path_ + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
   }
   if (!root_.IsMap()) {
     throw ConfigError(path_ + ": the top level must be a mapping of sections");
   }
+  std::size_t nodes = 0;
+  check_tree(path_, root_, "", 0, nodes);
 }
 
 void YamlReader::fail(const YAML::Node& at, const std::string& where,
