@@ -759,3 +759,21 @@ TEST_CASE("platoon scenario with a stale leader: the car brakes to a stop and ke
   CHECK(max_lateral < 0.05);  // −K·x kept the lane while the follower's steering was unusable
   require_neutral(c, r.final_steering_pulse_us, r.final_throttle_pulse_us);
 }
+
+TEST_CASE("orphan temp files of an interrupted save are removed at start and logged",
+          "[daemon][sim][gains]") {
+  test::TempDir dir;
+  const std::string gains = dir.path() + "/gains.txt";
+  const std::string orphan = dir.path() + "/gains.txt.tmp.Ab3dE9";  // as mkstemp names them
+  const std::string unrelated = dir.path() + "/gains.txt.tmp.notours";
+  std::ofstream(orphan) << "adpilot-gains\nversion=1\n";  // a save killed half way
+  std::ofstream(unrelated) << "x";
+  const DaemonConfig c = sim_config(gains, "learn_and_change.yaml");
+  SimRunOptions o;
+  o.max_ticks = 3;
+  const SimRunResult r = runtime::run_simulation(c, o);
+  REQUIRE(log_has(r, "removed 1 temporary file of " + gains +
+                         " left by an interrupted save: gains.txt.tmp.Ab3dE9"));
+  CHECK(access(orphan.c_str(), F_OK) != 0);
+  CHECK(access(unrelated.c_str(), F_OK) == 0);
+}
