@@ -79,7 +79,17 @@ add_dependencies(adpilot_core adpilot_lcmtypes_gen)
 # Generated headers are SYSTEM: our warning flags do not apply to lcm-gen's code.
 target_include_directories(adpilot_core SYSTEM PUBLIC $<BUILD_INTERFACE:${adpilot_lcm_out}/cpp>)
 target_link_libraries(adpilot_core PUBLIC ${ADPILOT_LCM_LINK})
+
+# HMAC-SHA256 for inbound authentication (auth.cpp, docs/authentication.md): libsodium from the
+# distribution (tools/deps/crypto.txt).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SODIUM QUIET IMPORTED_TARGET GLOBAL libsodium)
+if(NOT SODIUM_FOUND)
+  message(FATAL_ERROR "libsodium not found: install libsodium-dev (tools/deps/crypto.txt)")
+endif()
+target_link_libraries(adpilot_core PUBLIC PkgConfig::SODIUM)
 target_sources(adpilot_core PRIVATE
+  ${CMAKE_CURRENT_SOURCE_DIR}/auth.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/config.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/validate.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/publisher.cpp
