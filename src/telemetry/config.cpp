@@ -174,6 +174,26 @@ std::string validate(const TelemetryConfig& config) {
   if (config.handle_batch < 1) {
     return "telemetry.handle_batch must be >= 1";
   }
+  for (std::size_t i = 0; i < kInputCount; ++i) {
+    const double r = l.max_rate_hz[i];
+    if (!std::isfinite(r) || r < 1.0 || r > 1.0e6) {
+      return std::string("telemetry.limits.max_rate_hz.") + to_string(static_cast<Input>(i)) +
+             " must be in [1, 1e6]";
+    }
+  }
+  const AuthConfig& a = config.auth;
+  if (a.enabled) {
+    if (a.key_file.empty()) {
+      return "telemetry.auth.key_file must be set when telemetry.auth.enabled is true";
+    }
+    if (a.sender_ids.empty() || a.sender_ids.size() > 16) {
+      return "telemetry.auth.sender_ids must list 1..16 ids when telemetry.auth.enabled is true";
+    }
+    std::set<std::int32_t> ids(a.sender_ids.begin(), a.sender_ids.end());
+    if (ids.size() != a.sender_ids.size()) {
+      return "telemetry.auth.sender_ids must be distinct";
+    }
+  }
   return "";
 }
 

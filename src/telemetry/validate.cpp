@@ -26,6 +26,18 @@ const char* to_string(Reject reason) {
       return "unknown id";
     case Reject::kUnknownCode:
       return "unknown code";
+    case Reject::kTrailing:
+      return "trailing bytes";
+    case Reject::kUnauthenticated:
+      return "unauthenticated";
+    case Reject::kBadMac:
+      return "bad MAC";
+    case Reject::kUnknownSigner:
+      return "unknown signer";
+    case Reject::kReplay:
+      return "replayed counter";
+    case Reject::kRateLimited:
+      return "rate limited";
   }
   return "?";
 }
@@ -111,8 +123,12 @@ Reject validate(const adpilot::neighbours_t& m, const InboundLimits& l,
   return Reject::kNone;
 }
 
-Reject validate(const adpilot::operator_command_t& m, const InboundLimits& l,
-                std::int64_t now_us) noexcept {
+bool is_safe_command(const adpilot::operator_command_t& m) noexcept {
+  using C = adpilot::operator_command_t;
+  return m.command == C::COMMAND_STOP || m.command == C::COMMAND_DISENGAGE;
+}
+
+Reject check_command_fields(const adpilot::operator_command_t& m, const InboundLimits& l) noexcept {
   using C = adpilot::operator_command_t;
   if (m.target_vehicle_id != l.own_vehicle_id) {
     return Reject::kUnknownId;
@@ -122,6 +138,17 @@ Reject validate(const adpilot::operator_command_t& m, const InboundLimits& l,
   }
   if (m.command == C::COMMAND_SET_MODE && (m.mode < C::MODE_LANE_KEEP || m.mode > C::MODE_LEARN)) {
     return Reject::kUnknownCode;
+  }
+  return Reject::kNone;
+}
+
+Reject validate(const adpilot::operator_command_t& m, const InboundLimits& l,
+                std::int64_t now_us) noexcept {
+  if (const Reject r = check_command_fields(m, l); r != Reject::kNone) {
+    return r;
+  }
+  if (is_safe_command(m)) {
+    return Reject::kNone;  // whatever its utime: it can only make the car safer
   }
   return check_age(m.utime, now_us, l.max_age_us_command, l.max_future_us);
 }

@@ -7,7 +7,7 @@ adpilot_set_warnings(telemetry_peer)
 
 adpilot_add_test(test_telemetry
   roundtrip_test.cpp spsc_test.cpp config_test.cpp publisher_test.cpp inbound_test.cpp
-  udpm_test.cpp)
+  udpm_test.cpp auth_test.cpp inbound_safety_test.cpp)
 add_dependencies(test_telemetry telemetry_peer adpilot_lcmtypes_gen)
 target_compile_definitions(test_telemetry PRIVATE
   ADPILOT_TELEMETRY_PEER="$<TARGET_FILE:telemetry_peer>")

@@ -232,7 +232,8 @@ TEST_CASE("inbound messages reach the loop over memq only when valid and rejects
   lcm.publish("ADPILOT_LEADER", &leader);
 
   REQUIRE(fence.pass(10s));  // the telemetry thread has dispatched everything above
-  CHECK(in.stats(Input::kCommand).received == 3);
+  // The command for another car never takes a place in the command queue (issue 13 item 7).
+  CHECK(in.stats(Input::kCommand).received == 2);
 
   adpilot::operator_command_t cmds[8];
   adpilot::depth_t depths[8];
