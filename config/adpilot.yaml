@@ -193,7 +193,25 @@ telemetry:                     # LCM
     max_age_us_command: 500000
     max_age_us_depth: 200000
     max_age_us_leader: 200000
-    max_future_us: 100000
+    max_future_us: 100000      # freshness is judged on the host's wall clock now (a clock step
+                               # does not lock inputs out); STOP / DISENGAGE pass whatever utime
+    max_rate_hz:               # per input channel, msg/s; [1, 1e6]; token bucket, burst
+                               # max(16, rate/4). Neighbours, depth and leader traffic over it is
+                               # dropped unread; commands are never dropped for rate (their limit
+                               # only raises health_t.INBOUND_FLOOD). Defaults as shown.
+      neighbours: 500.0
+      command: 100.0
+      depth: 500.0
+      leader: 500.0
+  auth:                        # HMAC-SHA256 of inbound messages (docs/authentication.md)
+    enabled: true              # default false (the simulator); the car ships with it on
+    key_file: /etc/adpilot/fleet.key  # 64 hex digits or 32 bytes, owned by root or the service
+                               # user, mode 0600 or 0400: otherwise adpilotd refuses to start
+    sender_ids: [200]          # ids that may sign (operator stations; cars / roadside units when
+                               # required below); 1..16 distinct ids in [0, 2^31-1]
+    require_leader: false      # leader_t must be signed (by its own vehicle_id); default false
+    require_neighbours: false  # neighbours_t must be signed (by its sender_id); default false
+    accept_unauthenticated_stop: true  # STOP / DISENGAGE unsigned; default true (only safer)
   handle_batch: 16             # inbound messages per wake-up; [1, 100000]
 
 depth:                         # optional: depth-camera rules of the report's Figs. 16-17 on

@@ -384,34 +384,16 @@ void Daemon::merge_neighbours(const adpilot::neighbours_t& m) noexcept {
   t.list_utime_us = std::max(t.list_utime_us, m.utime);
 }
 
-void Daemon::drain_inbound(std::int64_t now_epoch_us, OperatorInput* op) noexcept {
+void Daemon::drain_inbound(std::int64_t now_epoch_us, std::int64_t now_wall_us,
+                           OperatorInput* op) noexcept {
   if (telemetry_ == nullptr) {
     return;
   }
   telemetry::Inbound& in = telemetry_->inbound();
-  const std::size_t n = in.drain(now_epoch_us, neighbour_batch_.data(), neighbour_batch_.size());
-  for (std::size_t i = 0; i < n; ++i) {
-    merge_neighbours(neighbour_batch_[i]);
-  }
-  const std::size_t nd = in.drain(now_epoch_us, depth_batch_.data(), depth_batch_.size());
-  for (std::size_t i = 0; i < nd; ++i) {  // keep the newest reading
-    const adpilot::depth_t& m = depth_batch_[i];
-    if (!depth_valid_ || m.utime >= depth_.utime) {
-      depth_ = m;
-      depth_valid_ = true;
-    }
-    ++counters_.depth_messages;
-  }
-  const std::size_t nl = in.drain(now_epoch_us, leader_batch_.data(), leader_batch_.size());
-  for (std::size_t i = 0; i < nl; ++i) {  // the newest message of the leader we follow
-    const adpilot::leader_t& m = leader_batch_[i];
-    if (m.vehicle_id == config_.platoon.leader_id && (!leader_valid_ || m.utime >= leader_.utime)) {
-      leader_ = m;
-      leader_valid_ = true;
-    }
-    ++counters_.leader_messages;
-  }
-  const std::size_t c = in.drain(now_epoch_us, command_batch_.data(), command_batch_.size());
+  // Commands first, from their own queue (issue 13 item 7). Freshness is judged on the wall
+  // clock now; utimes come back on the loop's epoch timeline (item 2).
+  const std::size_t c =
+      in.drain(now_epoch_us, now_wall_us, command_batch_.data(), command_batch_.size());
   using C = adpilot::operator_command_t;
   for (std::size_t i = 0; i < c; ++i) {
     ++counters_.commands;
@@ -433,6 +415,31 @@ void Daemon::drain_inbound(std::int64_t now_epoch_us, OperatorInput* op) noexcep
       default:
         break;
     }
+  }
+  const std::size_t n =
+      in.drain(now_epoch_us, now_wall_us, neighbour_batch_.data(), neighbour_batch_.size());
+  for (std::size_t i = 0; i < n; ++i) {
+    merge_neighbours(neighbour_batch_[i]);
+  }
+  const std::size_t nd =
+      in.drain(now_epoch_us, now_wall_us, depth_batch_.data(), depth_batch_.size());
+  for (std::size_t i = 0; i < nd; ++i) {  // keep the newest reading
+    const adpilot::depth_t& m = depth_batch_[i];
+    if (!depth_valid_ || m.utime >= depth_.utime) {
+      depth_ = m;
+      depth_valid_ = true;
+    }
+    ++counters_.depth_messages;
+  }
+  const std::size_t nl =
+      in.drain(now_epoch_us, now_wall_us, leader_batch_.data(), leader_batch_.size());
+  for (std::size_t i = 0; i < nl; ++i) {  // the newest message of the leader we follow
+    const adpilot::leader_t& m = leader_batch_[i];
+    if (m.vehicle_id == config_.platoon.leader_id && (!leader_valid_ || m.utime >= leader_.utime)) {
+      leader_ = m;
+      leader_valid_ = true;
+    }
+    ++counters_.leader_messages;
   }
 }
 
@@ -603,6 +610,16 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
                             : 0;
   h.inbound_rejected_total =
       telemetry_ != nullptr ? static_cast<std::int64_t>(telemetry_->inbound().rejected_total()) : 0;
+  if (telemetry_ != nullptr) {  // issue 13 items 4, 7, 11
+    const telemetry::Inbound& in = telemetry_->inbound();
+    h.inbound_unauthenticated_total = static_cast<std::int64_t>(in.unauthenticated_total());
+    h.inbound_trailing_total =
+        static_cast<std::int64_t>(in.rejected_total(telemetry::Reject::kTrailing));
+    h.inbound_rate_limited_total =
+        static_cast<std::int64_t>(in.rejected_total(telemetry::Reject::kRateLimited));
+    h.inbound_flood_total = static_cast<std::int64_t>(in.flood_total());
+    h.inbound_flags = in.flooding() ? adpilot::health_t::INBOUND_FLOOD : 0;
+  }
   h.active_faults = static_cast<std::int32_t>(o.active_faults);
   h.fault_count_total = static_cast<std::int32_t>(counters_.fault_activations);
   if (telemetry_ != nullptr) {
@@ -769,7 +786,7 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
 
     read_serial(now_us);
     OperatorInput op;
-    drain_inbound(epoch_us, &op);
+    drain_inbound(epoch_us, bridge_.wall_us(now_ns), &op);
     op.joystick = bridge_.poll_joystick();
     pca_.step(now_us);
 

@@ -820,8 +820,8 @@ void read_estimator(const Reader& r, DaemonConfig& c) {
 
 void read_telemetry(const Reader& r, DaemonConfig& c) {
   const std::string p = "telemetry";
-  const YAML::Node t =
-      r.map(r.yaml().root(), "", p, {"url", "outputs", "inputs", "limits", "handle_batch"}, false);
+  const YAML::Node t = r.map(r.yaml().root(), "", p,
+                             {"url", "outputs", "inputs", "limits", "handle_batch", "auth"}, false);
   telemetry::TelemetryConfig& v = c.telemetry;
   v.url = r.string_or(t, p, "url", false, v.url);
   v.handle_batch = static_cast<int>(r.integer_or(t, p, "handle_batch", 1, 100000, v.handle_batch));
@@ -853,7 +853,7 @@ void read_telemetry(const Reader& r, DaemonConfig& c) {
       "own_vehicle_id",        "known_vehicle_ids",  "known_roadside_ids", "lane_count",
       "max_abs_position_m",    "max_abs_speed_mps",  "max_abs_accel_mps2", "max_depth_range_m",
       "max_age_us_neighbours", "max_age_us_command", "max_age_us_depth",   "max_age_us_leader",
-      "max_future_us"};
+      "max_future_us",         "max_rate_hz"};
   const YAML::Node l = r.map(t, p, "limits", limit_keys, false);
   telemetry::InboundLimits& lim = v.limits;
   const long max_id = std::numeric_limits<std::int32_t>::max();
@@ -886,6 +886,36 @@ void read_telemetry(const Reader& r, DaemonConfig& c) {
   lim.max_future_us = r.any_integer_or(l, lp, "max_future_us", lim.max_future_us);
   for (const char* k : limit_keys) {
     f.push_back({lp + "." + k, l, lp, k});
+  }
+  {  // issue 13 item 7: per input channel rate limits, {neighbours: .., command: .., ...}
+    const std::string rp = lp + ".max_rate_hz";
+    const YAML::Node rates =
+        r.map(l, lp, "max_rate_hz", {"neighbours", "command", "depth", "leader"}, false);
+    for (std::size_t i = 0; i < telemetry::kInputCount; ++i) {
+      const std::string name = telemetry::to_string(static_cast<telemetry::Input>(i));
+      lim.max_rate_hz[i] = r.any_real_or(rates, rp, name, lim.max_rate_hz[i]);
+      f.push_back({rp + "." + name, rates, rp, name});
+    }
+  }
+  {  // issue 13 item 4: docs/authentication.md
+    const std::string ap = p + ".auth";
+    const std::initializer_list<const char*> auth_keys = {
+        "enabled",        "key_file",           "sender_ids",
+        "require_leader", "require_neighbours", "accept_unauthenticated_stop"};
+    const YAML::Node a = r.map(t, p, "auth", auth_keys, false);
+    telemetry::AuthConfig& au = v.auth;
+    au.enabled = r.flag_or(a, ap, "enabled", au.enabled);
+    au.key_file = r.string_or(a, ap, "key_file", false, au.key_file);
+    std::vector<int> senders(au.sender_ids.begin(), au.sender_ids.end());
+    senders = r.integers_or(a, ap, "sender_ids", 0, max_id, senders);
+    au.sender_ids.assign(senders.begin(), senders.end());
+    au.require_leader = r.flag_or(a, ap, "require_leader", au.require_leader);
+    au.require_neighbours = r.flag_or(a, ap, "require_neighbours", au.require_neighbours);
+    au.accept_unauthenticated_stop =
+        r.flag_or(a, ap, "accept_unauthenticated_stop", au.accept_unauthenticated_stop);
+    for (const char* k : auth_keys) {
+      f.push_back({ap + "." + k, a, ap, k});
+    }
   }
   f.push_back({"telemetry.handle_batch", t, p, "handle_batch"});
   check_message(r, telemetry::validate(v), f, t.IsDefined() ? t : r.yaml().root(), p);

@@ -34,6 +34,11 @@ HardwareBridge::HardwareBridge(const DaemonConfig& config) {
   }
 }
 
+std::int64_t HardwareBridge::wall_us(std::int64_t monotonic_ns) const {
+  // Two vDSO reads, no system call: the CLOCK_REALTIME − CLOCK_MONOTONIC offset as it is now.
+  return monotonic_ns / 1000 + (clock_us(CLOCK_REALTIME) - clock_us(CLOCK_MONOTONIC));
+}
+
 const hal::JoystickState* HardwareBridge::poll_joystick() {
   return joystick_ ? &joystick_->poll(0) : nullptr;
 }

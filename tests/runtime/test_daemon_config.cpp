@@ -85,6 +85,12 @@ TEST_CASE("The car's configuration loads with the values written in it") {
   CHECK(c.telemetry.outputs[3].name == "ADPILOT_GAP");
   CHECK(c.telemetry.outputs[3].max_rate_hz == 20.0);
   CHECK(c.telemetry.limits.known_vehicle_ids == std::vector<std::int32_t>{2, 3, 4});
+  CHECK(c.telemetry.limits.max_rate_hz[1] == 100.0);  // command
+  CHECK(c.telemetry.auth.enabled);                   // the car ships with auth on
+  CHECK(c.telemetry.auth.key_file == "/etc/adpilot/fleet.key");
+  CHECK(c.telemetry.auth.sender_ids == std::vector<std::int32_t>{200});
+  CHECK(c.telemetry.auth.accept_unauthenticated_stop);
+  CHECK_FALSE(c.telemetry.auth.require_leader);
   CHECK(c.runtime.realtime.policy == runtime::RealtimePolicy::kWarn);
   CHECK(c.runtime.realtime.fifo_priority == 80);
   CHECK(c.runtime.realtime.cpu_affinity == std::vector<int>{2});
@@ -153,6 +159,7 @@ TEST_CASE("Left-out optional sections and keys take the struct defaults") {
   CHECK(c.safety.manoeuvre.lane_count == 4);
   CHECK(c.telemetry.limits.lane_count == 4);  // max(default 3, lane.count)
   CHECK(c.telemetry.url == d.telemetry.url);
+  CHECK_FALSE(c.telemetry.auth.enabled);  // default: off (the simulator)
   CHECK(c.runtime.realtime.fifo_priority == d.runtime.realtime.fifo_priority);
   CHECK(c.estimator.fix_stale_limit_us == d.estimator.fix_stale_limit_us);
   CHECK_FALSE(c.sim.has_value());
@@ -237,6 +244,14 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
        "telemetry.outputs.gap_status.max_rate_hz", "[0, 1e6]", nullptr},
       {"adpilot.yaml", "lane_count: 3 ", "lane_count: 1 ", "telemetry.limits.lane_count",
        "[2, 127]", nullptr},
+      {"adpilot.yaml", "sender_ids: [200] ", "sender_ids: [200, 200] ",
+       "telemetry.auth.sender_ids", "distinct", nullptr},
+      {"adpilot.yaml", "sender_ids: [200] ", "sender_ids: [] ", "telemetry.auth.sender_ids",
+       "1..16", nullptr},
+      {"adpilot.yaml", "      command: 100.0", "      command: 0.5", "telemetry.limits.max_rate_hz",
+       "[1, 1e6]", nullptr},
+      {"adpilot.yaml", "require_leader: false ", "require_leader: maybe ",
+       "telemetry.auth.require_leader", "true", nullptr},
       {"adpilot.yaml", "fifo_priority: 80 ", "fifo_priority: 120 ", "runtime.fifo_priority",
        "[0, 99]", nullptr},
       {"adpilot.yaml", "realtime_policy: warn ", "realtime_policy: maybe ",

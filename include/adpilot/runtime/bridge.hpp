@@ -24,10 +24,16 @@ class Bridge {
 
   // The loop's time source (the LoopTimer sleeps on it). RT-safe.
   virtual MonotonicClock& clock() = 0;
-  // µs since the UNIX epoch for a monotonic time, for telemetry utimes and inbound freshness
-  // checks: the car uses the offset between CLOCK_REALTIME and CLOCK_MONOTONIC taken at start;
-  // the simulator its own epoch. RT-safe.
+  // µs since the UNIX epoch for a monotonic time: the loop's own epoch timeline, for telemetry
+  // utimes and the ages of stored inputs. The car uses the offset between CLOCK_REALTIME and
+  // CLOCK_MONOTONIC taken at start, so this timeline never steps; the simulator its own epoch.
+  // RT-safe.
   virtual std::int64_t epoch_us(std::int64_t monotonic_ns) const = 0;
+  // The host's wall clock (CLOCK_REALTIME) at a monotonic time, with the offset taken now: the
+  // clock inbound senders stamp utime with, which can step (NTP, an operator). Inbound freshness
+  // is judged on it, then utimes are moved onto epoch_us() (issue 13 item 2). Default: no step.
+  // RT-safe.
+  virtual std::int64_t wall_us(std::int64_t monotonic_ns) const { return epoch_us(monotonic_ns); }
   // Marvelmind bytes (read with timeout 0 from the loop). RT-safe.
   virtual hal::ByteStream& serial() = 0;
   // The PCA9685's bus. RT-safe transfers.

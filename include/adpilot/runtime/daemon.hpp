@@ -155,7 +155,8 @@ class Daemon {
   };
 
   void read_serial(std::int64_t now_us) noexcept;
-  void drain_inbound(std::int64_t now_epoch_us, OperatorInput* op) noexcept;
+  void drain_inbound(std::int64_t now_epoch_us, std::int64_t now_wall_us,
+                     OperatorInput* op) noexcept;
   void merge_neighbours(const adpilot::neighbours_t& m) noexcept;
   bool write_outputs(const actuation::ActuatorOutput& out) noexcept;  // false: write failed
   void fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept;

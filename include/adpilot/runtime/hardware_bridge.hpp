@@ -24,6 +24,7 @@ class HardwareBridge final : public Bridge {
   std::int64_t epoch_us(std::int64_t monotonic_ns) const override {
     return epoch_offset_us_ + monotonic_ns / 1000;
   }
+  std::int64_t wall_us(std::int64_t monotonic_ns) const override;
   hal::ByteStream& serial() override { return *serial_; }
   hal::I2cBus& i2c() override { return *i2c_; }
   std::uint64_t i2c_retries() const override { return i2c_->retries(); }
