@@ -1,5 +1,6 @@
 // adpilotd's command line and `adpilot pwm --config` (the service's ExecStopPost) end to end:
 // they run the real binaries.
+#include <sys/stat.h>
 #include <sys/wait.h>
 
 #include <algorithm>
@@ -108,10 +109,31 @@ TEST_CASE("adpilotd --sim --feedback output drives from outputs and keeps its ow
   CHECK_THAT(text, Contains("gain_size=6"));
 }
 
+// The shipped car configuration with telemetry.auth.key_file pointing at a test key of `mode`
+// (created here, never a committed secret).
+std::string car_config_with_key(adpilot::test::TempDir& dir, mode_t mode) {
+  std::string text = read(kConfigDir + "/adpilot.yaml");
+  const std::string from = "key_file: /etc/adpilot/fleet.key";
+  const auto at = text.find(from);
+  REQUIRE(at != std::string::npos);
+  const std::string key = dir.write("fleet.key", std::string(64, 'a') + "\n");
+  REQUIRE(::chmod(key.c_str(), mode) == 0);
+  text.replace(at, from.size(), "key_file: " + key);
+  return dir.write("car.yaml", text);
+}
+
+TEST_CASE("adpilotd on the car refuses to start with a fleet key others can read") {
+  adpilot::test::TempDir dir;
+  const auto r = adpilotd("--config " + car_config_with_key(dir, 0644));
+  INFO(r.out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Contains("telemetry.auth.key_file"));
+  CHECK_THAT(r.out, Contains("mode 0644"));
+}
+
 TEST_CASE("adpilotd on the car without its devices fails at set-up, before any output") {
   adpilot::test::TempDir dir;
-  std::string text = read(kConfigDir + "/adpilot.yaml");
-  const std::string path = dir.write("car.yaml", text);
+  const std::string path = car_config_with_key(dir, 0600);
   // The shipped devices do not exist on a CI machine: a one-line reason, exit 1.
   const auto r = adpilotd("--config " + path);
   INFO(r.out);
