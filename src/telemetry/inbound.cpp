@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <lcm/lcm-cpp.hpp>
 #include <stdexcept>
+#include <type_traits>
 #include <vector>
 
 #include "adpilot/telemetry/auth.hpp"
@@ -133,7 +134,7 @@ struct Inbound::Receivers {
         if (last == std::numeric_limits<std::int64_t>::min() || now - last > kFloodHoldUs) {
           c.flood_onsets.fetch_add(1, std::memory_order_relaxed);
         }
-        if (!std::is_same_v<Message, adpilot::operator_command_t>) {
+        if constexpr (!std::is_same_v<Message, adpilot::operator_command_t>) {
           count(c, Reject::kRateLimited);  // other traffic yields first, before any work
           return;
         }

@@ -2,17 +2,21 @@
 // they run the real binaries.
 #include <sys/stat.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <catch2/catch.hpp>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <lcm/lcm-cpp.hpp>
 #include <sstream>
 #include <string>
 
 #include "adpilot/drivers/pca9685.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/telemetry/inbound.hpp"
 #include "support/run_command.hpp"
 #include "support/temp_dir.hpp"
 
@@ -164,4 +168,49 @@ TEST_CASE("adpilot pwm --neutral --config sets the car's calibrated neutral on i
   const auto clash = adpilot_cli("pwm --mock --config " + config + " --neutral --bus 1");
   CHECK(clash.status == 2);
   CHECK_THAT(clash.out, Contains("--config already gives what --bus sets"));
+}
+
+TEST_CASE("adpilot command signs commands that the car's inbound side accepts", "[udpm]") {
+  // Two processes on a udpm port of this test's own (loopback multicast route, ttl=0).
+  adpilot::test::TempDir dir;
+  const std::string key = dir.write("fleet.key", std::string(64, 'b') + "\n");
+  REQUIRE(::chmod(key.c_str(), 0600) == 0);
+  adpilot::telemetry::TelemetryConfig c;
+  c.url = "udpm://239.255.76.67:" + std::to_string(21000 + ::getpid() % 20000) + "?ttl=0";
+  c.auth.enabled = true;
+  c.auth.key_file = key;
+  c.auth.sender_ids = {200};
+  lcm::LCM lcm(c.url);
+  REQUIRE(lcm.good());
+  adpilot::telemetry::Inbound in(c);
+  in.subscribe(lcm);  // the receive socket exists before anything is sent
+  const std::string send = "command --target 1 --url '" + c.url + "' ";
+  const auto signed_engage = adpilot_cli(send + "engage --key-file " + key + " --sender-id 200");
+  INFO(signed_engage.out);
+  REQUIRE(signed_engage.status == 0);
+  CHECK_THAT(signed_engage.out, Contains("signed"));
+  const auto unsigned_engage = adpilot_cli(send + "engage");
+  REQUIRE(unsigned_engage.status == 0);
+  const auto world_key = dir.write("open.key", std::string(64, 'b'));
+  REQUIRE(::chmod(world_key.c_str(), 0644) == 0);
+  const auto refused = adpilot_cli(send + "left --key-file " + world_key + " --sender-id 200");
+  CHECK(refused.status == 1);
+  CHECK_THAT(refused.out, Contains("mode 0644"));
+  // Both datagrams are in the socket already; handle until both are dispatched (bounded).
+  using adpilot::telemetry::Input;
+  for (int i = 0;
+       i < 20 &&
+       in.stats(Input::kCommand).received + in.stats(Input::kCommand).rejected_total() < 2;
+       ++i) {
+    lcm.handleTimeout(500);
+  }
+  adpilot::operator_command_t out[4];
+  const auto now = std::chrono::duration_cast<std::chrono::microseconds>(
+                       std::chrono::system_clock::now().time_since_epoch())
+                       .count();
+  REQUIRE(in.drain(now, out, 4) == 1);
+  CHECK(out[0].command == adpilot::operator_command_t::COMMAND_ENGAGE);
+  CHECK(in.stats(Input::kCommand)
+            .rejected[static_cast<std::size_t>(adpilot::telemetry::Reject::kUnauthenticated)] == 1);
+  in.unsubscribe(lcm);
 }

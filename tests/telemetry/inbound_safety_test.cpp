@@ -248,6 +248,7 @@ TEST_CASE("50 of 50 commands get through a 20k msg/s flood, which raises a count
   int delivered = 0;
   int in_chunk = 0;
   std::int64_t flood_sent = 0;
+  std::size_t sent_on[adpilot::telemetry::kInputCount] = {};
   adpilot::operator_command_t out[8];
   for (int tick = 0; tick < kTicks; ++tick) {
     const std::int64_t tick_start = tick * kTickUs;
@@ -284,9 +285,11 @@ TEST_CASE("50 of 50 commands get through a 20k msg/s flood, which raises a count
             if (i % 2 == 0) {
               nb.utime = utime;
               lcm.publish("ADPILOT_NEIGHBOURS", &nb);
+              ++sent_on[adpilot::telemetry::index(Input::kNeighbours)];
             } else {
               depth.utime = utime;
               lcm.publish("ADPILOT_DEPTH", &depth);
+              ++sent_on[adpilot::telemetry::index(Input::kDepth)];
             }
             break;
           case Flood::kUnsignedEngage: {
@@ -346,7 +349,7 @@ TEST_CASE("50 of 50 commands get through a 20k msg/s flood, which raises a count
       for (const Input ch : {Input::kNeighbours, Input::kDepth}) {
         const double rate = config.limits.max_rate_hz[adpilot::telemetry::index(ch)];
         const double allowed = std::max(16.0, rate / 4.0) + rate * seconds;
-        const std::size_t sent = static_cast<std::size_t>(flood_sent / 2);
+        const std::size_t sent = sent_on[adpilot::telemetry::index(ch)];
         const std::size_t limited = rejected(in, ch, Reject::kRateLimited);
         CAPTURE(rate, allowed, sent, limited);
         CHECK(static_cast<double>(sent - limited) <= allowed + 1.0);
