@@ -4,6 +4,7 @@
 // policy through the real LCM path over memq:// (unsigned ENGAGE refused and counted, unsigned
 // STOP accepted unless configured otherwise).
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
@@ -326,6 +327,14 @@ TEST_CASE("MAC cost per message", "[telemetry][auth][.bench]") {
         k, "ADPILOT_COMMAND", 7, i + 1, command(adpilot::operator_command_t::COMMAND_ENGAGE, i)));
   }
   Authenticator a(k, {7});
+  // Thread CPU time as well as wall time: on a shared, loaded machine the wall figure includes
+  // time spent waiting for a core.
+  auto cpu_us = [] {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) / 1e3;
+  };
+  const double c0 = cpu_us();
   const auto t0 = std::chrono::steady_clock::now();
   int ok = 0;
   for (int i = 0; i < kN; ++i) {
@@ -335,6 +344,8 @@ TEST_CASE("MAC cost per message", "[telemetry][auth][.bench]") {
   }
   const double us =
       std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  const double cpu = cpu_us() - c0;
   CHECK(ok == kN);
-  std::printf("auth: decode + verify %.2f us per %zu-byte envelope\n", us / kN, d[0].size());
+  std::printf("auth: decode + verify %.2f us wall, %.2f us CPU per %zu-byte envelope\n", us / kN,
+              cpu / kN, d[0].size());
 }
