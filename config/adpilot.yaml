@@ -195,7 +195,8 @@ telemetry:                     # LCM
     max_age_us_leader: 200000
     max_future_us: 100000      # freshness is judged on the host's wall clock now (a clock step
                                # does not lock inputs out); STOP / DISENGAGE pass whatever utime
-    max_rate_hz:               # per input channel, msg/s; [1, 1e6]; token bucket, burst
+    max_rate_hz:               # per input channel, msg/s; 0 = no limit, else [1, 1e6] (a file
+                               # with a sim: section defaults to 0); token bucket, burst
                                # max(16, rate/4). Neighbours, depth and leader traffic over it is
                                # dropped unread; commands are never dropped for rate (their limit
                                # only raises health_t.INBOUND_FLOOD). Defaults as shown.

@@ -891,6 +891,11 @@ void read_telemetry(const Reader& r, DaemonConfig& c) {
     const std::string rp = lp + ".max_rate_hz";
     const YAML::Node rates =
         r.map(l, lp, "max_rate_hz", {"neighbours", "command", "depth", "leader"}, false);
+    if (has(r.yaml().root(), "sim")) {
+      // A simulator runs faster than real time: limits in messages per wall-clock second would
+      // drop its scripted traffic. Off unless the file sets them.
+      lim.max_rate_hz.fill(0.0);
+    }
     for (std::size_t i = 0; i < telemetry::kInputCount; ++i) {
       const std::string name = telemetry::to_string(static_cast<telemetry::Input>(i));
       lim.max_rate_hz[i] = r.any_real_or(rates, rp, name, lim.max_rate_hz[i]);

@@ -176,9 +176,9 @@ std::string validate(const TelemetryConfig& config) {
   }
   for (std::size_t i = 0; i < kInputCount; ++i) {
     const double r = l.max_rate_hz[i];
-    if (!std::isfinite(r) || r < 1.0 || r > 1.0e6) {
+    if (!std::isfinite(r) || (r != 0.0 && (r < 1.0 || r > 1.0e6))) {
       return std::string("telemetry.limits.max_rate_hz.") + to_string(static_cast<Input>(i)) +
-             " must be in [1, 1e6]";
+             " must be 0 (no limit) or in [1, 1e6]";
     }
   }
   const AuthConfig& a = config.auth;

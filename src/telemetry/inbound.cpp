@@ -92,6 +92,9 @@ Reject early_check(const T&, const InboundLimits&) noexcept {
 }  // namespace
 
 bool Inbound::Bucket::take(std::int64_t now_us) noexcept {
+  if (rate_per_us <= 0.0) {
+    return true;  // max_rate_hz 0: no limit
+  }
   if (!started) {
     started = true;
     last_us = now_us;

@@ -759,3 +759,82 @@ TEST_CASE("platoon scenario with a stale leader: the car brakes to a stop and ke
   CHECK(max_lateral < 0.05);  // −K·x kept the lane while the follower's steering was unusable
   require_neutral(c, r.final_steering_pulse_us, r.final_throttle_pulse_us);
 }
+
+namespace {
+// The simulator's bridge seen through a host whose wall clock (the clock inbound senders stamp
+// with, Bridge::wall_us) steps by step_us once armed; the loop's own timeline does not.
+class SteppedWallClock final : public runtime::Bridge {
+ public:
+  explicit SteppedWallClock(runtime::SimBridge& sim) : sim_(sim) {}
+  runtime::MonotonicClock& clock() override { return sim_.clock(); }
+  std::int64_t epoch_us(std::int64_t ns) const override { return sim_.epoch_us(ns); }
+  std::int64_t wall_us(std::int64_t ns) const override { return sim_.epoch_us(ns) + step_us; }
+  hal::ByteStream& serial() override { return sim_.serial(); }
+  hal::I2cBus& i2c() override { return sim_.i2c(); }
+  bool true_lateral_state(double y, Eigen::Vector4d* x) const override {
+    return sim_.true_lateral_state(y, x);
+  }
+  bool after_tick(std::uint64_t tick) override { return sim_.after_tick(tick); }
+  std::int64_t step_us = 0;
+
+ private:
+  runtime::SimBridge& sim_;
+};
+}  // namespace
+
+TEST_CASE("after a +-60 s host clock step operator commands are still honoured",
+          "[daemon][sim][lcm][clock]") {
+  // Issue 13 item 2: with the wall-clock offset frozen at start every command after the step
+  // was refused as stale / future, STOP included.
+  const std::int64_t step = GENERATE(std::int64_t{60'000'000}, std::int64_t{-60'000'000});
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  c.sim->requests.clear();
+  c.schedule.clear();
+  lcm::LCM lcm("memq://");
+  REQUIRE(lcm.good());
+  telemetry::Telemetry telemetry(c.telemetry, lcm);
+  REQUIRE(telemetry.start());
+  runtime::SimBridge sim(c, &lcm, [&telemetry] {
+    return telemetry.inbound().stats(telemetry::Input::kNeighbours).received;
+  });
+  SteppedWallClock host(sim);
+  runtime::Daemon daemon(c, host, &telemetry, nullptr);
+  const std::string channel = c.telemetry.inputs[telemetry::index(telemetry::Input::kCommand)];
+  auto send = [&](std::int8_t command, std::int64_t seq) {
+    adpilot::operator_command_t m{};
+    m.utime = host.wall_us(sim.now_ns());  // a sender on the (stepped) host clock
+    m.seq = seq;
+    m.target_vehicle_id = c.telemetry.limits.own_vehicle_id;
+    m.command = command;
+    lcm.publish(channel, &m);
+  };
+  std::uint64_t sent_left = 0, sent_stop = 0, stopped = 0;
+  daemon.set_tick_observer([&](const runtime::Daemon& d) {
+    const std::uint64_t t = d.counters().ticks;
+    const runtime::ControllerOutput& o = d.controller().output();
+    if (sent_left == 0 && d.controller().learning_settled() && o.engaged) {
+      host.step_us = step;  // the step, then a lane change request on the new clock
+      send(adpilot::operator_command_t::COMMAND_LANE_CHANGE_LEFT, 1);
+      sent_left = t;
+    }
+    if (sent_left != 0 && sent_stop == 0 && t == sent_left + 12) {
+      send(adpilot::operator_command_t::COMMAND_STOP, 2);
+      sent_stop = t;
+    }
+    if (sent_stop != 0 && stopped == 0 && !o.engaged) {
+      stopped = t;
+    }
+  });
+  runtime::DaemonOptions o;
+  o.max_ticks = 320;
+  o.log = [](const std::string&) {};
+  const runtime::DaemonResult r = daemon.run(o);
+  telemetry.stop();
+  REQUIRE(r.exit_code == 0);
+  REQUIRE(sent_stop > sent_left);
+  CHECK(daemon.counters().commands == 2);  // both accepted
+  CHECK(telemetry.inbound().stats(telemetry::Input::kCommand).rejected_total() == 0);
+  CHECK(stopped > sent_stop);
+  CHECK_FALSE(daemon.controller().output().engaged);
+}

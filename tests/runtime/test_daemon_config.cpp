@@ -86,7 +86,7 @@ TEST_CASE("The car's configuration loads with the values written in it") {
   CHECK(c.telemetry.outputs[3].max_rate_hz == 20.0);
   CHECK(c.telemetry.limits.known_vehicle_ids == std::vector<std::int32_t>{2, 3, 4});
   CHECK(c.telemetry.limits.max_rate_hz[1] == 100.0);  // command
-  CHECK(c.telemetry.auth.enabled);                   // the car ships with auth on
+  CHECK(c.telemetry.auth.enabled);                    // the car ships with auth on
   CHECK(c.telemetry.auth.key_file == "/etc/adpilot/fleet.key");
   CHECK(c.telemetry.auth.sender_ids == std::vector<std::int32_t>{200});
   CHECK(c.telemetry.auth.accept_unauthenticated_stop);
@@ -101,6 +101,9 @@ TEST_CASE("The car's configuration loads with the values written in it") {
 TEST_CASE("The simulator's configuration and both scenarios load") {
   const auto c = runtime::load_daemon_config(kConfigDir + "/sim.yaml");
   REQUIRE(c.sim.has_value());
+  // The simulator outruns the wall clock: no inbound rate limits unless the file sets them.
+  CHECK(c.telemetry.limits.max_rate_hz[0] == 0.0);
+  CHECK_FALSE(c.telemetry.auth.enabled);
   const auto& s = *c.sim;
   CHECK(s.plant == model::Discretisation::kZeroOrderHold);
   CHECK(s.physics_step_s == 0.010375);
@@ -159,7 +162,8 @@ TEST_CASE("Left-out optional sections and keys take the struct defaults") {
   CHECK(c.safety.manoeuvre.lane_count == 4);
   CHECK(c.telemetry.limits.lane_count == 4);  // max(default 3, lane.count)
   CHECK(c.telemetry.url == d.telemetry.url);
-  CHECK_FALSE(c.telemetry.auth.enabled);  // default: off (the simulator)
+  CHECK_FALSE(c.telemetry.auth.enabled);              // default: off (the simulator)
+  CHECK(c.telemetry.limits.max_rate_hz[0] == 500.0);  // no sim: section: the car's defaults
   CHECK(c.runtime.realtime.fifo_priority == d.runtime.realtime.fifo_priority);
   CHECK(c.estimator.fix_stale_limit_us == d.estimator.fix_stale_limit_us);
   CHECK_FALSE(c.sim.has_value());
@@ -244,8 +248,8 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
        "telemetry.outputs.gap_status.max_rate_hz", "[0, 1e6]", nullptr},
       {"adpilot.yaml", "lane_count: 3 ", "lane_count: 1 ", "telemetry.limits.lane_count",
        "[2, 127]", nullptr},
-      {"adpilot.yaml", "sender_ids: [200] ", "sender_ids: [200, 200] ",
-       "telemetry.auth.sender_ids", "distinct", nullptr},
+      {"adpilot.yaml", "sender_ids: [200] ", "sender_ids: [200, 200] ", "telemetry.auth.sender_ids",
+       "distinct", nullptr},
       {"adpilot.yaml", "sender_ids: [200] ", "sender_ids: [] ", "telemetry.auth.sender_ids",
        "1..16", nullptr},
       {"adpilot.yaml", "      command: 100.0", "      command: 0.5", "telemetry.limits.max_rate_hz",

@@ -36,7 +36,8 @@ struct InboundLimits {
   // Per input channel (by index(Input)): messages per second a channel may carry before the
   // excess is dropped (token bucket, burst max(16, rate / 4)). Neighbours, depth and leader
   // messages over the limit are dropped before decoding; commands are never dropped for rate:
-  // their limit only raises the flood flag (docs/authentication.md, "Floods").
+  // their limit only raises the flood flag (docs/authentication.md, "Floods"). 0 = no limit
+  // (the default of a configuration with a `sim:` section: a simulator outruns the wall clock).
   std::array<double, kInputCount> max_rate_hz{500.0, 100.0, 500.0, 500.0};
 };
 
@@ -70,7 +71,7 @@ struct TelemetryConfig {
 // Empty when valid, else a message naming the first offending field: URL non-empty; channel
 // names 1..63 characters of [A-Za-z0-9_] (LCM subscribes by regular expression) and all distinct;
 // rates finite and >= 0; limits finite and positive; lane_count 1..127; handle_batch >= 1;
-// input max_rate_hz in [1, 1e6]; with auth enabled a key_file and 1..16 distinct sender_ids.
+// input max_rate_hz 0 or in [1, 1e6]; with auth enabled a key_file and 1..16 distinct sender_ids.
 // The key file itself is read (and its permissions checked) when the Inbound is constructed.
 std::string validate(const TelemetryConfig& config);
 
