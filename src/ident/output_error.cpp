@@ -1,0 +1,587 @@
+// Output-error identification of eqs. (1)–(2) by bounded Levenberg–Marquardt with variable
+// projection of the initial state (see the header for the method).
+#include "adpilot/ident/output_error.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+namespace adpilot::ident {
+namespace {
+
+using Aug = Eigen::Matrix<double, 5, 5>;
+using Sens = Eigen::Matrix<double, 4, 5>;  // state = Sens·[x0; 1]
+constexpr int kMaxParams = 3;
+using ParamVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxParams, 1>;
+using ParamMatrix =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxParams, kMaxParams>;
+
+// exp(M) for the 5×5 augmented ZOH matrix: scale to ‖M/2^s‖₁ ≤ 0.5, Taylor series until the
+// term no longer changes the sum, square s times (the fixed-size counterpart of model::expm).
+Aug expm5(const Aug& m) {
+  const double norm = m.cwiseAbs().colwise().sum().maxCoeff();
+  int s = 0;
+  if (norm > 0.5) {
+    s = static_cast<int>(std::ceil(std::log2(norm / 0.5)));
+  }
+  const Aug x = m / std::ldexp(1.0, s);
+  Aug term = Aug::Identity();
+  Aug sum = term;
+  for (int k = 1; k <= 30; ++k) {
+    term = (term * x) / static_cast<double>(k);
+    sum += term;
+    if (term.cwiseAbs().maxCoeff() <= 1e-18 * sum.cwiseAbs().maxCoeff()) {
+      break;
+    }
+  }
+  for (int i = 0; i < s; ++i) {
+    sum = sum * sum;
+  }
+  return sum;
+}
+
+std::string number(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+double initial_value(FitParameter p, const model::LateralParams& n) {
+  switch (p) {
+    case FitParameter::kCornering:
+      return 0.5 * (n.cornering_front_n_per_rad + n.cornering_rear_n_per_rad);
+    case FitParameter::kCorneringFront:
+      return n.cornering_front_n_per_rad;
+    case FitParameter::kCorneringRear:
+      return n.cornering_rear_n_per_rad;
+    case FitParameter::kYawInertia:
+      return n.yaw_inertia_kgm2;
+  }
+  return 0.0;
+}
+
+model::LateralParams apply(const std::vector<FitParameter>& fit, const ParamVector& log_theta,
+                           model::LateralParams p) {
+  for (std::size_t i = 0; i < fit.size(); ++i) {
+    const double v = std::exp(log_theta(static_cast<Eigen::Index>(i)));
+    switch (fit[i]) {
+      case FitParameter::kCornering:
+        p.cornering_front_n_per_rad = v;
+        p.cornering_rear_n_per_rad = v;
+        break;
+      case FitParameter::kCorneringFront:
+        p.cornering_front_n_per_rad = v;
+        break;
+      case FitParameter::kCorneringRear:
+        p.cornering_rear_n_per_rad = v;
+        break;
+      case FitParameter::kYawInertia:
+        p.yaw_inertia_kgm2 = v;
+        break;
+    }
+  }
+  return p;
+}
+
+// Predictions ŷ = G·x0 + f of every measurement for the continuous model (ac, bc): the ZOH
+// simulation of eqs. (1)–(2) from u on the substep grid, with an exact partial step from the grid
+// point before each measurement to its own time.
+void simulate(const WindowData& d, const Eigen::Matrix4d& ac, const Eigen::Vector4d& bc,
+              double sample_time_s, int substeps, Eigen::MatrixXd* g, Eigen::VectorXd* f) {
+  const std::size_t n_meas = d.measurements.size();
+  g->resize(static_cast<Eigen::Index>(n_meas), 4);
+  f->resize(static_cast<Eigen::Index>(n_meas));
+  Sens s = Sens::Zero();
+  s.leftCols<4>().setIdentity();
+  std::size_t m = 0;
+  double cached_h = -1.0;
+  Transition step{};
+  for (std::size_t i = 0; i < d.u.size(); ++i) {
+    const double t0 = d.u[i].t;
+    const bool last_interval = i + 1 == d.u.size();
+    const double t1 = last_interval ? d.t_end : d.u[i + 1].t;
+    const double u = d.u[i].value;
+    const double duration = t1 - t0;
+    const int n = std::max(1, static_cast<int>(std::lround(duration * substeps / sample_time_s)));
+    const double h = duration / n;
+    if (h != cached_h) {
+      step = zoh_transition(ac, bc, h);
+      cached_h = h;
+    }
+    for (int j = 0; j < n; ++j) {
+      const double tg = t0 + j * h;
+      const double tnext = j + 1 == n ? t1 : t0 + (j + 1) * h;
+      const bool last = last_interval && j + 1 == n;
+      while (m < n_meas &&
+             (d.measurements[m].t < tnext || (last && d.measurements[m].t <= tnext))) {
+        const Measurement& meas = d.measurements[m];
+        const double delta = meas.t - tg;
+        Sens sm = s;
+        if (delta > 0.0) {
+          const Transition partial = zoh_transition(ac, bc, delta);
+          sm = partial.phi * s;
+          sm.col(4) += partial.gamma * u;
+        }
+        const int row = meas.kind == Measurement::Kind::kFix ? 0 : 3;  // y = x1, r = x4
+        g->row(static_cast<Eigen::Index>(m)) = sm.row(row).head<4>();
+        (*f)(static_cast<Eigen::Index>(m)) = sm(row, 4);
+        ++m;
+      }
+      Sens next = step.phi * s;
+      next.col(4) += step.gamma * u;
+      s = next;
+    }
+  }
+}
+
+// One evaluation of the variable-projection residual: weighted residuals with x0 eliminated.
+struct Evaluation {
+  Eigen::VectorXd e;  // weighted residuals
+  Eigen::Vector4d x0 = Eigen::Vector4d::Zero();
+  double cost = std::numeric_limits<double>::infinity();  // ‖e‖²
+  bool finite = false;
+};
+
+class Problem {
+ public:
+  Problem(const WindowData& d, const model::LateralParams& nominal, const OutputErrorOptions& o)
+      : d_(d), nominal_(nominal), o_(o) {
+    const auto n = static_cast<Eigen::Index>(d.measurements.size());
+    z_.resize(n);
+    w_.resize(n);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const Measurement& m = d.measurements[static_cast<std::size_t>(i)];
+      w_(i) = 1.0 / (m.kind == Measurement::Kind::kFix ? o.sigma_fix_m : o.sigma_gyro_radps);
+      z_(i) = m.value * w_(i);
+    }
+  }
+
+  Evaluation evaluate(const ParamVector& log_theta) const {
+    Evaluation ev;
+    const model::LateralParams p = apply(o_.fit, log_theta, nominal_);
+    const model::LateralModel c = model::continuous_lateral_model(p);
+    Eigen::MatrixXd g;
+    Eigen::VectorXd f;
+    simulate(d_, c.a, c.b, nominal_.sample_time_s, o_.substeps, &g, &f);
+    g = w_.asDiagonal() * g;
+    const Eigen::VectorXd rhs = z_ - w_.cwiseProduct(f);
+    // Columns scaled before the QR: x1's and x4's sensitivities differ by orders of magnitude.
+    Eigen::Vector4d scale = g.colwise().norm().transpose();
+    for (int k = 0; k < 4; ++k) {
+      scale(k) = scale(k) > 0.0 ? scale(k) : 1.0;
+    }
+    const Eigen::MatrixXd gs = g * scale.cwiseInverse().asDiagonal();
+    const Eigen::Vector4d xs = gs.colPivHouseholderQr().solve(rhs);
+    ev.x0 = xs.cwiseQuotient(scale);
+    ev.e = rhs - g * ev.x0;
+    ev.cost = ev.e.squaredNorm();
+    ev.finite = std::isfinite(ev.cost) && ev.x0.allFinite();
+    return ev;
+  }
+
+  // Central-difference Jacobian of the projected residual with respect to log θ.
+  bool jacobian(const ParamVector& log_theta, Eigen::MatrixXd* jac) const {
+    const auto p = log_theta.size();
+    jac->resize(static_cast<Eigen::Index>(d_.measurements.size()), p);
+    constexpr double kStep = 1e-5;  // relative change of θ
+    for (Eigen::Index i = 0; i < p; ++i) {
+      ParamVector plus = log_theta, minus = log_theta;
+      plus(i) += kStep;
+      minus(i) -= kStep;
+      const Evaluation ep = evaluate(plus);
+      const Evaluation em = evaluate(minus);
+      if (!ep.finite || !em.finite) {
+        return false;
+      }
+      jac->col(i) = (ep.e - em.e) / (2.0 * kStep);
+    }
+    return jac->allFinite();
+  }
+
+  const Eigen::VectorXd& weights() const { return w_; }
+
+ private:
+  const WindowData& d_;
+  model::LateralParams nominal_;
+  const OutputErrorOptions& o_;
+  Eigen::VectorXd z_;  // weighted measurements
+  Eigen::VectorXd w_;  // 1/σ per measurement
+};
+
+}  // namespace
+
+const char* to_string(FitParameter p) {
+  switch (p) {
+    case FitParameter::kCornering:
+      return "c";
+    case FitParameter::kCorneringFront:
+      return "cf";
+    case FitParameter::kCorneringRear:
+      return "cr";
+    case FitParameter::kYawInertia:
+      return "iz";
+  }
+  return "?";
+}
+
+std::string parse_fit_parameters(const std::string& text, std::vector<FitParameter>* out) {
+  std::vector<FitParameter> fit;
+  std::size_t start = 0;
+  for (std::size_t i = 0; i <= text.size(); ++i) {
+    if (i != text.size() && text[i] != ',') {
+      continue;
+    }
+    const std::string name = text.substr(start, i - start);
+    start = i + 1;
+    FitParameter p{};
+    if (name == "c") {
+      p = FitParameter::kCornering;
+    } else if (name == "cf") {
+      p = FitParameter::kCorneringFront;
+    } else if (name == "cr") {
+      p = FitParameter::kCorneringRear;
+    } else if (name == "iz") {
+      p = FitParameter::kYawInertia;
+    } else {
+      return "unknown parameter '" + name + "' (allowed: c, cf, cr, iz)";
+    }
+    if (std::find(fit.begin(), fit.end(), p) != fit.end()) {
+      return "parameter '" + name + "' given twice";
+    }
+    fit.push_back(p);
+  }
+  const auto has = [&](FitParameter p) {
+    return std::find(fit.begin(), fit.end(), p) != fit.end();
+  };
+  if (has(FitParameter::kCornering) &&
+      (has(FitParameter::kCorneringFront) || has(FitParameter::kCorneringRear))) {
+    return "'c' (front = rear) cannot be combined with 'cf' or 'cr'";
+  }
+  *out = fit;
+  return {};
+}
+
+std::string validate(const OutputErrorOptions& o) {
+  std::vector<FitParameter> check;
+  std::string names;
+  for (FitParameter p : o.fit) {
+    names += (names.empty() ? "" : ",") + std::string(to_string(p));
+  }
+  if (o.fit.empty()) {
+    return "fit: at least one parameter (c, cf, cr, iz) is needed";
+  }
+  if (o.fit.size() > static_cast<std::size_t>(kMaxParams)) {
+    return "fit: at most 3 parameters";
+  }
+  if (const std::string e = parse_fit_parameters(names, &check); !e.empty()) {
+    return "fit: " + e;
+  }
+  const auto bad = [](const char* name, double v, const char* range) {
+    return std::string(name) + " = " + number(v) + " is outside " + range;
+  };
+  if (!(o.sigma_fix_m > 0.0 && o.sigma_fix_m <= 10.0)) {
+    return bad("sigma_fix_m", o.sigma_fix_m, "(0, 10]");
+  }
+  if (!(o.sigma_gyro_radps > 0.0 && o.sigma_gyro_radps <= 10.0)) {
+    return bad("sigma_gyro_radps", o.sigma_gyro_radps, "(0, 10]");
+  }
+  if (o.substeps < 1 || o.substeps > 1000) {
+    return bad("substeps", o.substeps, "[1, 1000]");
+  }
+  if (o.max_iterations < 1 || o.max_iterations > 10000) {
+    return bad("max_iterations", o.max_iterations, "[1, 10000]");
+  }
+  if (!(o.bound_factor > 1.0 && o.bound_factor <= 1e6)) {
+    return bad("bound_factor", o.bound_factor, "(1, 1e6]");
+  }
+  if (!(o.step_tolerance > 0.0 && o.step_tolerance < 1.0)) {
+    return bad("step_tolerance", o.step_tolerance, "(0, 1)");
+  }
+  if (!(o.max_relative_stderr > 0.0)) {
+    return bad("max_relative_stderr", o.max_relative_stderr, "(0, inf)");
+  }
+  if (!(o.max_residual_sigmas > 0.0)) {
+    return bad("max_residual_sigmas", o.max_residual_sigmas, "(0, inf)");
+  }
+  return {};
+}
+
+std::string prepare_window(const RawWindow& w, double sample_time_s, WindowData* out) {
+  if (!(sample_time_s > 0.0) || !std::isfinite(sample_time_s)) {
+    return "sample time t_s = " + number(sample_time_s) + " must be > 0";
+  }
+  WindowData d;
+  for (const TimedValue& u : w.u) {
+    if (!d.u.empty() && d.u.back().t == u.t) {
+      d.u.back() = u;  // several u at one time: the last is what was held
+    } else {
+      d.u.push_back(u);
+    }
+  }
+  if (d.u.size() < 2) {
+    return "the window has " + std::to_string(d.u.size()) +
+           " distinct u time(s); at least 2 are needed";
+  }
+  const double t_begin = d.u.front().t;
+  d.t_end = d.u.back().t + sample_time_s;  // the last u row holds for one control period
+  const auto inside = [&](double t) { return t >= t_begin && t <= d.t_end; };
+  std::size_t iy = 0, ir = 0;
+  // Merge fixes and gyro samples by time (each series is sorted: the file's t is non-decreasing).
+  while (iy < w.y.size() || ir < w.r.size()) {
+    const bool take_fix = ir >= w.r.size() || (iy < w.y.size() && w.y[iy].t <= w.r[ir].t);
+    const TimedValue& tv = take_fix ? w.y[iy++] : w.r[ir++];
+    if (!inside(tv.t)) {
+      continue;
+    }
+    Measurement m;
+    m.kind = take_fix ? Measurement::Kind::kFix : Measurement::Kind::kGyro;
+    m.t = tv.t;
+    m.value = tv.value;
+    d.measurements.push_back(m);
+    (take_fix ? d.fixes : d.gyro) += 1;
+  }
+  if (d.fixes == 0) {
+    return "no position fix (y) lies inside the window [" + number(t_begin) + ", " +
+           number(d.t_end) + "] s";
+  }
+  std::vector<double> speeds;
+  for (const TimedValue& v : w.v) {
+    if (inside(v.t)) {
+      speeds.push_back(v.value);
+    }
+  }
+  if (speeds.empty()) {
+    for (const TimedValue& v : w.v) {
+      speeds.push_back(v.value);
+    }
+  }
+  if (speeds.empty()) {
+    return "no speed (v) in the window: the model of eq. (1) needs V_x";
+  }
+  double sum = 0.0;
+  for (double v : speeds) {
+    sum += v;
+  }
+  d.speed_mps = sum / static_cast<double>(speeds.size());
+  for (double v : speeds) {
+    d.speed_spread_mps = std::max(d.speed_spread_mps, std::abs(v - d.speed_mps));
+  }
+  *out = std::move(d);
+  return {};
+}
+
+Transition zoh_transition(const Eigen::Matrix4d& ac, const Eigen::Vector4d& bc, double dt) {
+  Aug m = Aug::Zero();
+  m.topLeftCorner<4, 4>() = ac * dt;
+  m.topRightCorner<4, 1>() = bc * dt;
+  const Aug e = expm5(m);
+  return {e.topLeftCorner<4, 4>(), e.topRightCorner<4, 1>()};
+}
+
+const char* to_string(IdentStatus s) {
+  switch (s) {
+    case IdentStatus::kAccepted:
+      return "accepted";
+    case IdentStatus::kBadWindow:
+      return "bad_window";
+    case IdentStatus::kNotConverged:
+      return "not_converged";
+    case IdentStatus::kNotIdentifiable:
+      return "not_identifiable";
+    case IdentStatus::kModelDoesNotFit:
+      return "model_does_not_fit";
+  }
+  return "?";
+}
+
+OutputErrorResult fit_output_error(const RawWindow& w, const model::LateralParams& nominal,
+                                   const OutputErrorOptions& options) {
+  WindowData d;
+  if (const std::string e = prepare_window(w, nominal.sample_time_s, &d); !e.empty()) {
+    OutputErrorResult r;
+    r.params = nominal;
+    r.status = IdentStatus::kBadWindow;
+    r.message = e;
+    return r;
+  }
+  return fit_output_error(d, nominal, options);
+}
+
+OutputErrorResult fit_output_error(const WindowData& d, const model::LateralParams& nominal_in,
+                                   const OutputErrorOptions& o) {
+  OutputErrorResult r;
+  model::LateralParams nominal = nominal_in;
+  nominal.speed_mps = d.speed_mps;
+  r.params = nominal;
+  const auto refuse = [&r](IdentStatus s, const std::string& why) {
+    r.status = s;
+    r.message = why;
+    return r;
+  };
+  if (const std::string e = validate(o); !e.empty()) {
+    return refuse(IdentStatus::kBadWindow, "options: " + e);
+  }
+  if (const std::string e = model::validate(nominal); !e.empty()) {
+    return refuse(IdentStatus::kBadWindow, "model: " + e);
+  }
+  const int p = static_cast<int>(o.fit.size());
+  const int n = static_cast<int>(d.measurements.size());
+  if (n <= p + 4) {
+    return refuse(IdentStatus::kBadWindow, std::to_string(n) + " measurements for " +
+                                               std::to_string(p + 4) +
+                                               " unknowns (parameters and x0)");
+  }
+  r.fixes_used = d.fixes;
+  r.gyro_used = d.gyro;
+
+  ParamVector phi(p), lo(p), hi(p);
+  for (int i = 0; i < p; ++i) {
+    const double init = initial_value(o.fit[static_cast<std::size_t>(i)], nominal);
+    phi(i) = std::log(init);
+    lo(i) = phi(i) - std::log(o.bound_factor);
+    hi(i) = phi(i) + std::log(o.bound_factor);
+  }
+  const Problem problem(d, nominal, o);
+  Evaluation current = problem.evaluate(phi);
+  if (!current.finite) {
+    return refuse(IdentStatus::kNotConverged,
+                  "the simulation at the initial parameters is not finite");
+  }
+
+  // Levenberg–Marquardt (Marquardt's diagonal scaling) with steps projected onto the box.
+  double lambda = 1e-3;
+  bool converged = false;
+  Eigen::MatrixXd jac;
+  int it = 0;
+  for (; it < o.max_iterations && !converged; ++it) {
+    if (!problem.jacobian(phi, &jac)) {
+      return refuse(IdentStatus::kNotConverged,
+                    "non-finite Jacobian at iteration " + std::to_string(it + 1));
+    }
+    const ParamMatrix h = jac.transpose() * jac;
+    const ParamVector grad = jac.transpose() * current.e;
+    bool improved = false;
+    while (lambda < 1e12) {
+      ParamMatrix damped = h;
+      for (int i = 0; i < p; ++i) {
+        damped(i, i) += lambda * std::max(h(i, i), 1e-12);
+      }
+      const ParamVector step = damped.ldlt().solve(-grad);
+      ParamVector trial = phi + step;
+      trial = trial.cwiseMax(lo).cwiseMin(hi);
+      const Evaluation ev = problem.evaluate(trial);
+      if (ev.finite && ev.cost <= current.cost) {
+        const double moved = (trial - phi).cwiseAbs().maxCoeff();
+        const double decrease = current.cost - ev.cost;
+        phi = trial;
+        current = ev;
+        lambda = std::max(lambda / 3.0, 1e-12);
+        improved = true;
+        if (moved < o.step_tolerance || decrease <= 1e-14 * current.cost) {
+          converged = true;
+        }
+        break;
+      }
+      lambda *= 4.0;
+    }
+    if (!improved) {
+      // No step of any length lowers the cost: a minimum to the precision of the evaluation.
+      converged = true;
+    }
+  }
+  r.iterations = it;
+  r.x0 = current.x0;
+  r.params = apply(o.fit, phi, nominal);
+
+  // Residual RMS in physical units, and s² of the weighted residuals.
+  double sy = 0.0, sr = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const Measurement& m = d.measurements[static_cast<std::size_t>(i)];
+    const double e = current.e(i) / problem.weights()(i);
+    (m.kind == Measurement::Kind::kFix ? sy : sr) += e * e;
+  }
+  r.rms_y_m = std::sqrt(sy / std::max(1, d.fixes));
+  r.rms_r_radps = d.gyro > 0 ? std::sqrt(sr / d.gyro) : 0.0;
+  r.residual_variance = current.cost / static_cast<double>(n - p - 4);
+
+  // Standard errors from the Gauss–Newton Hessian at the optimum.
+  if (!problem.jacobian(phi, &jac)) {
+    return refuse(IdentStatus::kNotConverged, "non-finite Jacobian at the optimum");
+  }
+  const ParamMatrix h = jac.transpose() * jac;
+  const Eigen::SelfAdjointEigenSolver<ParamMatrix> eig(h);
+  const double emax = eig.eigenvalues().maxCoeff();
+  const double emin = eig.eigenvalues().minCoeff();
+  bool singular = !(emin > 1e-14 * emax) || !(emax > 0.0);
+  ParamMatrix cov = ParamMatrix::Zero(p, p);
+  if (!singular) {
+    cov = r.residual_variance * h.ldlt().solve(ParamMatrix::Identity(p, p));
+  }
+  bool at_bound = false;
+  std::string bound_names;
+  std::string weak;
+  for (int i = 0; i < p; ++i) {
+    ParameterEstimate est;
+    est.which = o.fit[static_cast<std::size_t>(i)];
+    est.initial = initial_value(est.which, nominal);
+    est.value = std::exp(phi(i));
+    const double rel = singular ? std::numeric_limits<double>::infinity() : std::sqrt(cov(i, i));
+    est.std_error = rel * est.value;
+    r.parameters.push_back(est);
+    if (!(rel <= o.max_relative_stderr)) {
+      weak += (weak.empty() ? "" : ", ") + std::string(to_string(est.which)) + " = " +
+              number(est.value) + " ± " + number(est.std_error) + " (" + number(100.0 * rel) +
+              " %)";
+    }
+    if (phi(i) <= lo(i) + 1e-9 || phi(i) >= hi(i) - 1e-9) {
+      at_bound = true;
+      bound_names += (bound_names.empty() ? "" : ", ") + std::string(to_string(est.which)) + " = " +
+                     number(est.value);
+    }
+  }
+  r.converged = converged && !at_bound;
+  const bool fits = r.rms_y_m <= o.max_residual_sigmas * o.sigma_fix_m &&
+                    r.rms_r_radps <= o.max_residual_sigmas * o.sigma_gyro_radps;
+  const std::string residual_text = "RMS residuals y " + number(r.rms_y_m) + " m (σ_fix " +
+                                    number(o.sigma_fix_m) + "), r " + number(r.rms_r_radps) +
+                                    " rad/s (σ_gyro " + number(o.sigma_gyro_radps) + ")";
+  // Order of the refusals: a singular Hessian means nothing can be said. Residuals above the
+  // limit mean the model does not describe the data (the standard errors, scaled by a misfit s²,
+  // would be inflated too and wrongly read "not identifiable"). Then identifiability: a flat cost
+  // is also why Levenberg–Marquardt crawls, so it comes before the iteration limit. Last, an
+  // optimum on the box.
+  if (singular) {
+    return refuse(IdentStatus::kNotIdentifiable,
+                  "the Gauss-Newton Hessian is singular: the data do not determine the parameters");
+  }
+  if (!fits) {
+    return refuse(IdentStatus::kModelDoesNotFit,
+                  residual_text + " exceed " + number(o.max_residual_sigmas) + " σ" +
+                      (at_bound ? " (at the parameter bound " + bound_names + ")" : "") +
+                      (converged ? "" : " (the fit did not converge)"));
+  }
+  if (!weak.empty()) {
+    return refuse(
+        IdentStatus::kNotIdentifiable,
+        "relative standard error above " + number(100.0 * o.max_relative_stderr) + " %: " + weak);
+  }
+  if (!converged) {
+    return refuse(IdentStatus::kNotConverged,
+                  "not converged in " + std::to_string(o.max_iterations) + " iterations");
+  }
+  if (at_bound) {
+    return refuse(IdentStatus::kNotConverged,
+                  "the optimum lies on the parameter bound (" + bound_names +
+                      "; bounds are the configured value ×/÷ " + number(o.bound_factor) + ")");
+  }
+  r.status = IdentStatus::kAccepted;
+  r.message.clear();
+  return r;
+}
+
+}  // namespace adpilot::ident
