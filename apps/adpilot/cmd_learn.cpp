@@ -8,6 +8,7 @@
 #include "adpilot/command.hpp"
 #include "adpilot/format.hpp"
 #include "adpilot/json.hpp"
+#include "adpilot/learn_raw.hpp"
 #include "adpilot/runtime/sample_csv.hpp"
 
 namespace adpilot::cli {
@@ -240,6 +241,9 @@ int learn(const runtime::StateSamples& samples, const LearnOptions& o) {
 }
 
 int run_learn(const std::vector<std::string>& args) {
+  if (is_learn_raw(args)) {
+    return run_learn_raw(args);  // the raw-window path (cmd_learn_raw.cpp)
+  }
   ArgParser p("adpilot learn", "FILE.csv --k0 a,b,c,d [options]",
               "Offline data-driven policy iteration (the report's Algorithm 2) from recorded\n"
               "samples. CSV header: k,x1..xn,u1..um with an optional 'episode' column; rows of\n"
@@ -250,7 +254,8 @@ int run_learn(const std::vector<std::string>& args) {
               "on z_k = [u_{k-1}..u_{k-N}, y_{k-1}..y_{k-N}] (eq. (25), each y's components\n"
               "consecutive); --k0 is K0 on z in that order, --q the diagonal of Q on y.\n"
               "Needs r*N = n (the car: y = lateral offset, heading; N = 2). Supported\n"
-              "(m, r, N): (1,2,2), (1,1,2).");
+              "(m, r, N): (1,2,2), (1,1,2).\n\n" +
+                  std::string(learn_raw_help()));
   p.add_option("--k0", "LIST", "initial stabilising gain K0, m*n values row by row (required)");
   p.add_option("--q", "LIST", "diagonal of Q (default: identity)");
   p.add_option("--r", "LIST", "diagonal of R (default: identity)");
@@ -260,6 +265,7 @@ int run_learn(const std::vector<std::string>& args) {
   p.add_flag("--output-feedback", "learn from inputs and outputs only (Algorithm 4)");
   p.add_option("--n-obs", "N", "observability index N of z (with --output-feedback; required)");
   p.add_flag("--json", "print one JSON object instead of the summary");
+  p.add_option("--raw", "FILE", "learn from a raw window instead (see above; needs --config)");
   if (!p.parse(args)) {
     return 0;
   }

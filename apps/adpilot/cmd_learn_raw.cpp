@@ -1,0 +1,205 @@
+// adpilot learn --raw FILE.csv --config CONFIG: the lane-change gain from one raw learning window
+// (issue 12): output-error identification of eqs. (1)–(2), Algorithm 2 on RTS-smoothed states of
+// the identified model, cross-checked by Algorithm 1, ρ(A_id − B_id K) ≤ 0.995. The computation
+// is ident::learn_from_window with runtime::window_learning_config(), as in the daemon.
+#include <chrono>
+#include <iostream>
+
+#include "adpilot/args.hpp"
+#include "adpilot/format.hpp"
+#include "adpilot/ident/window_learning.hpp"
+#include "adpilot/json.hpp"
+#include "adpilot/learn_raw.hpp"
+#include "adpilot/runtime/config_error.hpp"
+#include "adpilot/runtime/window_learning_config.hpp"
+
+namespace adpilot::cli {
+
+bool is_learn_raw(const std::vector<std::string>& args) {
+  for (const std::string& a : args) {
+    if (a == "--raw" || a.rfind("--raw=", 0) == 0) {
+      return true;
+    }
+  }
+  return false;
+}
+
+const char* learn_raw_help() {
+  return "--raw FILE.csv --config CONFIG: the gain from one raw learning window (issue 12).\n"
+         "FILE.csv: '# key: value' comment lines (vehicle, speed_bin, k0, sigma_fix_m,\n"
+         "sigma_gyro_radps, software_version), then the header t,u,y,r,v; u the applied\n"
+         "steering (rad, held until the next u row), y a fix's lateral offset x1 (m), r a\n"
+         "gyro yaw rate x4 (rad/s), v the speed (m/s); empty cells are absent values.\n"
+         "Steps: (1) output-error fit of the cornering stiffness (front = rear; --fit\n"
+         "cf,cr,iz for more) from the applied u, weighted by 1/sigma_fix and 1/sigma_gyro\n"
+         "(the window's sigma metadata, else the config's estimator.position_std_m and\n"
+         "yaw_rate_std_radps; --sigma-fix/--sigma-gyro override); refused when not\n"
+         "converged, not identifiable (stderr > 10 %) or residual RMS > 2 sigma.\n"
+         "(2) Algorithm 2 (model-free policy iteration) on the window's states from an RTS\n"
+         "smoother with the identified model; (3) Algorithm 1 on the identified model as\n"
+         "the cross-check: refused unless they agree to 1e-3; (4) refused when\n"
+         "rho(A_id - B_id K) > 0.995. Car, t_s, K0, Q, R and the learner's options come\n"
+         "from CONFIG (--q/--r override Q and R). Exit status 0 when accepted, 1 refused.\n"
+         "--json keys: K, K_model, P, parameters {name: {value, stderr}}, residual_rms\n"
+         "{y, r}, sigma {fix, gyro}, rho_closed_loop, iterations {fit, algorithm2,\n"
+         "algorithm1}, relative_disagreement, speed_mps, samples, status ('accepted' or the\n"
+         "refusal reason), message, fit_time_s.";
+}
+
+namespace {
+
+template <int D>
+Eigen::Matrix<double, D, 1> diagonal_values(const std::vector<double>& v, const char* option,
+                                            const Eigen::Matrix<double, D, 1>& fallback) {
+  if (v.empty()) {
+    return fallback;
+  }
+  if (static_cast<int>(v.size()) != D) {
+    throw UsageError(std::string(option) + " needs " + std::to_string(D) + " values, got " +
+                     std::to_string(v.size()));
+  }
+  Eigen::Matrix<double, D, 1> out;
+  for (int i = 0; i < D; ++i) {
+    out(i) = v[static_cast<std::size_t>(i)];
+  }
+  return out;
+}
+
+}  // namespace
+
+int run_learn_raw(const std::vector<std::string>& args) {
+  ArgParser p("adpilot learn", "--raw FILE.csv --config CONFIG [options]", learn_raw_help());
+  p.add_option("--raw", "FILE", "the raw learning window (CSV t,u,y,r,v; required)");
+  p.add_option("--config", "CONFIG", "daemon configuration (car, t_s, K0, Q, R; required)");
+  p.add_option("--q", "LIST", "diagonal of Q, 4 values (default: control.q_diag)");
+  p.add_option("--r", "R", "R, 1 value (default: control.r_diag)");
+  p.add_option("--fit", "LIST", "parameters to fit: c (C_f = C_r, default) or from cf,cr,iz");
+  p.add_option("--sigma-fix", "M", "1 sigma of a position fix (m), overrides the window/config");
+  p.add_option("--sigma-gyro", "RADPS", "1 sigma of a gyro sample (rad/s), overrides");
+  p.add_option("--substeps", "N", "simulation substeps per t_s (default 16)");
+  p.add_flag("--json", "print one JSON object instead of the summary");
+  if (!p.parse(args)) {
+    return 0;
+  }
+  if (!p.positionals().empty()) {
+    throw UsageError("unexpected argument '" + p.positionals()[0] +
+                     "' with --raw (see adpilot learn --help)");
+  }
+  if (!p.value("--raw")) {
+    throw UsageError("--raw needs FILE.csv");
+  }
+  if (!p.value("--config")) {
+    throw UsageError("--raw needs --config CONFIG (the car, t_s, K0, Q and R)");
+  }
+  const std::string path = *p.value("--raw");
+  runtime::DaemonConfig config;
+  ident::RawWindow window;
+  try {
+    config = runtime::load_daemon_config(*p.value("--config"));
+    window = ident::read_raw_window_file(path);
+  } catch (const runtime::ConfigError& e) {
+    std::cerr << "adpilot learn: error: " << e.what() << "\n";
+    return 1;
+  } catch (const ident::RawWindowError& e) {
+    std::cerr << "adpilot learn: error: " << e.what() << "\n";
+    return 1;
+  }
+  ident::WindowLearningConfig c;
+  try {
+    c = runtime::window_learning_config(config, &window);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "adpilot learn: error: " << path << ": " << e.what() << "\n";
+    return 1;
+  }
+  if (p.value("--q")) {
+    const Eigen::Vector4d q =
+        diagonal_values<4>(parse_double_list("--q", *p.value("--q")), "--q", c.q.diagonal());
+    c.q = q.asDiagonal();
+  }
+  if (p.value("--r")) {
+    c.r = diagonal_values<1>(parse_double_list("--r", *p.value("--r")), "--r",
+                             Eigen::Matrix<double, 1, 1>::Constant(c.r))(0);
+  }
+  if (p.value("--fit")) {
+    if (const std::string e = ident::parse_fit_parameters(*p.value("--fit"), &c.ident.fit);
+        !e.empty()) {
+      throw UsageError("--fit: " + e);
+    }
+  }
+  if (p.value("--sigma-fix")) {
+    c.ident.sigma_fix_m = parse_double("--sigma-fix", *p.value("--sigma-fix"));
+  }
+  if (p.value("--sigma-gyro")) {
+    c.ident.sigma_gyro_radps = parse_double("--sigma-gyro", *p.value("--sigma-gyro"));
+  }
+  if (p.value("--substeps")) {
+    c.ident.substeps = static_cast<int>(parse_long("--substeps", *p.value("--substeps")));
+  }
+  if (const std::string e = ident::validate(c); !e.empty()) {
+    throw UsageError(e);
+  }
+
+  const auto start = std::chrono::steady_clock::now();
+  const ident::WindowLearningResult res = ident::learn_from_window(window, c);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  if (p.has("--json")) {
+    json::Object params;
+    for (const auto& e : res.ident.parameters) {
+      json::Object one;
+      one.num("value", e.value).num("stderr", e.std_error).num("initial", e.initial);
+      params.raw(ident::to_string(e.which), one.done());
+    }
+    json::Object rms, sigma, iterations;
+    rms.num("y", res.ident.rms_y_m).num("r", res.ident.rms_r_radps);
+    sigma.num("fix", c.ident.sigma_fix_m).num("gyro", c.ident.sigma_gyro_radps);
+    iterations.num("fit", res.ident.iterations)
+        .num("algorithm2", res.learner_iterations)
+        .num("algorithm1", res.model_iterations);
+    json::Object obj;
+    obj.str("status", res.reason()).str("message", res.message);
+    obj.raw("K", json::matrix(res.k)).raw("K_model", json::matrix(res.k_model));
+    obj.raw("P", json::matrix(res.p));
+    obj.raw("parameters", params.done()).raw("residual_rms", rms.done());
+    obj.raw("sigma", sigma.done());
+    obj.num("rho_closed_loop", res.rho_closed_loop);
+    obj.num("relative_disagreement", res.relative_disagreement);
+    obj.raw("iterations", iterations.done());
+    obj.num("speed_mps", res.ident.params.speed_mps);
+    obj.num("samples", res.samples).num("skipped_transitions", res.skipped_transitions);
+    obj.num("fixes", res.ident.fixes_used).num("gyro_samples", res.ident.gyro_used);
+    obj.num("fit_time_s", seconds);
+    std::cout << obj.done() << "\n";
+  } else {
+    std::cout << "window         " << path << ": " << res.ident.fixes_used << " fixes, "
+              << res.ident.gyro_used << " gyro samples, " << window.u.size() << " u rows, "
+              << res.ident.params.speed_mps << " m/s\n";
+    for (const auto& e : res.ident.parameters) {
+      std::cout << "parameter      " << ident::to_string(e.which) << " = " << e.value << " +- "
+                << e.std_error << " (configured " << e.initial << ")\n";
+    }
+    std::cout << "residual RMS   y " << res.ident.rms_y_m << " m (sigma " << c.ident.sigma_fix_m
+              << "), r " << res.ident.rms_r_radps << " rad/s (sigma " << c.ident.sigma_gyro_radps
+              << ")\n";
+    std::cout << "iterations     fit " << res.ident.iterations << ", Algorithm 2 "
+              << res.learner_iterations << ", Algorithm 1 " << res.model_iterations << "\n";
+    if (res.status == ident::WindowLearningStatus::kAccepted ||
+        res.status == ident::WindowLearningStatus::kDisagree ||
+        res.status == ident::WindowLearningStatus::kClosedLoopMargin) {
+      std::cout << "K (Alg. 2)     " << row_text(res.k) << "  (" << res.samples
+                << " smoothed transitions)\n";
+      std::cout << "K (Alg. 1)     " << row_text(res.k_model) << "  (relative difference "
+                << res.relative_disagreement << ")\n";
+      std::cout << "rho(A-BK)      " << res.rho_closed_loop << "\n";
+    }
+    std::cout << "status         " << res.reason() << "\n";
+  }
+  if (!res.ok()) {
+    std::cerr << "adpilot learn: refused: " << res.reason() << ": " << res.message << "\n";
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace adpilot::cli
