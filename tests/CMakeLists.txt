@@ -22,7 +22,7 @@ function(adpilot_add_test name)
   catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 300)
 endfunction()
 
-foreach(layer math model adp follow safety estimation actuation hal drivers telemetry sim runtime daemon apps)
+foreach(layer math model adp ident follow safety estimation actuation hal drivers telemetry sim runtime daemon apps)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt")
     add_subdirectory(${layer})
   endif()
