@@ -40,10 +40,12 @@ const char* learn_raw_help() {
          "the cross-check: refused unless they agree to 1e-3; (4) refused when\n"
          "rho(A_id - B_id K) > 0.995. Car, t_s, K0, Q, R and the learner's options come\n"
          "from CONFIG (--q/--r override Q and R). Exit status 0 when accepted, 1 refused.\n"
-         "--json keys: K, K_model, P, parameters {name: {value, stderr}}, residual_rms\n"
-         "{y, r}, sigma {fix, gyro}, rho_closed_loop, iterations {fit, algorithm2,\n"
-         "algorithm1}, relative_disagreement, speed_mps, samples, status ('accepted' or the\n"
-         "refusal reason), message, fit_time_s.";
+         "--json keys: K, K_model, P (null when not computed), parameters {name: {value,\n"
+         "stderr, initial}}, residual_rms {y, r}, sigma {fix, gyro}, rho_closed_loop,\n"
+         "iterations {fit, algorithm2, algorithm1}, relative_disagreement, speed_mps,\n"
+         "samples, status ('accepted' or the refusal reason: bad_window, not_converged,\n"
+         "not_identifiable, model_does_not_fit, model_based_failed, learner_refused,\n"
+         "algorithms_disagree, closed_loop_margin, bad_config), message, fit_time_s.";
 }
 
 namespace {
@@ -159,8 +161,14 @@ int run_learn_raw(const std::vector<std::string>& args) {
         .num("algorithm1", res.model_iterations);
     json::Object obj;
     obj.str("status", res.reason()).str("message", res.message);
-    obj.raw("K", json::matrix(res.k)).raw("K_model", json::matrix(res.k_model));
-    obj.raw("P", json::matrix(res.p));
+    // Gains that were not computed (an earlier refusal) are null, never zeros.
+    using S = ident::WindowLearningStatus;
+    const bool have_model = res.status == S::kAccepted || res.status == S::kLearnerRefused ||
+                            res.status == S::kDisagree || res.status == S::kClosedLoopMargin;
+    const bool have_k = have_model && res.status != S::kLearnerRefused;
+    obj.raw("K", have_k ? json::matrix(res.k) : "null");
+    obj.raw("K_model", have_model ? json::matrix(res.k_model) : "null");
+    obj.raw("P", have_k ? json::matrix(res.p) : "null");
     obj.raw("parameters", params.done()).raw("residual_rms", rms.done());
     obj.raw("sigma", sigma.done());
     obj.num("rho_closed_loop", res.rho_closed_loop);

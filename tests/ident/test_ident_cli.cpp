@@ -112,7 +112,8 @@ TEST_CASE("adpilot learn --raw refuses pure noise and bad files with a one-line 
   INFO(noise.out);
   CHECK(noise.status == 1);
   CHECK_THAT(noise.out, Contains("\"status\":\"not_identifiable\"") &&
-                            Contains("adpilot learn: refused: not_identifiable"));
+                            Contains("adpilot learn: refused: not_identifiable") &&
+                            Contains("\"K\":null"));
 
   const std::string bad = dir.write("bad.csv", "t,u,y,r,v\n0,0.1,x,,\n");
   const auto b = run("learn --raw " + bad + " --config " + kConfig);
