@@ -822,6 +822,7 @@ TEST_CASE("orphan temp files of an interrupted save are removed at start and log
                          " left by an interrupted save: gains.txt.tmp.Ab3dE9"));
   CHECK(access(orphan.c_str(), F_OK) != 0);
   CHECK(access(unrelated.c_str(), F_OK) == 0);
+}
 
 namespace {
 // The simulator's bridge seen through a host whose wall clock (the clock inbound senders stamp
