@@ -21,6 +21,7 @@
 #include "adpilot/runtime/realtime.hpp"
 #include "adpilot/runtime/sim_run.hpp"
 #include "adpilot/runtime/systemd_notify.hpp"
+#include "adpilot/telemetry/auth.hpp"
 #include "adpilot/telemetry/telemetry.hpp"
 
 namespace {
@@ -96,6 +97,11 @@ class SystemdAdapter final : public runtime::ServiceNotifier {
 
 int run_car(const runtime::DaemonConfig& config, const std::string& lock_dir) {
   install_signals();
+  // The fleet key is part of the configuration: a missing or too permissive key is refused
+  // before any device is opened or locked (the Inbound reads it again when it is built).
+  if (config.telemetry.auth.enabled) {
+    (void)telemetry::load_key_file(config.telemetry.auth.key_file);  // throws with the reason
+  }
   // One process per PCA9685 (issue 13 item 10), before anything else is touched: a second daemon
   // exits with DeviceBusyError::kExitCode naming the holder's PID.
   const hal::linux_::DeviceLock lock(

@@ -8,6 +8,7 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -56,6 +57,14 @@ std::string car_config(const std::vector<std::pair<std::string, std::string>>& e
     REQUIRE(d);
   }
   return out;
+}
+
+// The car's config authenticates commands: the edit that points it at a fleet key of this user,
+// mode 0600, in `dir`.
+std::pair<std::string, std::string> fleet_key(const adpilot::test::TempDir& dir) {
+  const std::string key = dir.write("fleet.key", std::string(64, 'a') + "\n");
+  REQUIRE(chmod(key.c_str(), 0600) == 0);
+  return {"key_file", key};
 }
 
 // The 1-based line of the first `key:` in config/adpilot.yaml (what car_config() edits).
@@ -278,7 +287,8 @@ TEST_CASE("adpilot pwm and adpilotd are refused while another process holds the 
           "[stop-path][lock][process]") {
   adpilot::test::TempDir dir;
   const std::string node = dir.write("i2c-8", "");  // stands in for the i2c-dev node
-  const std::string config = dir.write("car.yaml", car_config({{"i2c_device", node}}));
+  const std::string config =
+      dir.write("car.yaml", car_config({{"i2c_device", node}, fleet_key(dir)}));
   const adpilot::hal::linux_::DeviceLock held({node, 0x40, dir.path()});  // this test process
   const std::string in_use =
       "PCA9685 on " + node + " address 0x40 is in use by PID " + std::to_string(getpid());
@@ -417,6 +427,7 @@ pid_t start_car_daemon(const ShimBus& bus, const std::string& config, const std:
 // config/adpilot.yaml on the shim bus and a pty, LCM in memory, no real-time set-up.
 std::string car_daemon_config(const ShimBus& bus, const adpilot::hal::linux_::PseudoTerminal& gps) {
   return bus.dir.write("car.yaml", car_config({{"serial_device", gps.slave_path()},
+                                               fleet_key(bus.dir),
                                                {"i2c_device", bus.node},
                                                {"url", "\"memq://\""},
                                                {"lock_memory", "false"},
@@ -463,6 +474,7 @@ TEST_CASE(
   const std::string other =
       bus.dir.write("other.yaml", car_config({{"serial_device", bus.dir.path() + "/ttyACM9"},
                                               {"i2c_device", bus.node},
+                                              fleet_key(bus.dir),
                                               {"gains_path", bus.dir.path() + "/gains2.txt"}}));
   const Output second = adpilot::test::run_command(bus.env() + ADPILOTD + " --config " + other +
                                                    " --lock-dir " + bus.dir.path() + " 2>&1");

@@ -85,7 +85,10 @@ struct Accepted<adpilot::operator_command_t> {
       ADPILOT_FUZZ_REQUIRE(m.mode == C::MODE_LANE_KEEP || m.mode == C::MODE_LANE_CHANGE ||
                            m.mode == C::MODE_FOLLOW || m.mode == C::MODE_LEARN);
     }
-    ADPILOT_FUZZ_REQUIRE(fresh(m.utime, l.max_age_us_command));
+    // STOP and DISENGAGE are honoured whatever their utime (they only make the car safer).
+    if (m.command != C::COMMAND_STOP && m.command != C::COMMAND_DISENGAGE) {
+      ADPILOT_FUZZ_REQUIRE(fresh(m.utime, l.max_age_us_command));
+    }
   }
 };
 
