@@ -7,4 +7,4 @@ adpilot_add_test(test_daemon_sim test_daemon_sim.cpp)
 add_dependencies(test_daemon_sim adpilotd)
 # The platoon follower (issue 7 item 5), owned by its own file.
 include(${CMAKE_CURRENT_SOURCE_DIR}/platoon.cmake OPTIONAL)
-include(${CMAKE_CURRENT_SOURCE_DIR}/stop_path.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/stop_path.cmake)
