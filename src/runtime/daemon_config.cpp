@@ -747,6 +747,11 @@ void read_plausibility(const Reader& r, const YAML::Node& s, DaemonConfig& c) {
   v.max_jump_m = r.real_or(n, pp, "max_jump_m", 0.01, 100.0, v.max_jump_m);
   v.off_road_m = r.real_or(n, pp, "off_road_m", 0.0, 100.0, v.off_road_m);
   v.hold_us = r.integer_or(n, pp, "hold_us", 0, 60'000'000, v.hold_us);
+  const std::string invalid = safety::validate(v, "");  // the core's own contract, as a guard
+  if (!invalid.empty()) {
+    r.fail_key(n.IsDefined() ? n : s, pp, invalid.substr(0, invalid.find(':')),
+               invalid.substr(invalid.find(':') + 2));
+  }
   // The lanes must lie on the map, or every fix on the road would be a fault.
   const double side = c.lane.convention == estimation::LateralConvention::kModelYLeft ? 1.0 : -1.0;
   for (int lane : {0, c.lane.count - 1}) {
