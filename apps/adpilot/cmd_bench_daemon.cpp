@@ -348,7 +348,7 @@ CaseResult run_case(const runtime::DaemonConfig& base, const BenchCase& c, doubl
       compute.record(end_ns - begin_ns);
       res.positions_at_last_tick = bridge.positions_written();
       res.imu_at_last_tick = bridge.imu_written();
-      const runtime::ControllerOutput& o = d.controller().output();
+      const control::ControllerOutput& o = d.controller().output();
       if (o.learning_event) {
         ++res.learning_ticks;
         learn_compute.record(end_ns - begin_ns);

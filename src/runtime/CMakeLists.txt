@@ -1,6 +1,6 @@
 # runtime: configuration files, loop timer, real-time set-up, systemd notifications, the gain
-# file, the controller, the daemon loop and the hardware bridge, the stop path. Everything below
-# it, never sim.
+# file, the daemon loop around control::Controller and the hardware bridge, the stop path.
+# Everything below it, never sim.
 # libsystemd through pkg-config (libsystemd-dev, tools/deps/systemd.txt; 252 on Debian 12, 245 on
 # Ubuntu 20.04).
 find_package(PkgConfig REQUIRED)
@@ -10,13 +10,13 @@ if(NOT SYSTEMD_FOUND)
                       "(tools/deps/systemd.txt)")
 endif()
 adpilot_add_layer(runtime
-  SOURCES config_describe.cpp config_control.cpp config_hardware.cpp config_io.cpp config_scenario.cpp controller.cpp daemon.cpp
+  SOURCES config_describe.cpp config_control.cpp config_hardware.cpp config_io.cpp config_scenario.cpp daemon.cpp
           daemon_events.cpp daemon_io.cpp daemon_telemetry.cpp
           daemon_config.cpp device_clock.cpp fatal_neutral.cpp
           gain_store.cpp hardware_bridge.cpp loop_timer.cpp raw_window_file.cpp realtime.cpp
           sample_csv.cpp
           stop_path_config.cpp systemd_notify.cpp yaml_reader.cpp
-  LAYERS math model adp ident follow safety estimation actuation hal drivers telemetry
+  LAYERS math model adp ident follow safety estimation actuation control hal drivers telemetry
   LIBS yaml-cpp Threads::Threads
   # PRIVATE: no systemd header appears in a public header (a static library still passes the
   # link dependency on to its users).

@@ -91,8 +91,8 @@ std::string describe(const DaemonConfig& c) {
       const int bin = static_cast<int>(i);
       const double v = bin_design_speed(c, bin);
       const Eigen::Matrix<double, 1, 6> k0 = output_feedback_k0(c, bin);
-      const double rho =
-          math::spectral_radius(output_feedback_closed_loop(output_feedback_theta(c, v), k0));
+      const double rho = math::spectral_radius(
+          control::output_feedback_closed_loop(output_feedback_theta(c, v), k0));
       o << "    bin " << i << " at " << v << " m/s: K~0 = [";
       for (int j = 0; j < 6; ++j) {
         o << (j > 0 ? ", " : "") << k0(0, j);

@@ -25,7 +25,7 @@
 
 namespace adpilot::runtime::config {
 
-inline constexpr int kMaxSpeedBins = 16;  // the controller's per-bin arrays (runtime::Controller)
+inline constexpr int kMaxSpeedBins = 16;  // the controller's per-bin arrays (control::Controller)
 inline constexpr double kStepRatioTolerance = 1e-9;
 
 inline std::string range_text(double lo, double hi) {

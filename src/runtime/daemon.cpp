@@ -38,6 +38,21 @@ std::vector<double> store_k0(const DaemonConfig& c) {
   return std::vector<double>(c.control.k0.data(), c.control.k0.data() + 4);
 }
 
+// What the controller reads of the joystick's state.
+control::JoystickInput joystick_input(const hal::JoystickState& js) noexcept {
+  control::JoystickInput j;
+  j.connected = js.connected;
+  j.manual_active = js.manual_active;
+  j.steering = js.steering;
+  j.throttle = js.throttle;
+  j.estop_held = js.estop_held;
+  j.engage_presses = js.engage_presses;
+  j.estop_presses = js.estop_presses;
+  j.change_left_presses = js.change_left_presses;
+  j.change_right_presses = js.change_right_presses;
+  return j;
+}
+
 }  // namespace
 
 // --- set-up ---------------------------------------------------------------------------------
@@ -65,7 +80,7 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
   gain_cleanup_ = gains_.remove_orphan_temp_files().message;  // before the saver thread starts
   gain_load_ = gains_.load();
   saver_gains_.load();
-  controller_ = std::make_unique<Controller>(config_, gains_);
+  controller_ = std::make_unique<control::Controller>(control_config(config_), gains_.schedule());
   sink_ = std::make_unique<Sink>(*this);
 }
 
@@ -172,7 +187,8 @@ bool Daemon::bring_up_pwm(const DaemonOptions& options, DaemonResult& result) {
 // What the controller sees this tick: time, the merged neighbours, the operator, the shell's
 // faults, the latest depth and leader messages.
 void Daemon::fill_controller_input(std::int64_t now_us, std::int64_t epoch_us, const Tick& tick,
-                                   const OperatorInput& op, ControllerInput& in) noexcept {
+                                   const control::OperatorInput& op,
+                                   control::ControllerInput& in) noexcept {
   in.now_us = now_us;
   in.now_epoch_us = epoch_us;
   in.dt_s = config_.control.sample_time_s;
@@ -181,14 +197,14 @@ void Daemon::fill_controller_input(std::int64_t now_us, std::int64_t epoch_us, c
   in.op = op;
   std::uint32_t shell = 0;
   if (serial_down_) {
-    shell |= fault::kSerial;
+    shell |= control::fault::kSerial;
   }
   if (pwm_failure_streak_ >= config_.safety.i2c_failure_limit ||
       pca_.state() == drivers::Pca9685State::kLost) {
-    shell |= fault::kI2c;
+    shell |= control::fault::kI2c;
   }
   if (tick.overrun_streak >= static_cast<std::uint32_t>(config_.safety.overrun_streak_limit)) {
-    shell |= fault::kOverrunStreak;
+    shell |= control::fault::kOverrunStreak;
   }
   in.shell_faults = shell;
   in.last_command_epoch_us = last_command_us_;
@@ -212,7 +228,7 @@ void Daemon::fill_controller_input(std::int64_t now_us, std::int64_t epoch_us, c
 
 // After the PCA9685 write: the steering the chip really emits (12-bit counts) back to the
 // controller, and an accepted gain handed to the saver thread without ever blocking the loop.
-void Daemon::after_write(const ControllerOutput& o, bool written) noexcept {
+void Daemon::after_write(const control::ControllerOutput& o, bool written) noexcept {
   if (written) {
     pwm_failure_streak_ = 0;
     const std::uint16_t counts = pca_.counts_for_pulse_us(o.actuator.steering_pulse_us);
@@ -315,13 +331,16 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     const std::int64_t epoch_us = bridge_.epoch_us(now_ns);
 
     read_serial(now_us);
-    OperatorInput op;
+    control::OperatorInput op;
     drain_inbound(epoch_us, bridge_.wall_us(now_ns), &op);
-    op.joystick = bridge_.poll_joystick();
+    if (const hal::JoystickState* js = bridge_.poll_joystick()) {
+      joystick_ = joystick_input(*js);
+      op.joystick = &joystick_;
+    }
     pca_.step(now_us);
-    ControllerInput in;
+    control::ControllerInput in;
     fill_controller_input(now_us, epoch_us, tick, op, in);
-    const ControllerOutput& o = controller_->tick(in);
+    const control::ControllerOutput& o = controller_->tick(in);
     after_write(o, write_outputs(o.actuator));
 
     ++counters_.ticks;

@@ -1,7 +1,7 @@
 // config/adpilot.yaml (car) and config/sim.yaml (simulator) → DaemonConfig: the loader, which
 // calls one reader per section (config_hardware.cpp, config_control.cpp, config_io.cpp,
 // config_scenario.cpp; the typed, range-checked
-// access is config_reader.hpp), and the design quantities derived from a configuration.
+// access is config_reader.hpp), and the controller's part of a configuration (control_config).
 // describe() for --check-config is config_describe.cpp.
 //
 // Limits live in the core structs' validate() functions where they exist: keys are read with
@@ -11,12 +11,9 @@
 // range-checked while they are read.
 #include "adpilot/runtime/daemon_config.hpp"
 
-#include <algorithm>
 #include <string>
 #include <vector>
 
-#include "adpilot/adp/output_feedback_design.hpp"
-#include "adpilot/model/lateral.hpp"
 #include "config_reader.hpp"
 
 namespace adpilot::runtime {
@@ -52,36 +49,38 @@ DaemonConfig load_daemon_config(const std::string& path) {
   return c;
 }
 
-double bin_design_speed(const DaemonConfig& c, int bin) {
-  const std::vector<double>& e = c.control.speed_bin_edges_mps;
-  const double lo = e[static_cast<std::size_t>(bin)], hi = e[static_cast<std::size_t>(bin) + 1];
-  const bool last = static_cast<std::size_t>(bin) + 2 == e.size();
-  for (const double v : {c.control.cruise_speed_mps, c.control.follow_speed_mps}) {
-    if (v >= lo && (v < hi || (last && v <= hi))) {
-      return v;
+control::Config control_config(const DaemonConfig& c) {
+  control::Config k;
+  k.vehicle = c.vehicle;
+  k.vehicle_length_m = c.vehicle_length_m;
+  k.lane = c.lane;
+  k.control = c.control;
+  k.schedule = c.schedule;
+  if (c.sim) {
+    k.schedule.insert(k.schedule.end(), c.sim->requests.begin(), c.sim->requests.end());
+    if (c.sim->learning_state == SimConfig::LearningState::kTruth) {
+      k.learning_state = control::Config::LearningState::kSupplied;
     }
   }
-  return std::max(0.5 * (lo + hi), 0.01);  // the model divides by the speed
+  k.safety = c.safety;
+  k.depth = c.depth;
+  k.platoon = c.platoon;
+  k.estimator = c.estimator;
+  k.actuation = c.pwm.actuation;
+  return k;
+}
+
+double bin_design_speed(const DaemonConfig& c, int bin) {
+  return control::bin_design_speed(c.control, bin);
 }
 
 Eigen::MatrixXd output_feedback_theta(const DaemonConfig& c, double speed_mps) {
-  model::LateralParams p = c.vehicle;
-  p.speed_mps = speed_mps;
-  const model::LateralModel m = model::zoh_lateral_model(p);
-  return adp::lateral_output_feedback_theta(m.a, m.b);
-}
-
-Eigen::MatrixXd output_feedback_closed_loop(const Eigen::MatrixXd& theta,
-                                            const Eigen::Matrix<double, 1, 6>& k) {
-  return adp::lateral_output_feedback_closed_loop(theta, k);
+  return control::output_feedback_theta(c.vehicle, speed_mps);
 }
 
 Eigen::Matrix<double, 1, OutputFeedbackConfig::kGainSize> output_feedback_k0(const DaemonConfig& c,
                                                                              int bin) {
-  if (c.control.output_feedback.has_k0) {
-    return c.control.output_feedback.k0;
-  }
-  return c.control.k0 * output_feedback_theta(c, bin_design_speed(c, bin));
+  return control::output_feedback_k0(c.vehicle, c.control, bin);
 }
 
 const std::string& active_gains_path(const DaemonConfig& c) {

@@ -65,7 +65,7 @@ std::string to_string(const DaemonEvent& e) {
       os.precision(6);
       os << "learning in speed bin " << e.bin << ": " << adp::to_string(e.learn_status) << ", "
          << e.iterations << " iterations, " << (e.n == 4 ? "K" : "K~ (on z)") << " = [";
-      for (int i = 0; i < e.n && i < kMaxGainSize; ++i) {
+      for (int i = 0; i < e.n && i < control::kMaxGainSize; ++i) {
         os << (i > 0 ? ", " : "") << e.value[static_cast<std::size_t>(i)];
       }
       os << "] " << (e.accepted ? "accepted" : "rejected") << " (" << e.text << ")";
@@ -124,7 +124,7 @@ void Daemon::logger_main() {
 }
 
 void Daemon::log_events_of_tick(std::int64_t epoch_us) noexcept {
-  const ControllerOutput& o = controller_->output();
+  const control::ControllerOutput& o = controller_->output();
   DaemonEvent e;
   e.utime_us = epoch_us;
   e.tick = counters_.ticks;
@@ -174,7 +174,7 @@ void Daemon::log_events_of_tick(std::int64_t epoch_us) noexcept {
   last_platooning_ = o.platooning;
   last_platoon_fault_ = o.platooning ? platoon_fault : 0;
   if (o.learning_event) {
-    const BinStatus& b = controller_->bin_status(o.learned_bin);
+    const control::BinStatus& b = controller_->bin_status(o.learned_bin);
     e.kind = DaemonEvent::Kind::kLearned;
     e.bin = o.learned_bin;
     e.learn_status = b.last_status;

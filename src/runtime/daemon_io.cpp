@@ -60,7 +60,7 @@ void Daemon::merge_neighbours(const adpilot::neighbours_t& m) noexcept {
 }
 
 void Daemon::drain_inbound(std::int64_t now_epoch_us, std::int64_t now_wall_us,
-                           OperatorInput* op) noexcept {
+                           control::OperatorInput* op) noexcept {
   if (telemetry_ == nullptr) {
     return;
   }

@@ -32,7 +32,7 @@ std::int8_t manoeuvre_code(safety::Phase phase, bool engaged) noexcept {
   return V::MANOEUVRE_STOP;
 }
 
-std::int8_t result_code(const BinStatus& st) noexcept {
+std::int8_t result_code(const control::BinStatus& st) noexcept {
   using A = adpilot::adp_status_t;
   if (!st.has_result) {
     return A::RESULT_NONE;
@@ -55,7 +55,7 @@ std::int8_t result_code(const BinStatus& st) noexcept {
 // --- telemetry -------------------------------------------------------------------------------
 
 void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
-  const ControllerOutput& o = controller_->output();
+  const control::ControllerOutput& o = controller_->output();
   const auto tick_no = static_cast<std::int64_t>(counters_.ticks);
 
   adpilot::vehicle_state_t& s = state_msg_;
@@ -91,7 +91,7 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   a.outputs_enabled = !o.actuator.neutral && pca_.ready();
 
   adpilot::adp_status_t& d = adp_msg_;
-  const BinStatus& b = controller_->bin_status(o.speed_bin);
+  const control::BinStatus& b = controller_->bin_status(o.speed_bin);
   d.utime = epoch_us;
   d.phase = static_cast<std::int8_t>(b.phase);
   d.samples = b.samples;
@@ -105,9 +105,9 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   d.feedback = controller_->output_feedback() ? adpilot::adp_status_t::FEEDBACK_OUTPUT
                                               : adpilot::adp_status_t::FEEDBACK_STATE;
   d.gain_size = static_cast<std::int8_t>(n);
-  for (int i = 0; i < kMaxGainSize; ++i) {
+  for (int i = 0; i < control::kMaxGainSize; ++i) {
     d.k[i] = i < n ? o.k(0, i) : 0.0;
-    for (int j = 0; j < kMaxGainSize; ++j) {
+    for (int j = 0; j < control::kMaxGainSize; ++j) {
       d.p[i][j] = i < n && j < n ? b.p(i, j) : 0.0;
     }
   }

@@ -274,76 +274,16 @@ std::string write_file_atomically(const std::string& path, const std::string& co
 // --- GainStore ----------------------------------------------------------------------------------
 
 GainStore::GainStore(std::string path, std::vector<double> bin_edges_mps, std::vector<double> k0)
-    : path_(std::move(path)), edges_mps_(std::move(bin_edges_mps)), k0_(std::move(k0)) {
-  if (edges_mps_.size() < 2) {
-    throw std::invalid_argument("GainStore: need at least 2 speed bin edges");
-  }
-  for (std::size_t i = 0; i < edges_mps_.size(); ++i) {
-    if (!std::isfinite(edges_mps_[i]) || (i > 0 && !(edges_mps_[i] > edges_mps_[i - 1]))) {
-      throw std::invalid_argument(
-          "GainStore: speed bin edges must be finite and strictly "
-          "increasing");
-    }
-  }
-  if (k0_.empty() ||
-      !std::all_of(k0_.begin(), k0_.end(), [](double v) { return std::isfinite(v); })) {
-    throw std::invalid_argument("GainStore: K0 must be non-empty and finite");
-  }
-  const std::size_t bins = edges_mps_.size() - 1;
-  gains_.assign(bins, k0_);
-  learned_.assign(bins, false);
-}
-
-std::size_t GainStore::bin_of(double speed_mps) const {
-  if (!(speed_mps >= edges_mps_[1])) {  // also NaN
-    return 0;
-  }
-  const auto it = std::upper_bound(edges_mps_.begin(), edges_mps_.end(), speed_mps);
-  const auto bin = static_cast<std::size_t>(it - edges_mps_.begin()) - 1;
-  return std::min(bin, bin_count() - 1);
-}
-
-const std::vector<double>& GainStore::gain_for_speed(double speed_mps) const {
-  return gain_for_bin(bin_of(speed_mps));
-}
-
-const std::vector<double>& GainStore::gain_for_bin(std::size_t bin) const {
-  return bin < bin_count() && learned_[bin] ? gains_[bin] : k0_;
-}
-
-bool GainStore::is_learned(std::size_t bin) const {
-  return bin < bin_count() && learned_[bin];
-}
-
-bool GainStore::set_learned(std::size_t bin, const double* gain, std::size_t size) {
-  if (bin >= bin_count() || size != gain_size() || gain == nullptr) {
-    return false;
-  }
-  for (std::size_t i = 0; i < size; ++i) {
-    if (!std::isfinite(gain[i])) {
-      return false;
-    }
-  }
-  std::copy(gain, gain + size, gains_[bin].begin());
-  learned_[bin] = true;
-  return true;
-}
-
-void GainStore::clear_learned(std::size_t bin) {
-  if (bin < bin_count()) {
-    learned_[bin] = false;
-    std::copy(k0_.begin(), k0_.end(), gains_[bin].begin());
-  }
-}
+    : path_(std::move(path)), table_(std::move(bin_edges_mps), std::move(k0), "GainStore") {}
 
 std::string GainStore::serialize() const {
   std::string body = std::string(kMagic) + "\n";
   body += "version=" + std::to_string(kVersion) + "\n";
   body += "gain_size=" + std::to_string(gain_size()) + "\n";
-  body += "bin_edges_mps=" + join(edges_mps_) + "\n";
+  body += "bin_edges_mps=" + join(table_.bin_edges_mps()) + "\n";
   for (std::size_t b = 0; b < bin_count(); ++b) {
-    if (learned_[b]) {
-      body += "bin." + std::to_string(b) + "=" + join(gains_[b]) + "\n";
+    if (table_.is_learned(b)) {
+      body += "bin." + std::to_string(b) + "=" + join(table_.gain_for_bin(b)) + "\n";
     }
   }
   return body + "crc32=" + hex32(crc32(body.data(), body.size())) + "\n";
@@ -433,9 +373,9 @@ std::string GainStore::parse_into(const std::string& text, std::vector<std::vect
       if (!parse_list(value, edges)) {
         return where + "bin_edges_mps is not a list of finite numbers";
       }
-      if (edges != edges_mps_) {
+      if (edges != table_.bin_edges_mps()) {
         return where + "bin_edges_mps " + value + " differ from the configured " +
-               join(edges_mps_) + " (file written for another configuration)";
+               join(table_.bin_edges_mps()) + " (file written for another configuration)";
       }
       have_edges = true;
     } else if (key.rfind("bin.", 0) == 0) {
@@ -562,7 +502,7 @@ GainLoadResult GainStore::load_text(const std::string& text) {
   if (text.size() > max_file_size()) {
     return rejected(result, too_large(text.size(), max_file_size()));
   }
-  std::vector<std::vector<double>> gains(bin_count(), k0_);
+  std::vector<std::vector<double>> gains(bin_count(), table_.k0());
   std::vector<bool> learned(bin_count(), false);
   const std::string error = parse_into(text, gains, learned);
   if (!error.empty()) {

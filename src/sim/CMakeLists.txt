@@ -4,4 +4,4 @@
 adpilot_add_layer(sim
   SOURCES bridge.cpp lane_change.cpp lane_change_config.cpp marvelmind_encoder.cpp run.cpp
           vehicle.cpp
-  LAYERS math model adp ident follow safety estimation actuation hal drivers telemetry runtime)
+  LAYERS math model adp ident follow safety estimation actuation control hal drivers telemetry runtime)

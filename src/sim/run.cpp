@@ -40,7 +40,7 @@ Eigen::Matrix4d q_matrix(const runtime::DaemonConfig& config) {
   return q;
 }
 
-std::string gain_text(const runtime::ScheduleGain& k) {
+std::string gain_text(const control::ScheduleGain& k) {
   std::ostringstream os;
   os << std::setprecision(6) << "[";
   for (int i = 0; i < k.cols(); ++i) {
@@ -88,7 +88,7 @@ Eigen::Matrix<double, 1, 6> model_optimal_output_gain(const runtime::DaemonConfi
 double model_output_cost_from_lane_offset(const runtime::DaemonConfig& config, double speed_mps,
                                           const Eigen::Matrix<double, 1, 6>& k) {
   const Eigen::MatrixXd theta = output_feedback_theta(config, speed_mps);
-  const Eigen::MatrixXd f = runtime::output_feedback_closed_loop(theta, k);
+  const Eigen::MatrixXd f = control::output_feedback_closed_loop(theta, k);
   if (math::spectral_radius(f) >= 1.0) {
     return std::numeric_limits<double>::infinity();
   }
@@ -159,7 +159,7 @@ SimRunResult run_simulation(const runtime::DaemonConfig& config_in, const SimRun
   std::vector<double> learn_speed(static_cast<std::size_t>(daemon.controller().bin_count()),
                                   std::numeric_limits<double>::quiet_NaN());
   daemon.set_tick_observer([&](const runtime::Daemon& d) {
-    const runtime::ControllerOutput& o = d.controller().output();
+    const control::ControllerOutput& o = d.controller().output();
     if (o.learning_event && o.learned_bin >= 0) {
       learn_speed[static_cast<std::size_t>(o.learned_bin)] = bridge.true_speed_mps();
     }
@@ -237,7 +237,7 @@ SimRunResult run_simulation(const runtime::DaemonConfig& config_in, const SimRun
   result.daemon = daemon.run(daemon_options);
   telemetry.stop();
 
-  const runtime::Controller& c = daemon.controller();
+  const control::Controller& c = daemon.controller();
   result.final_target_lane = c.output().manoeuvre.target_lane;
   result.final_lane = c.output().current_lane;
   result.sim_time_s = bridge.sim_time_s();
@@ -250,7 +250,7 @@ SimRunResult run_simulation(const runtime::DaemonConfig& config_in, const SimRun
   for (int b = 0; b < c.bin_count(); ++b) {
     SimBinReport r;
     r.bin = b;
-    const runtime::BinStatus& st = c.bin_status(b);
+    const control::BinStatus& st = c.bin_status(b);
     r.learned = c.gains().is_learned(static_cast<std::size_t>(b));
     r.attempts = st.attempts;
     r.outcome = st.has_result ? st.message : "no data";

@@ -6,7 +6,6 @@ adpilot_add_test(test_runtime LAYERS runtime
 adpilot_add_test(test_daemon_parts LAYERS runtime
   SOURCES test_loop_timer.cpp test_realtime.cpp test_gain_store.cpp test_gain_store_files.cpp
           test_device_clock.cpp)
-adpilot_add_test(test_controller LAYERS runtime SOURCES test_controller.cpp)
 
 # systemd: the notifier, and the install tree of cmake/install.cmake (check_install.sh).
 adpilot_add_test(test_systemd_notify LAYERS runtime SOURCES test_systemd_notify.cpp)

@@ -274,7 +274,7 @@ TEST_CASE("the watchdog is fed by every tick, also while a sensor outage holds n
     if (t == kCutTick) {
       bridge.cut = true;
     }
-    if ((d.controller().output().active_faults & runtime::fault::kPositionStale) != 0) {
+    if ((d.controller().output().active_faults & control::fault::kPositionStale) != 0) {
       ++faulted_ticks;
     }
     pings_per_tick = pings_per_tick && notifier.pings == t;  // one ping per completed tick
@@ -421,7 +421,7 @@ TEST_CASE("the loop makes no heap allocation per tick after start-up", "[daemon]
     counter = std::make_unique<adpilot::alloc::AllocationCounter>();
   };
   o.on_tick = [&](const runtime::Daemon& d, sim::SimBridge&) {
-    const runtime::ControllerOutput& out = d.controller().output();
+    const control::ControllerOutput& out = d.controller().output();
     learning_tick_seen = learning_tick_seen || out.learning_event;
     change_seen = change_seen || out.manoeuvre.phase == safety::Phase::kChangeLane;
     if (d.counters().ticks == 5) {
@@ -469,7 +469,7 @@ TEST_CASE("an LCM operator command requests the lane change; STOP disengages",
   std::uint64_t sent_left = 0, sent_stop = 0, changed = 0, stopped = 0;
   daemon.set_tick_observer([&](const runtime::Daemon& d) {
     const std::uint64_t t = d.counters().ticks;
-    const runtime::ControllerOutput& o = d.controller().output();
+    const control::ControllerOutput& o = d.controller().output();
     if (sent_left == 0 && d.controller().learning_settled() && o.engaged) {
       send(adpilot::operator_command_t::COMMAND_LANE_CHANGE_LEFT, 1);
       sent_left = t;
@@ -536,7 +536,7 @@ TEST_CASE("an I2C failure raises the fault; once the bus is back the outputs are
   const SimRunResult r = sim::run_simulation(c, o);
   INFO(sim::format_summary(r));
   REQUIRE(driving);
-  REQUIRE((faults_seen & runtime::fault::kI2c) != 0);
+  REQUIRE((faults_seen & control::fault::kI2c) != 0);
   REQUIRE(log_has(r, "FAULT i2c"));
   REQUIRE(neutral_after);
   REQUIRE(r.counters.pwm_write_failures >= static_cast<std::uint64_t>(c.safety.i2c_failure_limit));
@@ -620,7 +620,7 @@ TEST_CASE(
   int last_target = -1;
   SimRunOptions options;
   options.on_tick = [&](const runtime::Daemon& d, sim::SimBridge& bridge) {
-    const runtime::ControllerOutput& o = d.controller().output();
+    const control::ControllerOutput& o = d.controller().output();
     REQUIRE(o.output_feedback);
     // The simulated servo takes up the pulse when time next moves on: what it shows now is the
     // steering applied on the previous tick.
@@ -708,7 +708,7 @@ TEST_CASE(
   bool platooned_before_change_done = false;
   SimRunOptions options;
   options.on_tick = [&](const runtime::Daemon& d, sim::SimBridge& bridge) {
-    const runtime::ControllerOutput& o = d.controller().output();
+    const control::ControllerOutput& o = d.controller().output();
     if (o.platooning && o.manoeuvre.phase != safety::Phase::kFollowLane) {
       platooned_before_change_done = true;
     }
@@ -777,7 +777,7 @@ TEST_CASE("platoon scenario with a stale leader: the car brakes to a stop and ke
   double speed_at_start = -1.0;
   SimRunOptions options;
   options.on_tick = [&](const runtime::Daemon& d, sim::SimBridge& bridge) {
-    const runtime::ControllerOutput& o = d.controller().output();
+    const control::ControllerOutput& o = d.controller().output();
     if (!o.platooning) {
       return;
     }
@@ -877,7 +877,7 @@ TEST_CASE("after a +-60 s host clock step operator commands are still honoured",
   std::uint64_t sent_left = 0, sent_stop = 0, stopped = 0;
   daemon.set_tick_observer([&](const runtime::Daemon& d) {
     const std::uint64_t t = d.counters().ticks;
-    const runtime::ControllerOutput& o = d.controller().output();
+    const control::ControllerOutput& o = d.controller().output();
     if (sent_left == 0 && d.controller().learning_settled() && o.engaged) {
       host.step_us = step;  // the step, then a lane change request on the new clock
       send(adpilot::operator_command_t::COMMAND_LANE_CHANGE_LEFT, 1);

@@ -25,10 +25,10 @@
 #include <string>
 #include <thread>
 
+#include "adpilot/control/controller.hpp"
 #include "adpilot/drivers/marvelmind.hpp"
 #include "adpilot/drivers/pca9685.hpp"
 #include "adpilot/runtime/bridge.hpp"
-#include "adpilot/runtime/controller.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/device_clock.hpp"
 #include "adpilot/runtime/gain_store.hpp"
@@ -95,7 +95,7 @@ struct DaemonEvent {
   bool emergency_stop = false;
   bool platooning = false;
   follow::PlatoonFault platoon_fault{};
-  std::array<double, kMaxGainSize> value{};
+  std::array<double, control::kMaxGainSize> value{};
   int n = 4;              // entries of value in use (kLearned: the gain size)
   const char* text = "";  // static text (a learner message, a reason)
 };
@@ -147,7 +147,7 @@ class Daemon {
   // set-up). Returns when stopped; outputs are neutral on return.
   DaemonResult run(const DaemonOptions& options);
 
-  const Controller& controller() const noexcept { return *controller_; }
+  const control::Controller& controller() const noexcept { return *controller_; }
   const DaemonCounters& counters() const noexcept { return counters_; }
   const drivers::Pca9685& pca9685() const noexcept { return pca_; }
   const LoopTimer& timer() const noexcept { return timer_; }
@@ -174,12 +174,13 @@ class Daemon {
   void log_gain_load();
   bool bring_up_pwm(const DaemonOptions& options, DaemonResult& result);
   void fill_controller_input(std::int64_t now_us, std::int64_t epoch_us, const Tick& tick,
-                             const OperatorInput& op, ControllerInput& in) noexcept;
-  void after_write(const ControllerOutput& o, bool written) noexcept;
+                             const control::OperatorInput& op,
+                             control::ControllerInput& in) noexcept;
+  void after_write(const control::ControllerOutput& o, bool written) noexcept;
   void shut_down(const DaemonOptions& options, int exit_code, const char* reason);
   void read_serial(std::int64_t now_us) noexcept;
   void drain_inbound(std::int64_t now_epoch_us, std::int64_t now_wall_us,
-                     OperatorInput* op) noexcept;
+                     control::OperatorInput* op) noexcept;
   void merge_neighbours(const adpilot::neighbours_t& m) noexcept;
   bool write_outputs(const actuation::ActuatorOutput& out) noexcept;  // false: write failed
   void fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept;
@@ -197,7 +198,8 @@ class Daemon {
   GainStore gains_;
   GainLoadResult gain_load_;
   std::string gain_cleanup_;  // orphan temp files removed at start (log line; empty: none)
-  std::unique_ptr<Controller> controller_;
+  std::unique_ptr<control::Controller> controller_;
+  control::JoystickInput joystick_;  // this tick's joystick state, as the controller reads it
   drivers::Pca9685 pca_;
   drivers::marvelmind::Parser parser_;
   std::unique_ptr<Sink> sink_;
@@ -249,11 +251,11 @@ class Daemon {
   struct Mailbox {
     bool full = false;
     std::size_t bin = 0;
-    std::array<double, kMaxGainSize> k{};
+    std::array<double, control::kMaxGainSize> k{};
   };
   std::mutex mailbox_mutex_;
   Mailbox mailbox_;
-  std::array<Mailbox, Controller::kMaxBins> unsent_{};  // accepted, not yet handed over
+  std::array<Mailbox, control::Controller::kMaxBins> unsent_{};  // accepted, not yet handed over
   GainStore saver_gains_;
   std::atomic<bool> threads_stop_{false};
   std::mutex wake_mutex_;

@@ -3,6 +3,7 @@
 // file carries a format tag, a version and a CRC-32 of everything before the checksum line, so a
 // corrupt, truncated, wrong-version or foreign file is reported (path + what is wrong) and
 // ignored: the schedule then falls back to K0. Lookups are RT-safe; load/save are not (file I/O).
+// The table in memory is a control::GainSchedule.
 //
 // File format (version 1):
 //   adpilot-gains
@@ -25,6 +26,8 @@
 #include <cstdint>
 #include <string>
 #include <vector>
+
+#include "adpilot/control/gain_schedule.hpp"
 
 namespace adpilot::runtime {
 
@@ -83,32 +86,34 @@ struct TempCleanup {
   std::string message;                // one line for the log; empty when there was nothing
 };
 
-// The speed-scheduled gain table: bins [e_i, e_{i+1}) over the edges e_0 < ... < e_N; a speed
-// below e_0 uses bin 0, one at or above e_N the last bin. gain_for_speed() returns the bin's
-// learned gain if there is one, else K0.
+// The gain file of a control::GainSchedule (the table itself, its bins and lookups, are
+// control/gain_schedule.hpp): load, save, and the checks on the file.
 class GainStore {
  public:
   // Throws std::invalid_argument (setup time) unless edges has >= 2 strictly increasing finite
   // values and k0 is non-empty and finite. Storage for every bin is allocated here.
   GainStore(std::string path, std::vector<double> bin_edges_mps, std::vector<double> k0);
 
-  std::size_t bin_count() const { return learned_.size(); }
-  std::size_t gain_size() const { return k0_.size(); }
   const std::string& path() const { return path_; }
+  // The table as loaded (or as set): what a controller starts from.
+  const control::GainSchedule& schedule() const { return table_; }
 
-  // Bin index for a speed [m/s]; NaN maps to bin 0. RT-safe.
-  std::size_t bin_of(double speed_mps) const;
-  // The gain row (gain_size() values) for a speed: learned for its bin, else K0. RT-safe; the
-  // reference stays valid until the bin is set or cleared.
-  const std::vector<double>& gain_for_speed(double speed_mps) const;
-  const std::vector<double>& gain_for_bin(std::size_t bin) const;
-  bool is_learned(std::size_t bin) const;
-  const std::vector<double>& k0() const { return k0_; }
-
-  // Installs a learned gain for a bin. Returns false (and changes nothing) for a bin out of
-  // range, a wrong size, or a non-finite value. RT-safe: copies into preallocated storage.
-  bool set_learned(std::size_t bin, const double* gain, std::size_t size);
-  void clear_learned(std::size_t bin);
+  // The table's lookups and changes (control::GainSchedule). RT-safe.
+  std::size_t bin_count() const { return table_.bin_count(); }
+  std::size_t gain_size() const { return table_.gain_size(); }
+  std::size_t bin_of(double speed_mps) const { return table_.bin_of(speed_mps); }
+  const std::vector<double>& gain_for_speed(double speed_mps) const {
+    return table_.gain_for_speed(speed_mps);
+  }
+  const std::vector<double>& gain_for_bin(std::size_t bin) const {
+    return table_.gain_for_bin(bin);
+  }
+  bool is_learned(std::size_t bin) const { return table_.is_learned(bin); }
+  const std::vector<double>& k0() const { return table_.k0(); }
+  bool set_learned(std::size_t bin, const double* gain, std::size_t size) {
+    return table_.set_learned(bin, gain, size);
+  }
+  void clear_learned(std::size_t bin) { table_.clear_learned(bin); }
 
   // Reads the file at path(); never throws for file contents (only std::bad_alloc). On
   // kRejected / kMissing every bin is back to K0. Refuses, without blocking or reading it, a
@@ -142,10 +147,7 @@ class GainStore {
   std::string too_large(std::uint64_t size, std::size_t limit) const;
 
   std::string path_;
-  std::vector<double> edges_mps_;
-  std::vector<double> k0_;
-  std::vector<std::vector<double>> gains_;
-  std::vector<bool> learned_;
+  control::GainSchedule table_;
 };
 
 }  // namespace adpilot::runtime

@@ -40,10 +40,10 @@ struct SimBinReport {
   double speed_mps = 0.0;  // the simulated car's speed when it learned (or the bin's)
   // In use, and the model-based optimum: K and K* on x, or with output feedback K̃ and
   // K̃* = K*·Θ on z (K* for the cost CᵀQ_yC, Θ of eq. (25) at the learning speed).
-  runtime::ScheduleGain k = runtime::ScheduleGain::Zero(1, 4);
-  runtime::ScheduleGain k_star = runtime::ScheduleGain::Zero(1, 4);
-  runtime::ScheduleGain k0 =
-      runtime::ScheduleGain::Zero(1, 4);  // the bin's initial gain (K0 or K̃0)
+  control::ScheduleGain k = control::ScheduleGain::Zero(1, 4);
+  control::ScheduleGain k_star = control::ScheduleGain::Zero(1, 4);
+  control::ScheduleGain k0 =
+      control::ScheduleGain::Zero(1, 4);  // the bin's initial gain (K0 or K̃0)
   double relative_error = 0.0;            // ‖K − K*‖ / ‖K*‖
   // Infinite-horizon cost of eq. (7) from one lane width off the centre line, x0ᵀP(K)x0 on the
   // simulated car's model (inf when K does not stabilise it); with output feedback the cost of

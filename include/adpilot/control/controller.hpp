@@ -67,15 +67,14 @@
 #include "adpilot/actuation/actuator.hpp"
 #include "adpilot/adp/exploration.hpp"
 #include "adpilot/adp/state_feedback_learner.hpp"
+#include "adpilot/control/config.hpp"
+#include "adpilot/control/gain_schedule.hpp"
 #include "adpilot/estimation/pose_filter.hpp"
 #include "adpilot/follow/platoon.hpp"
-#include "adpilot/hal/joystick.hpp"
-#include "adpilot/runtime/daemon_config.hpp"
-#include "adpilot/runtime/gain_store.hpp"
 #include "adpilot/safety/fix_plausibility.hpp"
 #include "adpilot/safety/manoeuvre.hpp"
 
-namespace adpilot::runtime {
+namespace adpilot::control {
 
 // A gain of the schedule: K (1×4, state feedback) or K̃ (1×6, output feedback), and its value
 // matrix P or P̃. Fixed maximum sizes: no heap allocation.
@@ -94,12 +93,24 @@ constexpr std::uint32_t kPositionStale = 1, kI2c = 2, kNonFinite = 4, kOverrunSt
                         kSerial = 32, kCommandTimeout = 64, kImplausiblePosition = 256;
 }  // namespace fault
 
+// A joystick's state as the controller needs it (the shell maps hal::JoystickState onto it).
+struct JoystickInput {
+  bool connected = false;
+  bool manual_active = false;  // manual commands are live (deadman held, no e-stop held)
+  double steering = 0.0;       // [−1, 1], + = right; 0 unless manual_active
+  double throttle = 0.0;       // [−1, 1], + = forward; 0 unless manual_active
+  bool estop_held = false;
+  // Press-edge counters: a change from the previous tick is a press.
+  std::uint32_t engage_presses = 0, estop_presses = 0;
+  std::uint32_t change_left_presses = 0, change_right_presses = 0;
+};
+
 // What the operator (LCM command, joystick) asked for this tick.
 struct OperatorInput {
   bool engage = false;     // ENGAGE (edge)
   bool disengage = false;  // DISENGAGE or STOP (edge): neutral until the next ENGAGE
   safety::Request request = safety::Request::kNone;
-  const hal::JoystickState* joystick = nullptr;  // null: no joystick
+  const JoystickInput* joystick = nullptr;  // null: no joystick
 };
 
 struct ControllerInput {
@@ -116,8 +127,9 @@ struct ControllerInput {
   bool depth_valid = false;
   std::int64_t depth_utime_us = 0;  // epoch µs
   double depth_centre_m = 0.0, depth_left_m = 0.0, depth_right_m = 0.0;
-  // Simulator only (sim.learning_state: truth): the true lateral state about the lane centre the
-  // controller tracked on the previous tick, used for learning instead of the estimate.
+  // Config::LearningState::kSupplied only (the simulator's sim.learning_state: truth): the true
+  // lateral state about the lane centre the controller tracked on the previous tick, used for
+  // learning instead of the estimate.
   bool truth_valid = false;
   Eigen::Vector4d truth_x = Eigen::Vector4d::Zero();
   // The newest leader_t of platoon.leader_id (V2V), for the platoon mode.
@@ -210,10 +222,11 @@ class Controller {
   using Learner = adp::StateFeedbackLearner<4, 1>;
   using OutputLearner = OutputFeedbackConfig::Learner;
 
-  // Setup (may throw std::invalid_argument): `config` must have passed load_daemon_config().
-  // `gains` holds K0 and the learned gains (loaded by the caller); it must outlive this object
-  // and is only changed by this object (set_learned) during ticks.
-  Controller(const DaemonConfig& config, GainStore& gains);
+  // Setup (may throw std::invalid_argument): `config` must be valid (runtime's
+  // load_daemon_config() checks every field). `gains` holds K0 and the gains learned before
+  // (loaded by the caller from the gain file); the controller owns it from here and installs
+  // the gains it learns.
+  Controller(const Config& config, GainSchedule gains);
 
   // Estimator inputs between ticks. RT-safe.
   estimation::SampleResult add_fix(const estimation::PositionFix& fix) noexcept;
@@ -251,7 +264,7 @@ class Controller {
   const safety::FixPlausibility& plausibility() const noexcept { return plausibility_; }
   const safety::Manoeuvre& manoeuvre() const noexcept { return manoeuvre_; }
   const actuation::Actuator& actuator() const noexcept { return actuator_; }
-  const GainStore& gains() const noexcept { return gains_; }
+  const GainSchedule& gains() const noexcept { return gains_; }
   // True once learning has first finished in some bin (gain accepted or given up), or from the
   // first tick when the start bin does not learn; settled_us() is when (schedule entries with
   // after_learning count from it).
@@ -303,8 +316,8 @@ class Controller {
   void settle(std::int64_t now_us) noexcept;
   safety::Request scheduled_request(std::int64_t now_us) noexcept;
 
-  DaemonConfig config_;
-  GainStore& gains_;
+  Config config_;
+  GainSchedule gains_;
   estimation::PoseFilter filter_;
   safety::FixPlausibility plausibility_;
   std::uint64_t filter_resets_seen_ = 0;  // PoseFilterStats::resets at the last tick
@@ -354,10 +367,10 @@ class Controller {
     ScheduledRequest entry;
     bool fired = false;
   };
-  std::vector<Scheduled> schedule_;  // config schedule + sim requests, sized at setup
+  std::vector<Scheduled> schedule_;  // config.schedule, sized at setup
   bool auto_engage_ = false;
   std::uint64_t ticks_ = 0;
   ControllerOutput out_;
 };
 
-}  // namespace adpilot::runtime
+}  // namespace adpilot::control

@@ -1,10 +1,12 @@
 // The daemon's functional core: estimate → decide → control and learn → actuate, per tick.
-#include "adpilot/runtime/controller.hpp"
+#include "adpilot/control/controller.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <string>
+#include <utility>
 
 #include "adpilot/math/constants.hpp"
 #include "adpilot/math/spectral_radius_fixed.hpp"
@@ -14,7 +16,7 @@ using adpilot::math::kDegToRad;
 using adpilot::math::kPi;
 using adpilot::math::kRadToDeg;
 
-namespace adpilot::runtime {
+namespace adpilot::control {
 
 namespace {
 
@@ -32,13 +34,13 @@ Eigen::Matrix4d diagonal(const Eigen::Vector4d& d) {
 
 }  // namespace
 
-Controller::Controller(const DaemonConfig& config, GainStore& gains)
+Controller::Controller(const Config& config, GainSchedule gains)
     : config_(config),
-      gains_(gains),
+      gains_(std::move(gains)),
       filter_(config.estimator),
       plausibility_(config.safety.plausibility),
       manoeuvre_(config.safety.manoeuvre, config.lane.start_lane),
-      actuator_(config.pwm.actuation),
+      actuator_(config.actuation),
       exploration_(config.control.exploration, config.control.sample_time_s, 1) {
   bin_count_ = static_cast<int>(gains_.bin_count());
   if (bin_count_ < 1 || bin_count_ > kMaxBins) {
@@ -65,7 +67,7 @@ Controller::Controller(const DaemonConfig& config, GainStore& gains)
     if (output_mode_) {
       output_learners_.push_back(
           std::make_unique<OutputLearner>(q_y, r, config.control.output_feedback.learner));
-      initial_k_[bi] = output_feedback_k0(config, b);
+      initial_k_[bi] = output_feedback_k0(config.vehicle, config.control, b);
       bins_[bi].k = Gain::Zero(1, gain_size_);
       bins_[bi].p = ValueMatrix::Zero(gain_size_, gain_size_);
     } else {
@@ -73,14 +75,14 @@ Controller::Controller(const DaemonConfig& config, GainStore& gains)
       initial_k_[bi] = config.control.k0;
     }
     {
-      const double v = bin_design_speed(config, b);
+      const double v = bin_design_speed(config.control, b);
       model::LateralParams car = config.vehicle;
       car.speed_mps = v;
       const model::LateralModel m = model::zoh_lateral_model(car);
       nominal_a_[bi] = m.a;
       nominal_b_[bi] = m.b;
       if (output_mode_) {
-        nominal_z_loop_[bi] = output_feedback_closed_loop(output_feedback_theta(config, v),
+        nominal_z_loop_[bi] = output_feedback_closed_loop(output_feedback_theta(config.vehicle, v),
                                                           Eigen::Matrix<double, 1, 6>::Zero());
       }
     }
@@ -92,11 +94,6 @@ Controller::Controller(const DaemonConfig& config, GainStore& gains)
   }
   for (const ScheduledRequest& s : config.schedule) {
     schedule_.push_back({s, false});
-  }
-  if (config.sim) {
-    for (const ScheduledRequest& s : config.sim->requests) {
-      schedule_.push_back({s, false});
-    }
   }
   auto_engage_ = config.safety.engage_on_start;
   if (config.platoon.enabled) {
@@ -278,7 +275,7 @@ safety::Request Controller::scheduled_request(std::int64_t now_us) noexcept {
 void Controller::update_engagement(const ControllerInput& in, std::uint32_t faults) noexcept {
   bool engage = in.op.engage;
   bool disengage = in.op.disengage;
-  if (const hal::JoystickState* js = in.op.joystick) {
+  if (const JoystickInput* js = in.op.joystick) {
     if (joystick_seen_) {
       engage = engage || js->engage_presses != last_engage_presses_;
       disengage = disengage || js->estop_presses != last_estop_presses_;
@@ -462,7 +459,7 @@ void Controller::decide(const ControllerInput& in, TickState& t) noexcept {
     mi.neighbours = *in.neighbours;
   }
   // Joystick manual override (deadman held) and engagement.
-  const hal::JoystickState* js = in.op.joystick;
+  const JoystickInput* js = in.op.joystick;
   out_.manual = js != nullptr && js->connected && js->manual_active;
   update_engagement(in, t.faults);
   out_.engaged = engaged_;
@@ -601,8 +598,8 @@ void Controller::store_sample(const ControllerInput& in, const TickState& t) noe
   const int target_lane = out_.manoeuvre.target_lane;
   const auto bin = static_cast<std::size_t>(out_.speed_bin);
   Eigen::Vector4d x_learn = t.lateral.x;
-  if (config_.sim && config_.sim->learning_state == SimConfig::LearningState::kTruth &&
-      in.truth_valid && config_.lane.convention == estimation::LateralConvention::kModelYLeft) {
+  if (config_.learning_state == Config::LearningState::kSupplied && in.truth_valid &&
+      config_.lane.convention == estimation::LateralConvention::kModelYLeft) {
     x_learn = in.truth_x;
     x_learn(0) -= out_.lane_centre_y_m;
   }
@@ -663,7 +660,7 @@ const ControllerOutput& Controller::actuate(const ControllerInput& in,
   }
   actuation::DriveCommand cmd;
   if (out_.manual) {
-    const hal::JoystickState* js = in.op.joystick;
+    const JoystickInput* js = in.op.joystick;
     cmd.type = actuation::DrivingType::kLaneChanging;
     cmd.steering_servo_deg =
         actuation::servo_deg_from_steering_deg(-js->steering * actuation::kSteeringLimitDeg);
@@ -707,4 +704,4 @@ const ControllerOutput& Controller::actuate(const ControllerInput& in,
   return out_;
 }
 
-}  // namespace adpilot::runtime
+}  // namespace adpilot::control

@@ -1,12 +1,13 @@
-// The daemon's functional core with synthetic inputs: engagement and faults, the joystick's
-// manual override and e-stop, and operator requests, without any device or simulator.
+// The daemon's functional core (control::Controller) with synthetic inputs: engagement and faults,
+// the joystick's manual override and e-stop, and operator requests, without any device or
+// simulator.
 #include <catch2/catch.hpp>
 
 #include <cmath>
 
+#include "adpilot/control/controller.hpp"
 #include "adpilot/math/lqr.hpp"
 #include "adpilot/model/lateral.hpp"
-#include "adpilot/runtime/controller.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/gain_store.hpp"
 #include "support/temp_dir.hpp"
@@ -19,7 +20,7 @@ struct Rig {
   test::TempDir dir;
   runtime::DaemonConfig config;
   std::unique_ptr<runtime::GainStore> gains;
-  std::unique_ptr<runtime::Controller> controller;
+  std::unique_ptr<control::Controller> controller;
   safety::NeighbourTable neighbours;
   std::int64_t now_us = 1'000'000;
   double x_m = 0.0;
@@ -34,12 +35,13 @@ struct Rig {
     gains = std::make_unique<runtime::GainStore>(
         config.storage.gains_path, config.control.speed_bin_edges_mps,
         std::vector<double>(config.control.k0.data(), config.control.k0.data() + 4));
-    controller = std::make_unique<runtime::Controller>(config, *gains);
+    controller =
+        std::make_unique<control::Controller>(runtime::control_config(config), gains->schedule());
   }
 
   // One tick of 83 ms: a fix on the lane-0 centre line (car driving straight at 0.3 m/s) unless
   // `fix` is false, then the controller.
-  const runtime::ControllerOutput& tick(runtime::OperatorInput op = {}, bool fix = true) {
+  const control::ControllerOutput& tick(control::OperatorInput op = {}, bool fix = true) {
     now_us += 83'000;
     x_m += 0.3 * 0.083;
     if (fix) {
@@ -51,7 +53,7 @@ struct Rig {
       controller->add_fix(f);
     }
     neighbours.list_utime_us = now_us;  // a fresh, empty list: no constraint
-    runtime::ControllerInput in;
+    control::ControllerInput in;
     in.now_us = now_us;
     in.now_epoch_us = now_us;
     in.dt_s = 0.083;
@@ -95,7 +97,7 @@ TEST_CASE("a stale position disengages at once and re-engages 1 s after fixes re
   REQUIRE(rig.controller->output().engaged);
   // Fixes stop: within position_stale_us (300 ms = 4 ticks) the outputs are neutral.
   int t = 0;
-  while (!(rig.tick({}, false).active_faults & runtime::fault::kPositionStale)) {
+  while (!(rig.tick({}, false).active_faults & control::fault::kPositionStale)) {
     ++t;
     REQUIRE(t < 10);
   }
@@ -103,7 +105,7 @@ TEST_CASE("a stale position disengages at once and re-engages 1 s after fixes re
   const auto& o = rig.controller->output();
   CHECK(o.actuator.neutral);
   CHECK_FALSE(o.engaged);
-  CHECK((o.new_faults & runtime::fault::kPositionStale) != 0);
+  CHECK((o.new_faults & control::fault::kPositionStale) != 0);
   // Fixes come back: cleared, then re-engaged after 1 s clear (engage_on_start).
   int back = 0;
   while (!rig.tick().engaged) {
@@ -119,17 +121,17 @@ TEST_CASE("a shell fault (I2C) forces neutral even while the estimate is fine",
   for (int i = 0; i < 20; ++i) {
     rig.tick();
   }
-  runtime::ControllerInput in;
+  control::ControllerInput in;
   rig.now_us += 83'000;
   in.now_us = rig.now_us;
   in.now_epoch_us = rig.now_us;
   in.neighbours = &rig.neighbours;
-  in.shell_faults = runtime::fault::kI2c;
+  in.shell_faults = control::fault::kI2c;
   const auto& o = rig.controller->tick(in);
   CHECK(o.actuator.neutral);
   CHECK(o.actuator.throttle_pulse_us == rig.config.pwm.actuation.esc.neutral_pulse_us);
   CHECK(o.actuator.steering_pulse_us == rig.config.pwm.actuation.steering.centre_pulse_us);
-  CHECK((o.active_faults & runtime::fault::kI2c) != 0);
+  CHECK((o.active_faults & control::fault::kI2c) != 0);
 }
 
 TEST_CASE("the joystick's deadman overrides autonomy; its e-stop disengages",
@@ -138,13 +140,12 @@ TEST_CASE("the joystick's deadman overrides autonomy; its e-stop disengages",
   for (int i = 0; i < 20; ++i) {
     rig.tick();
   }
-  hal::JoystickState js;
+  control::JoystickInput js;
   js.connected = true;
-  runtime::OperatorInput op;
+  control::OperatorInput op;
   op.joystick = &js;
   rig.tick(op);  // the controller sees the pad once before edges count
   js.manual_active = true;
-  js.manual_held = true;
   js.steering = 0.5;  // half right on the stick
   js.throttle = 0.5;
   const auto& m = rig.tick(op);
@@ -159,7 +160,6 @@ TEST_CASE("the joystick's deadman overrides autonomy; its e-stop disengages",
   CHECK_FALSE(no_fix.actuator.neutral);
   // Release the deadman, press e-stop: neutral, and no automatic re-engage.
   js.manual_active = false;
-  js.manual_held = false;
   js.estop_presses = 1;
   const auto& stop = rig.tick(op);
   CHECK_FALSE(stop.engaged);
@@ -181,7 +181,7 @@ TEST_CASE("the joystick's deadman overrides autonomy; its e-stop disengages",
 TEST_CASE("an operator lane-change request is passed to the manoeuvre only while engaged",
           "[daemon][controller]") {
   Rig rig;
-  runtime::OperatorInput left;
+  control::OperatorInput left;
   left.request = safety::Request::kChangeLeft;
   const auto& early = rig.tick(left);
   CHECK_FALSE(early.engaged);
@@ -203,7 +203,8 @@ TEST_CASE("with a command timeout, a silent ground station is a fault (neutral)"
           "[daemon][controller][failsafe]") {
   Rig rig;
   rig.config.safety.command_timeout_us = 500'000;
-  rig.controller = std::make_unique<runtime::Controller>(rig.config, *rig.gains);
+  rig.controller = std::make_unique<control::Controller>(runtime::control_config(rig.config),
+                                                         rig.gains->schedule());
   rig.heartbeat = true;
   for (int i = 0; i < 30; ++i) {
     rig.tick();
@@ -212,7 +213,7 @@ TEST_CASE("with a command timeout, a silent ground station is a fault (neutral)"
   CHECK(rig.controller->output().active_faults == 0);
   rig.heartbeat = false;  // the ground station goes silent
   int ticks = 0;
-  while ((rig.tick().active_faults & runtime::fault::kCommandTimeout) == 0) {
+  while ((rig.tick().active_faults & control::fault::kCommandTimeout) == 0) {
     ++ticks;
     REQUIRE(ticks < 20);
   }
@@ -236,7 +237,7 @@ TEST_CASE("a CRC-valid absurd fix (+2147 km, -2147 km) never steers: neutral unt
   for (int i = 0; i < 40; ++i) {  // 3.3 s of absurd fixes
     const auto& o = rig.tick();
     INFO("tick " << i);
-    REQUIRE((o.active_faults & runtime::fault::kImplausiblePosition) != 0);
+    REQUIRE((o.active_faults & control::fault::kImplausiblePosition) != 0);
     REQUIRE(o.actuator.neutral);
     REQUIRE_FALSE(o.engaged);
     REQUIRE(o.actuator.steering_pulse_us == Approx(centre_us));
@@ -252,7 +253,7 @@ TEST_CASE("a CRC-valid absurd fix (+2147 km, -2147 km) never steers: neutral unt
     REQUIRE(rig.now_us - last_bad_us < 5'000'000);
   }
   CHECK(rig.now_us - last_bad_us >=
-        rig.config.safety.plausibility.hold_us + runtime::Controller::kAutoReengageUs);
+        rig.config.safety.plausibility.hold_us + control::Controller::kAutoReengageUs);
 }
 
 TEST_CASE("a filter re-initialisation never re-engages by itself",
@@ -275,7 +276,7 @@ TEST_CASE("a filter re-initialisation never re-engages by itself",
   }
   REQUIRE(rig.controller->filter().stats().resets == resets + 1);
   REQUIRE(rig.controller->output().active_faults == 0);  // healthy again, but not engaged
-  runtime::OperatorInput engage;
+  control::OperatorInput engage;
   engage.engage = true;
   CHECK(rig.tick(engage).engaged);
 }
@@ -298,7 +299,7 @@ TEST_CASE("the controller never steers from an estimate beyond the road's edges"
     const auto& o = rig.tick();
     engaged = engaged || o.engaged;
     if (!on_road) {
-      REQUIRE((o.active_faults & runtime::fault::kImplausiblePosition) != 0);
+      REQUIRE((o.active_faults & control::fault::kImplausiblePosition) != 0);
       REQUIRE(o.actuator.neutral);
     }
   }
@@ -350,24 +351,24 @@ TEST_CASE("a learned gain is accepted only when it stabilises the nominal model 
         {"K* with x1's gain 20x", k_star.cwiseProduct(Eigen::RowVector4d(20, 1, 1, 1))}};
     for (const Case& cs : cases) {
       INFO("bin " << bin << ", gain " << cs.name);
-      runtime::ScheduleGain k(1, 4);
+      control::ScheduleGain k(1, 4);
       k = cs.k;
       const double rho = rig.controller->nominal_closed_loop_rho(bin, k);
       const Eigen::Matrix4d f = m.a - m.b * cs.k;
       const double measured = growth_rate<4>(f, 4000);
       CHECK(rho == Approx(measured).margin(5e-3));
-      const bool accepted = rho <= runtime::Controller::kMaxClosedLoopRho;
-      CHECK(accepted == (measured < runtime::Controller::kMaxClosedLoopRho));
+      const bool accepted = rho <= control::Controller::kMaxClosedLoopRho;
+      CHECK(accepted == (measured < control::Controller::kMaxClosedLoopRho));
     }
-    CHECK(rig.controller->nominal_closed_loop_rho(bin, runtime::ScheduleGain(k_star)) < 0.995);
-    CHECK(rig.controller->nominal_closed_loop_rho(bin, runtime::ScheduleGain(-k_star)) > 1.0);
+    CHECK(rig.controller->nominal_closed_loop_rho(bin, control::ScheduleGain(k_star)) < 0.995);
+    CHECK(rig.controller->nominal_closed_loop_rho(bin, control::ScheduleGain(-k_star)) > 1.0);
   }
   // A gain of the wrong size, a bin out of range, a non-finite gain: never "stabilising".
-  runtime::ScheduleGain nan_k(1, 4);
+  control::ScheduleGain nan_k(1, 4);
   nan_k << std::nan(""), 0, 0, 0;
   CHECK(std::isinf(rig.controller->nominal_closed_loop_rho(0, nan_k)));
-  CHECK(std::isinf(rig.controller->nominal_closed_loop_rho(-1, runtime::ScheduleGain::Zero(1, 4))));
-  CHECK(std::isinf(rig.controller->nominal_closed_loop_rho(0, runtime::ScheduleGain::Zero(1, 6))));
+  CHECK(std::isinf(rig.controller->nominal_closed_loop_rho(-1, control::ScheduleGain::Zero(1, 4))));
+  CHECK(std::isinf(rig.controller->nominal_closed_loop_rho(0, control::ScheduleGain::Zero(1, 6))));
 }
 
 TEST_CASE("with output feedback the gate checks the z loop of eq. (25): K*·Θ has ρ(A − BK*)") {
@@ -379,7 +380,7 @@ TEST_CASE("with output feedback the gate checks the z loop of eq. (25): K*·Θ h
   const auto k0 = runtime::output_feedback_k0(c, 0);
   runtime::GainStore store(c.storage.output_gains_path, c.control.speed_bin_edges_mps,
                            std::vector<double>(k0.data(), k0.data() + 6));
-  const runtime::Controller controller(c, store);
+  const control::Controller controller(runtime::control_config(c), store.schedule());
   model::LateralParams car = c.vehicle;
   const double v = runtime::bin_design_speed(c, 0);
   car.speed_mps = v;
@@ -392,14 +393,14 @@ TEST_CASE("with output feedback the gate checks the z loop of eq. (25): K*·Θ h
   pio.max_iterations = 200;
   const Eigen::RowVector4d k_star = math::policy_iteration(m.a, m.b, q, r, c.control.k0, pio).k;
   const Eigen::MatrixXd theta = runtime::output_feedback_theta(c, v);
-  runtime::ScheduleGain k_tilde(1, 6);
+  control::ScheduleGain k_tilde(1, 6);
   k_tilde = k_star * theta;
   const Eigen::Matrix4d f = m.a - m.b * k_star;
   // The two extra modes of the z loop are 0, so its ρ is that of the state closed loop.
   CHECK(controller.nominal_closed_loop_rho(0, k_tilde) ==
         Approx(growth_rate<4>(f, 4000)).margin(5e-3));
   CHECK(controller.nominal_closed_loop_rho(0, k_tilde) < 0.995);
-  runtime::ScheduleGain flipped(1, 6);
+  control::ScheduleGain flipped(1, 6);
   flipped = -k_tilde;
   CHECK(controller.nominal_closed_loop_rho(0, flipped) > 1.0);
 }
