@@ -41,7 +41,9 @@ Controller::Controller(const Config& config, GainSchedule gains)
       plausibility_(config.safety.plausibility),
       manoeuvre_(config.safety.manoeuvre, config.lane.start_lane),
       actuator_(config.actuation),
-      exploration_(config.control.exploration, config.control.sample_time_s, 1) {
+      exploration_(config.control.exploration, config.control.sample_time_s, 1),
+      engagement_(config.safety.engage_on_start),
+      depth_(config.depth) {
   bin_count_ = static_cast<int>(gains_.bin_count());
   if (bin_count_ < 1 || bin_count_ > kMaxBins) {
     throw std::invalid_argument("control.speed_bin_edges_mps: 1.." + std::to_string(kMaxBins) +
@@ -95,7 +97,6 @@ Controller::Controller(const Config& config, GainSchedule gains)
   for (const ScheduledRequest& s : config.schedule) {
     schedule_.push_back({s, false});
   }
-  auto_engage_ = config.safety.engage_on_start;
   if (config.platoon.enabled) {
     model::LateralParams car = config.vehicle;
     platoon_ = std::make_unique<follow::PlatoonFollower>(config.platoon, car,
@@ -272,51 +273,6 @@ safety::Request Controller::scheduled_request(std::int64_t now_us) noexcept {
   return safety::Request::kNone;
 }
 
-void Controller::update_engagement(const ControllerInput& in, std::uint32_t faults) noexcept {
-  bool engage = in.op.engage;
-  bool disengage = in.op.disengage;
-  if (const JoystickInput* js = in.op.joystick) {
-    if (joystick_seen_) {
-      engage = engage || js->engage_presses != last_engage_presses_;
-      disengage = disengage || js->estop_presses != last_estop_presses_;
-    }
-    disengage = disengage || js->estop_held;
-    if (joystick_seen_ && joystick_request_ == safety::Request::kNone) {
-      if (js->change_left_presses != last_left_presses_) {
-        joystick_request_ = safety::Request::kChangeLeft;
-      } else if (js->change_right_presses != last_right_presses_) {
-        joystick_request_ = safety::Request::kChangeRight;
-      }
-    }
-    last_engage_presses_ = js->engage_presses;
-    last_estop_presses_ = js->estop_presses;
-    last_left_presses_ = js->change_left_presses;
-    last_right_presses_ = js->change_right_presses;
-    joystick_seen_ = true;
-  }
-  if (faults != 0) {
-    faults_clear_since_us_ = -1;
-  } else if (faults_clear_since_us_ < 0) {
-    faults_clear_since_us_ = in.now_us;
-  }
-  if (disengage) {
-    engaged_ = false;
-    auto_engage_ = false;  // the operator took over: only an explicit ENGAGE resumes
-    return;
-  }
-  if (faults != 0) {
-    engaged_ = false;
-    return;
-  }
-  if (engage) {
-    engaged_ = true;
-    auto_engage_ = config_.safety.engage_on_start;
-  } else if (!engaged_ && auto_engage_ && faults_clear_since_us_ >= 0 &&
-             in.now_us - faults_clear_since_us_ >= kAutoReengageUs) {
-    engaged_ = true;
-  }
-}
-
 template <class L, class G>
 void Controller::learn_with(L& learner, const G& k_init, int bin, std::int64_t now_us) noexcept {
   const auto b = static_cast<std::size_t>(bin);
@@ -428,8 +384,7 @@ void Controller::estimate(const ControllerInput& in, TickState& t) noexcept {
     // The filter re-initialised at a fix it had refused: wherever the car now is, only the
     // operator may engage again.
     filter_resets_seen_ = filter_.stats().resets;
-    engaged_ = false;
-    auto_engage_ = false;
+    engagement_.require_operator();
   }
   if (config_.safety.command_timeout_us > 0 &&
       in.now_epoch_us - std::max(in.last_command_epoch_us, start_epoch_us_) >
@@ -461,29 +416,28 @@ void Controller::decide(const ControllerInput& in, TickState& t) noexcept {
   // Joystick manual override (deadman held) and engagement.
   const JoystickInput* js = in.op.joystick;
   out_.manual = js != nullptr && js->connected && js->manual_active;
-  update_engagement(in, t.faults);
-  out_.engaged = engaged_;
+  const safety::Request joystick_request = engagement_.update(in.op, t.faults, in.now_us);
   safety::Request request = in.op.request;
   if (request == safety::Request::kNone) {
-    request = joystick_request_;
+    request = joystick_request;
   }
   request = depth_rules(in, request);
-  if (emergency_stop_ && in.op.engage) {
-    emergency_stop_ = false;  // the operator has looked at it
+  if (in.op.engage) {
+    depth_.acknowledge();  // the operator has looked at it
   }
-  out_.emergency_stop = emergency_stop_;
-  out_.engaged = engaged_;
-  joystick_request_ = safety::Request::kNone;
-  if (request == safety::Request::kNone && engaged_ && !out_.manual) {
+  out_.emergency_stop = depth_.emergency_stop();
+  const bool engaged = engagement_.engaged();
+  out_.engaged = engaged;
+  if (request == safety::Request::kNone && engaged && !out_.manual) {
     request = scheduled_request(in.now_us);  // a schedule entry fires only while engaged
   }
-  mi.request = engaged_ && !out_.manual ? request : safety::Request::kNone;
+  mi.request = engaged && !out_.manual ? request : safety::Request::kNone;
   out_.request = mi.request;
   out_.manoeuvre = manoeuvre_.step(mi);
   const safety::ManoeuvreOutput& man = out_.manoeuvre;
   if (out_.depth_request && man.request_outcome != safety::RequestOutcome::kAccepted &&
       man.request_outcome != safety::RequestOutcome::kWaiting) {
-    depth_change_requested_ = false;  // refused (e.g. a gap): ask again on a later reading
+    depth_.refused();  // refused (e.g. a gap): ask again on a later reading
   }
   out_.lane_centre_y_m = lane_centre_y(man.target_lane);
   t.lateral = estimation::lateral_state(pose, out_.lane_centre_y_m, config_.lane.convention);
@@ -493,35 +447,22 @@ void Controller::decide(const ControllerInput& in, TickState& t) noexcept {
       man.driving_type == 2 ? config_.control.follow_speed_mps : config_.control.cruise_speed_mps;
 }
 
-// The depth camera's rules (Figs. 16-17): an obstacle ahead with the left lane clear asks for a
-// change to the left; an obstacle in the new lane too close stops the car.
+// The depth camera's rules (Figs. 16-17, control/depth_rules.hpp); their emergency stop needs
+// the operator's ENGAGE.
 safety::Request Controller::depth_rules(const ControllerInput& in,
                                         safety::Request request) noexcept {
-  out_.depth_request = false;
-  const bool depth_fresh = config_.depth.enabled && in.depth_valid &&
-                           in.now_epoch_us - in.depth_utime_us <= config_.depth.max_age_us &&
-                           std::isfinite(in.depth_centre_m) && std::isfinite(in.depth_left_m);
-  if (!depth_fresh || !engaged_ || out_.manual) {
-    return request;
+  DepthRules::Context c;
+  c.now_epoch_us = in.now_epoch_us;
+  c.active = engagement_.engaged() && !out_.manual;
+  c.phase = manoeuvre_.phase();
+  c.target_lane = manoeuvre_.target_lane();
+  c.current_lane = out_.current_lane;
+  const DepthRules::Result r = depth_.step(in.depth, c, request);
+  out_.depth_request = r.change_requested;
+  if (r.emergency_stop) {
+    engagement_.require_operator();
   }
-  const safety::Phase phase = manoeuvre_.phase();
-  const bool holding = phase == safety::Phase::kKeepLane || phase == safety::Phase::kFollowLane;
-  if (!depth_change_requested_ && holding && request == safety::Request::kNone &&
-      in.depth_centre_m < config_.depth.obstacle_centre_m &&
-      in.depth_left_m > config_.depth.clear_left_m) {
-    out_.depth_request = true;
-    depth_change_requested_ = true;
-    depth_origin_lane_ = manoeuvre_.target_lane();
-    return safety::Request::kChangeLeft;
-  }
-  if (depth_change_requested_ && manoeuvre_.target_lane() != depth_origin_lane_ &&
-      out_.current_lane == manoeuvre_.target_lane() &&
-      in.depth_centre_m < config_.depth.emergency_centre_m) {
-    emergency_stop_ = true;
-    engaged_ = false;
-    auto_engage_ = false;
-  }
-  return request;
+  return r.request;
 }
 
 // The platoon follower: after a completed change, behind the V2V leader in the new lane.
@@ -533,7 +474,7 @@ void Controller::platoon_step(const ControllerInput& in, const TickState& t) noe
     out_.platoon_reason = "platoon mode off";
   } else if (man.phase != safety::Phase::kFollowLane) {
     out_.platoon_reason = "lane change not completed";
-  } else if (!engaged_ || out_.manual || t.faults != 0) {
+  } else if (!engagement_.engaged() || out_.manual || t.faults != 0) {
     out_.platoon_reason = "not engaged, manual or faulted";
   } else if (!in.leader_valid) {
     out_.platoon_reason = "no leader message yet";
@@ -579,9 +520,10 @@ void Controller::control_law(const ControllerInput& in, TickState& t) noexcept {
       speed_settled_since_us_ >= 0 &&
       in.now_us - speed_settled_since_us_ >= static_cast<std::int64_t>(kSpeedSettleS * 1e6) &&
       std::abs(settled_speed_mps_ - t.v_target) < 1e-9;
-  t.collecting = learns_[bin] && engaged_ && !out_.manual && t.faults == 0 && holding_lane &&
-                 !man.transitioned() && t.previous_manoeuvre.target_lane == man.target_lane &&
-                 steady && out_.lateral_valid && out_.history_ready && !out_.platooning;
+  t.collecting = learns_[bin] && engagement_.engaged() && !out_.manual && t.faults == 0 &&
+                 holding_lane && !man.transitioned() &&
+                 t.previous_manoeuvre.target_lane == man.target_lane && steady &&
+                 out_.lateral_valid && out_.history_ready && !out_.platooning;
   out_.exploration_rad = t.collecting ? exploration_.value(0, explore_k_[bin]++) : 0.0;
   double u = out_.u_feedback_rad + out_.exploration_rad;
   if (out_.lateral_valid && !std::isfinite(u)) {
@@ -666,7 +608,7 @@ const ControllerOutput& Controller::actuate(const ControllerInput& in,
         actuation::servo_deg_from_steering_deg(-js->steering * actuation::kSteeringLimitDeg);
     cmd.speed_mps = js->throttle * actuation::spec(cmd.type).speed_max_mps;
     pending_.valid = false;
-  } else if (!engaged_) {
+  } else if (!engagement_.engaged()) {
     hold_neutral(in.dt_s);
     record_history(y_valid, x1_origin, x(2));
     return out_;

@@ -208,11 +208,11 @@ void Daemon::fill_controller_input(std::int64_t now_us, std::int64_t epoch_us, c
   }
   in.shell_faults = shell;
   in.last_command_epoch_us = last_command_us_;
-  in.depth_valid = depth_valid_;
-  in.depth_utime_us = depth_.utime;
-  in.depth_centre_m = depth_.centre_m;
-  in.depth_left_m = depth_.left_m;
-  in.depth_right_m = depth_.right_m;
+  in.depth.valid = depth_valid_;
+  in.depth.utime_us = depth_.utime;
+  in.depth.centre_m = depth_.centre_m;
+  in.depth.left_m = depth_.left_m;
+  in.depth.right_m = depth_.right_m;
   in.leader_valid = leader_valid_;
   in.leader_utime_us = leader_.utime;
   in.leader_lane = leader_.lane;

@@ -1,3 +1,5 @@
-# The control layer: the controller's tick on the shipped simulator configuration (read through
+# The control layer: the gain schedule alone, and the controller's tick on the shipped simulator configuration (read through
 # runtime's loader, which is what the daemon hands the controller).
 adpilot_add_test(test_controller LAYERS control runtime SOURCES test_controller.cpp)
+adpilot_add_test(test_gain_schedule LAYERS control SOURCES test_gain_schedule.cpp)
+adpilot_add_test(test_operator_rules LAYERS control SOURCES test_operator_rules.cpp)

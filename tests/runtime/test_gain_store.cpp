@@ -1,5 +1,6 @@
-// Gain store: CRC-32 known answer, schedule lookup, round trip and restart, rejection of corrupt,
-// truncated, wrong-version and foreign files with a clear message, and atomic replacement.
+// Gain store: CRC-32 known answer, the table it hands the controller, round trip and restart,
+// rejection of corrupt, truncated, wrong-version and foreign files with a clear message, and atomic
+// replacement.
 #include <catch2/catch.hpp>
 
 #include <dirent.h>
@@ -118,38 +119,16 @@ TEST_CASE("CRC-32 matches the known-answer vector") {
   CHECK(crc32(fox.data(), fox.size()) == 0x414FA339U);
 }
 
-TEST_CASE("Schedule lookup: the bin's learned gain if present, else K0") {
+TEST_CASE("The store's table is the schedule a controller starts from") {
   GainStore store("/nonexistent/gains", kEdges, kK0);
-  CHECK(store.bin_count() == 3);
-  CHECK(store.bin_of(-1.0) == 0);
-  CHECK(store.bin_of(0.49) == 0);
-  CHECK(store.bin_of(0.5) == 1);
-  CHECK(store.bin_of(1.49) == 2);
-  CHECK(store.bin_of(1.5) == 2);  // at or above the last edge: last bin
-  CHECK(store.bin_of(10.0) == 2);
-  CHECK(store.bin_of(std::nan("")) == 0);
-  CHECK(store.gain_for_speed(0.7) == kK0);
   const double k[] = {9, 8, 7, 6};
   REQUIRE(store.set_learned(1, k, 4));
-  CHECK(store.gain_for_speed(0.7) == std::vector<double>{9, 8, 7, 6});
-  CHECK(store.gain_for_speed(0.2) == kK0);
-  CHECK(store.gain_for_speed(1.2) == kK0);
-  CHECK(store.is_learned(1));
-  store.clear_learned(1);
-  CHECK(store.gain_for_speed(0.7) == kK0);
-}
-
-TEST_CASE("Invalid learned gains are refused and change nothing") {
-  GainStore store("/nonexistent/gains", kEdges, kK0);
-  const double bad[] = {1, std::numeric_limits<double>::infinity(), 3, 4};
-  const double good[] = {1, 2, 3, 5};
-  CHECK_FALSE(store.set_learned(0, bad, 4));
-  CHECK_FALSE(store.set_learned(0, good, 3));
-  CHECK_FALSE(store.set_learned(3, good, 4));
-  CHECK_FALSE(store.is_learned(0));
+  const adpilot::control::GainSchedule copy = store.schedule();
+  CHECK(copy.is_learned(1));
+  CHECK(copy.gain_for_bin(1) == std::vector<double>{9, 8, 7, 6});
+  CHECK(copy.gain_for_bin(0) == kK0);
+  CHECK(copy.bin_edges_mps() == kEdges);
   CHECK_THROWS_AS(GainStore("x", {0.0}, kK0), std::invalid_argument);
-  CHECK_THROWS_AS(GainStore("x", {0.0, 0.0}, kK0), std::invalid_argument);
-  CHECK_THROWS_AS(GainStore("x", kEdges, {}), std::invalid_argument);
 }
 
 TEST_CASE("Gains survive a restart: a new store reads back exactly what was saved") {

@@ -68,6 +68,8 @@
 #include "adpilot/adp/exploration.hpp"
 #include "adpilot/adp/state_feedback_learner.hpp"
 #include "adpilot/control/config.hpp"
+#include "adpilot/control/depth_rules.hpp"
+#include "adpilot/control/engagement.hpp"
 #include "adpilot/control/gain_schedule.hpp"
 #include "adpilot/estimation/pose_filter.hpp"
 #include "adpilot/follow/platoon.hpp"
@@ -124,9 +126,7 @@ struct ControllerInput {
   // safety.command_timeout_us: a ground station's heartbeat.
   std::int64_t last_command_epoch_us = 0;
   // The newest depth-camera reading (depth_t), for the depth rules of `depth:` (Figs. 16-17).
-  bool depth_valid = false;
-  std::int64_t depth_utime_us = 0;  // epoch µs
-  double depth_centre_m = 0.0, depth_left_m = 0.0, depth_right_m = 0.0;
+  DepthReading depth;
   // Config::LearningState::kSupplied only (the simulator's sim.learning_state: truth): the true
   // lateral state about the lane centre the controller tracked on the previous tick, used for
   // learning instead of the estimate.
@@ -216,7 +216,7 @@ class Controller {
   // could otherwise destabilise the car).
   static constexpr double kMaxClosedLoopRho = 0.995;
   static constexpr int kMaxLearningAttempts = 3;
-  static constexpr std::int64_t kAutoReengageUs = 1'000'000;
+  static constexpr std::int64_t kAutoReengageUs = Engagement::kAutoReengageUs;
   static constexpr double kSpeedSettleS = 2.0;
 
   using Learner = adp::StateFeedbackLearner<4, 1>;
@@ -305,7 +305,6 @@ class Controller {
   int lane_of(double y_m) const noexcept;
   bool off_road(double y_m) const noexcept;  // beyond the road's outer edges by off_road_m
   double lane_centre_y(int lane) const noexcept;
-  void update_engagement(const ControllerInput& in, std::uint32_t faults) noexcept;
   void learn_bin(int bin, std::int64_t now_us) noexcept;
   template <class L, class G>
   void learn_with(L& learner, const G& k_init, int bin, std::int64_t now_us) noexcept;
@@ -348,17 +347,9 @@ class Controller {
   Pending pending_;
   double settled_speed_mps_ = 0.0;  // the actuator's speed target being timed
   std::int64_t speed_settled_since_us_ = -1;
-  bool engaged_ = false;
-  std::int64_t faults_clear_since_us_ = -1;
+  Engagement engagement_;  // the operator rules
+  DepthRules depth_;       // the depth camera's rules
   std::uint32_t previous_faults_ = 0;
-  std::uint32_t last_engage_presses_ = 0;
-  std::uint32_t last_estop_presses_ = 0;
-  std::uint32_t last_left_presses_ = 0, last_right_presses_ = 0;
-  safety::Request joystick_request_ = safety::Request::kNone;  // a press edge, this tick
-  bool depth_change_requested_ = false;  // the depth rule's change is under way or done
-  int depth_origin_lane_ = -1;
-  bool emergency_stop_ = false;
-  bool joystick_seen_ = false;
   bool settled_ = false;
   std::int64_t settled_us_ = -1;
   std::int64_t start_us_ = -1;
@@ -368,7 +359,6 @@ class Controller {
     bool fired = false;
   };
   std::vector<Scheduled> schedule_;  // config.schedule, sized at setup
-  bool auto_engage_ = false;
   std::uint64_t ticks_ = 0;
   ControllerOutput out_;
 };
