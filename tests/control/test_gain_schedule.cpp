@@ -51,4 +51,3 @@ TEST_CASE("Invalid learned gains are refused and change nothing") {
   CHECK_THROWS_AS(GainSchedule({0.0, 0.0}, kK0), std::invalid_argument);
   CHECK_THROWS_AS(GainSchedule(kEdges, {}), std::invalid_argument);
 }
-

@@ -95,7 +95,8 @@ TEST_CASE("joystick presses count from the first state seen; e-stop held keeps i
   CHECK_FALSE(e.engaged());
 }
 
-TEST_CASE("depth rules: an obstacle with the left lane clear asks left once; stop in the new lane") {
+TEST_CASE(
+    "depth rules: an obstacle with the left lane clear asks left once; stop in the new lane") {
   control::DepthConfig cfg;
   cfg.enabled = true;
   cfg.obstacle_centre_m = 1.0;
