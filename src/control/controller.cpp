@@ -9,7 +9,6 @@
 #include <utility>
 
 #include "adpilot/math/constants.hpp"
-#include "adpilot/math/spectral_radius_fixed.hpp"
 #include "adpilot/model/lateral.hpp"
 
 using adpilot::math::kDegToRad;
@@ -22,14 +21,6 @@ namespace {
 
 bool finite(const Eigen::Vector4d& v) noexcept {
   return std::isfinite(v(0)) && std::isfinite(v(1)) && std::isfinite(v(2)) && std::isfinite(v(3));
-}
-
-Eigen::Matrix4d diagonal(const Eigen::Vector4d& d) {
-  Eigen::Matrix4d m = Eigen::Matrix4d::Zero();
-  for (int i = 0; i < 4; ++i) {
-    m(i, i) = d(i);
-  }
-  return m;
 }
 
 }  // namespace
@@ -56,43 +47,9 @@ Controller::Controller(const Config& config, GainSchedule gains)
                                 " entries in this feedback mode, the store has " +
                                 std::to_string(gains_.gain_size()));
   }
-  const Eigen::Matrix4d q = diagonal(config.control.q_diag);
-  Eigen::Matrix<double, 1, 1> r;
-  r(0, 0) = config.control.r;
-  Eigen::Matrix2d q_y = Eigen::Matrix2d::Zero();  // the cost on y = (x1, x3)
-  q_y(0, 0) = config.control.q_diag(0);
-  q_y(1, 1) = config.control.q_diag(2);
-  learners_.reserve(static_cast<std::size_t>(bin_count_));
-  output_learners_.reserve(static_cast<std::size_t>(bin_count_));
+  bins_.reserve(static_cast<std::size_t>(bin_count_));
   for (int b = 0; b < bin_count_; ++b) {
-    const auto bi = static_cast<std::size_t>(b);
-    if (output_mode_) {
-      output_learners_.push_back(
-          std::make_unique<OutputLearner>(q_y, r, config.control.output_feedback.learner));
-      initial_k_[bi] = output_feedback_k0(config.vehicle, config.control, b);
-      bins_[bi].k = Gain::Zero(1, gain_size_);
-      bins_[bi].p = ValueMatrix::Zero(gain_size_, gain_size_);
-    } else {
-      learners_.push_back(std::make_unique<Learner>(q, r, config.control.learner));
-      initial_k_[bi] = config.control.k0;
-    }
-    {
-      const double v = bin_design_speed(config.control, b);
-      model::LateralParams car = config.vehicle;
-      car.speed_mps = v;
-      const model::LateralModel m = model::zoh_lateral_model(car);
-      nominal_a_[bi] = m.a;
-      nominal_b_[bi] = m.b;
-      if (output_mode_) {
-        nominal_z_loop_[bi] = output_feedback_closed_loop(output_feedback_theta(config.vehicle, v),
-                                                          Eigen::Matrix<double, 1, 6>::Zero());
-      }
-    }
-    const bool learned = gains_.is_learned(static_cast<std::size_t>(b));
-    learns_[static_cast<std::size_t>(b)] = config.control.learn && !learned;
-    bins_[static_cast<std::size_t>(b)].phase =
-        learned ? LearnPhase::kApplied
-                : (config.control.learn ? LearnPhase::kExploring : LearnPhase::kIdle);
+    bins_.emplace_back(config, b, gains_.is_learned(static_cast<std::size_t>(b)));
   }
   for (const ScheduledRequest& s : config.schedule) {
     schedule_.push_back({s, false});
@@ -128,17 +85,10 @@ void Controller::set_applied_steering(double steering_rad) noexcept {
 }
 
 double Controller::nominal_closed_loop_rho(int bin, const ScheduleGain& k) const noexcept {
-  if (bin < 0 || bin >= bin_count_ || k.cols() != gain_size_) {
+  if (bin < 0 || bin >= bin_count_) {
     return std::numeric_limits<double>::infinity();
   }
-  const auto b = static_cast<std::size_t>(bin);
-  if (output_mode_) {
-    Eigen::Matrix<double, 6, 6> f = nominal_z_loop_[b];
-    f.row(0) = -k;
-    return math::spectral_radius_fixed(f);
-  }
-  const Eigen::Matrix4d f = nominal_a_[b] - nominal_b_[b] * k;
-  return math::spectral_radius_fixed(f);
+  return bins_[static_cast<std::size_t>(bin)].nominal_closed_loop_rho(k);
 }
 
 double Controller::lateral_sign() const noexcept {
@@ -208,7 +158,7 @@ ScheduleGain Controller::gain_for_bin(int bin, bool* learned) const noexcept {
   }
   if (source < 0) {
     *learned = false;
-    return initial_k_[b];
+    return bins_[b].initial_gain();
   }
   const std::vector<double>& g = gains_.gain_for_bin(static_cast<std::size_t>(source));
   k.resize(1, gain_size_);
@@ -273,66 +223,15 @@ safety::Request Controller::scheduled_request(std::int64_t now_us) noexcept {
   return safety::Request::kNone;
 }
 
-template <class L, class G>
-void Controller::learn_with(L& learner, const G& k_init, int bin, std::int64_t now_us) noexcept {
-  const auto b = static_cast<std::size_t>(bin);
-  BinStatus& st = bins_[b];
-  st.phase = LearnPhase::kLearning;
-  const typename L::Result r = learner.learn(k_init);
-  ++st.attempts;
-  st.has_result = true;
-  st.last_status = r.status;
-  st.message = r.message;
-  st.rank = r.rank;
-  st.iterations = r.iterations;
-  st.delta_p = r.iterations >= 2 ? r.delta_p[static_cast<std::size_t>(r.iterations - 2)] : 0.0;
-  st.converged = r.converged;
-  st.k = r.k;
-  st.p = r.p;
-  st.phase = LearnPhase::kValidating;
-  const bool finite_k = r.k.allFinite();
-  out_.learning_event = true;
-  out_.learned_bin = bin;
-  st.closed_loop_rho = nominal_closed_loop_rho(bin, r.k);  // inf for a non-finite gain
-  const bool stabilising = st.closed_loop_rho <= kMaxClosedLoopRho;
-  if (r.ok() && r.converged && finite_k && stabilising &&
-      gains_.set_learned(b, r.k.data(), static_cast<std::size_t>(gain_size_))) {
-    st.phase = LearnPhase::kApplied;
-    st.message = "accepted";
-    learns_[b] = false;
-    out_.gain_accepted = true;
-    settle(now_us);
-    return;
-  }
-  if (r.ok() && !r.converged) {
-    st.message = "policy iteration did not converge within the iteration limit";
-  } else if (r.ok() && !finite_k) {
-    st.message = "non-finite gain";
-  } else if (r.ok() && !stabilising) {
-    st.message =
-        "refused: the gain does not stabilise the nominal model (closed-loop spectral radius "
-        "above 0.995)";
-  }
-  learner.reset();
-  if (st.attempts >= kMaxLearningAttempts) {
-    st.phase = LearnPhase::kFailed;
-    learns_[b] = false;  // stop exploring here; the fallback gain stays in use
-    settle(now_us);
-  } else {
-    st.phase = LearnPhase::kExploring;
-  }
-}
-
 void Controller::learn_bin(int bin, std::int64_t now_us) noexcept {
-  const auto b = static_cast<std::size_t>(bin);
   bool learned_source = false;
   const Gain k_init = gain_for_bin(bin, &learned_source);
-  if (output_mode_) {
-    const OutputLearner::Gain k = k_init;
-    learn_with(*output_learners_[b], k, bin, now_us);
-  } else {
-    const Learner::Gain k = k_init;
-    learn_with(*learners_[b], k, bin, now_us);
+  const BinLearning::Outcome outcome = bins_[static_cast<std::size_t>(bin)].learn(k_init, gains_);
+  out_.learning_event = true;
+  out_.learned_bin = bin;
+  out_.gain_accepted = outcome.accepted;
+  if (outcome.finished) {
+    settle(now_us);
   }
 }
 
@@ -357,7 +256,7 @@ void Controller::begin_tick(const ControllerInput& in) noexcept {
     start_us_ = in.now_us;
     start_epoch_us_ = in.now_epoch_us;
     const int start_bin = static_cast<int>(gains_.bin_of(config_.control.cruise_speed_mps));
-    if (!learns_[static_cast<std::size_t>(start_bin)]) {
+    if (!bins_[static_cast<std::size_t>(start_bin)].collecting()) {
       settle(in.now_us);
     }
   }
@@ -520,11 +419,12 @@ void Controller::control_law(const ControllerInput& in, TickState& t) noexcept {
       speed_settled_since_us_ >= 0 &&
       in.now_us - speed_settled_since_us_ >= static_cast<std::int64_t>(kSpeedSettleS * 1e6) &&
       std::abs(settled_speed_mps_ - t.v_target) < 1e-9;
-  t.collecting = learns_[bin] && engagement_.engaged() && !out_.manual && t.faults == 0 &&
-                 holding_lane && !man.transitioned() &&
+  t.collecting = bins_[bin].collecting() && engagement_.engaged() && !out_.manual &&
+                 t.faults == 0 && holding_lane && !man.transitioned() &&
                  t.previous_manoeuvre.target_lane == man.target_lane && steady &&
                  out_.lateral_valid && out_.history_ready && !out_.platooning;
-  out_.exploration_rad = t.collecting ? exploration_.value(0, explore_k_[bin]++) : 0.0;
+  out_.exploration_rad =
+      t.collecting ? exploration_.value(0, bins_[bin].next_exploration_step()) : 0.0;
   double u = out_.u_feedback_rad + out_.exploration_rad;
   if (out_.lateral_valid && !std::isfinite(u)) {
     t.faults |= fault::kNonFinite;
@@ -547,33 +447,22 @@ void Controller::store_sample(const ControllerInput& in, const TickState& t) noe
   }
   const bool consecutive = pending_.valid && t.collecting && pending_.bin == out_.speed_bin &&
                            pending_.lane == target_lane;
-  Eigen::Matrix<double, 1, 1> u_k;
-  u_k(0, 0) = pending_.u_rad;
-  // After a sample: the bin's counters, and Algorithm 2 / 4 once it has enough data.
-  auto count_and_learn = [&](const auto& learner) {
-    bins_[bin].samples = learner.sample_count();
-    bins_[bin].rejected_samples = learner.rejected_count();
-    if (learner.sample_count() >= config_.control.learning_samples) {
-      learn_bin(out_.speed_bin, in.now_us);
-      bins_[bin].samples = learner.sample_count();
-    }
-  };
+  BinLearning& unit = bins_[bin];
+  bool enough = false;
   if (output_mode_ && t.collecting) {
-    OutputLearner& learner = *output_learners_[bin];
     if (consecutive) {
       // Row k−1 of Algorithm 4's record: u_{k−1} applied, y_{k−1} = (x1, x3) measured.
-      const Eigen::Vector2d y_k(pending_.x(0), pending_.x(2));
-      learner.add_sample(u_k, y_k);
+      enough = unit.add_output_row(pending_.u_rad, Eigen::Vector2d(pending_.x(0), pending_.x(2)));
     } else {
-      learner.start_episode();  // rows must be consecutive ticks about one lane centre
+      unit.start_episode();  // rows must be consecutive ticks about one lane centre
     }
-    count_and_learn(learner);
   } else if (!output_mode_ && consecutive) {
-    Learner& learner = *learners_[bin];
-    learner.add_sample(pending_.x, u_k, x_learn);
-    count_and_learn(learner);
+    enough = unit.add_transition(pending_.x, pending_.u_rad, x_learn);
   }
-  pending_.valid = t.collecting && learns_[bin];
+  if (enough) {
+    learn_bin(out_.speed_bin, in.now_us);  // Algorithm 2 / 4 once the bin has enough data
+  }
+  pending_.valid = t.collecting && unit.collecting();
   pending_.bin = out_.speed_bin;
   pending_.lane = target_lane;
   pending_.x = x_learn;

@@ -67,6 +67,7 @@
 #include "adpilot/actuation/actuator.hpp"
 #include "adpilot/adp/exploration.hpp"
 #include "adpilot/adp/state_feedback_learner.hpp"
+#include "adpilot/control/bin_learning.hpp"
 #include "adpilot/control/config.hpp"
 #include "adpilot/control/depth_rules.hpp"
 #include "adpilot/control/engagement.hpp"
@@ -78,12 +79,6 @@
 
 namespace adpilot::control {
 
-// A gain of the schedule: K (1×4, state feedback) or K̃ (1×6, output feedback), and its value
-// matrix P or P̃. Fixed maximum sizes: no heap allocation.
-constexpr int kMaxGainSize = OutputFeedbackConfig::kGainSize;
-using ScheduleGain = Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, kMaxGainSize>;
-using ValueMatrix =
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxGainSize, kMaxGainSize>;
 using OutputHistory = OutputFeedbackConfig::Learner::Z;
 
 // Bits of health_t.active_faults.
@@ -139,35 +134,6 @@ struct ControllerInput {
   follow::LeaderState leader;
 };
 
-enum class LearnPhase : std::uint8_t {  // adp_status_t.PHASE_*
-  kIdle = 0,
-  kExploring = 1,
-  kLearning = 2,
-  kValidating = 3,
-  kApplied = 4,
-  kFailed = 5,
-};
-
-// The learner's state for one speed bin (adp_status_t).
-struct BinStatus {
-  LearnPhase phase = LearnPhase::kIdle;
-  int samples = 0;
-  int rejected_samples = 0;
-  int attempts = 0;
-  adp::LearnStatus last_status = adp::LearnStatus::kOk;
-  bool has_result = false;  // a learn() ran
-  const char* message = "";
-  adp::RankReport rank;
-  int iterations = 0;
-  double delta_p = 0.0;
-  bool converged = false;
-  ScheduleGain k = ScheduleGain::Zero(1, 4);  // the last result (4 or 6 entries)
-  ValueMatrix p = ValueMatrix::Zero(4, 4);
-  // ρ of the last result's closed loop on the nominal model (A − BK, or the z loop of K̃); a gain
-  // is accepted only when it is <= Controller::kMaxClosedLoopRho.
-  double closed_loop_rho = 0.0;
-};
-
 struct ControllerOutput {
   std::int64_t now_us = 0;
   estimation::PoseEstimate pose;
@@ -214,13 +180,13 @@ class Controller {
   // A learned gain must stabilise the nominal model of its bin with this margin: positive
   // definiteness of P or convergence of the iteration is not a stability test (an accepted gain
   // could otherwise destabilise the car).
-  static constexpr double kMaxClosedLoopRho = 0.995;
-  static constexpr int kMaxLearningAttempts = 3;
+  static constexpr double kMaxClosedLoopRho = BinLearning::kMaxClosedLoopRho;
+  static constexpr int kMaxLearningAttempts = BinLearning::kMaxAttempts;
   static constexpr std::int64_t kAutoReengageUs = Engagement::kAutoReengageUs;
   static constexpr double kSpeedSettleS = 2.0;
 
-  using Learner = adp::StateFeedbackLearner<4, 1>;
-  using OutputLearner = OutputFeedbackConfig::Learner;
+  using Learner = BinLearning::Learner;
+  using OutputLearner = BinLearning::OutputLearner;
 
   // Setup (may throw std::invalid_argument): `config` must be valid (runtime's
   // load_daemon_config() checks every field). `gains` holds K0 and the gains learned before
@@ -244,7 +210,7 @@ class Controller {
 
   const ControllerOutput& output() const noexcept { return out_; }
   const BinStatus& bin_status(int bin) const noexcept {
-    return bins_[static_cast<std::size_t>(bin)];
+    return bins_[static_cast<std::size_t>(bin)].status();
   }
   // ρ of the closed loop of gain k (4 entries, or 6 with output feedback) on the bin's nominal
   // model at the bin's design speed: eqs. (1)-(2) from the configured vehicle (zero-order hold at
@@ -306,8 +272,6 @@ class Controller {
   bool off_road(double y_m) const noexcept;  // beyond the road's outer edges by off_road_m
   double lane_centre_y(int lane) const noexcept;
   void learn_bin(int bin, std::int64_t now_us) noexcept;
-  template <class L, class G>
-  void learn_with(L& learner, const G& k_init, int bin, std::int64_t now_us) noexcept;
   // Stores this tick's applied steering and output for output feedback (every tick's end).
   void record_history(bool y_valid, double x1_about_origin_m, double x3_rad) noexcept;
   OutputHistory history_about(double lane_centre_y_m) const noexcept;
@@ -326,13 +290,8 @@ class Controller {
   int bin_count_ = 0;
   bool output_mode_ = false;
   int gain_size_ = 4;
-  std::vector<std::unique_ptr<Learner>> learners_;  // one per bin (state feedback), at setup
-  std::vector<std::unique_ptr<OutputLearner>> output_learners_;  // (output feedback)
-  std::array<Eigen::Matrix4d, kMaxBins> nominal_a_{};            // per bin: the nominal ZOH model
-  std::array<Eigen::Vector4d, kMaxBins> nominal_b_{};
-  std::array<Eigen::Matrix<double, 6, 6>, kMaxBins> nominal_z_loop_{};  // row 0 = −K̃ per check
-  std::array<Gain, kMaxBins> initial_k_{};                              // K0, or K̃0 per bin
-  struct IoHistory {  // newest first: the applied steering and y about the map origin
+  std::vector<BinLearning> bins_;  // one per speed bin, at setup
+  struct IoHistory {               // newest first: the applied steering and y about the map origin
     int count = 0;
     std::array<double, OutputFeedbackConfig::kObservations> u_rad{};
     std::array<double, OutputFeedbackConfig::kObservations> x1_m{};
@@ -341,9 +300,6 @@ class Controller {
   IoHistory history_;
   std::unique_ptr<follow::PlatoonFollower> platoon_;  // platoon.enabled: allocated at setup
   bool history_pushed_ = false;  // this tick's entry is history_[0] (set_applied_steering)
-  std::array<BinStatus, kMaxBins> bins_{};
-  std::array<bool, kMaxBins> learns_{};     // the bin collects (learning on, not learned at start)
-  std::array<long, kMaxBins> explore_k_{};  // exploration step counter per bin
   Pending pending_;
   double settled_speed_mps_ = 0.0;  // the actuator's speed target being timed
   std::int64_t speed_settled_since_us_ = -1;

@@ -1,0 +1,124 @@
+// One speed bin's learning (Algorithm 2 for state feedback, Algorithm 4 for output feedback):
+// the bin's learner and its samples, the exploration step counter, the status reported in
+// adp_status_t, and the acceptance gate.
+//
+// A learned gain is accepted only if the learner returns kOk, converged, with a finite K (the
+// learner already requires the final P ≻ 0) that stabilises the bin's nominal model with margin:
+// ρ(A − BK) ≤ kMaxClosedLoopRho for K, or ρ of the z loop of eq. (25) for K̃, the model being
+// eqs. (1)-(2) of the configured vehicle at the bin's design speed (zero-order hold at the
+// sample time). Positive definiteness of P or convergence of the iteration is not a stability
+// test. Otherwise the bin's data are cleared and it collects again, at most kMaxAttempts
+// times; then it stops exploring and keeps its fallback gain.
+// Setup allocates (the learner); everything after it is RT-safe.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+
+#include "adpilot/adp/state_feedback_learner.hpp"
+#include "adpilot/control/config.hpp"
+#include "adpilot/control/gain_schedule.hpp"
+
+namespace adpilot::control {
+
+// A gain of the schedule: K (1×4, state feedback) or K̃ (1×6, output feedback), and its value
+// matrix P or P̃. Fixed maximum sizes: no heap allocation.
+constexpr int kMaxGainSize = OutputFeedbackConfig::kGainSize;
+using ScheduleGain = Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, kMaxGainSize>;
+using ValueMatrix =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxGainSize, kMaxGainSize>;
+
+enum class LearnPhase : std::uint8_t {  // adp_status_t.PHASE_*
+  kIdle = 0,
+  kExploring = 1,
+  kLearning = 2,
+  kValidating = 3,
+  kApplied = 4,
+  kFailed = 5,
+};
+
+// The learner's state for one speed bin (adp_status_t).
+struct BinStatus {
+  LearnPhase phase = LearnPhase::kIdle;
+  int samples = 0;
+  int rejected_samples = 0;
+  int attempts = 0;
+  adp::LearnStatus last_status = adp::LearnStatus::kOk;
+  bool has_result = false;  // a learn() ran
+  const char* message = "";
+  adp::RankReport rank;
+  int iterations = 0;
+  double delta_p = 0.0;
+  bool converged = false;
+  ScheduleGain k = ScheduleGain::Zero(1, 4);  // the last result (4 or 6 entries)
+  ValueMatrix p = ValueMatrix::Zero(4, 4);
+  // ρ of the last result's closed loop on the nominal model (A − BK, or the z loop of K̃); a gain
+  // is accepted only when it is <= BinLearning::kMaxClosedLoopRho.
+  double closed_loop_rho = 0.0;
+};
+
+class BinLearning {
+ public:
+  static constexpr double kMaxClosedLoopRho = 0.995;
+  static constexpr int kMaxAttempts = 3;
+
+  using Learner = adp::StateFeedbackLearner<4, 1>;
+  using OutputLearner = OutputFeedbackConfig::Learner;
+
+  // Bin `bin` of `config`'s schedule; `learned` says whether the gain file already has its gain
+  // (then it never collects). Throws std::invalid_argument when K̃0 or Θ cannot be formed.
+  BinLearning(const Config& config, int bin, bool learned);
+  BinLearning(BinLearning&&) noexcept;
+  BinLearning& operator=(BinLearning&&) noexcept;
+  ~BinLearning();
+
+  // The bin still collects, explores and learns.
+  bool collecting() const noexcept { return learns_; }
+  // The next step of the exploration signal's sample counter for this bin.
+  long next_exploration_step() noexcept { return explore_k_++; }
+  const ScheduleGain& initial_gain() const noexcept { return initial_k_; }
+  const BinStatus& status() const noexcept { return status_; }
+
+  // Data storing (step 1). State feedback: the transition (x_k, u_k, x_{k+1}). Output
+  // feedback: row k of the record (u_k applied, y_k measured), or a gap (start_episode: rows
+  // must be consecutive ticks about one lane centre). Returns true when the bin has enough
+  // samples to learn (learning_samples).
+  bool add_transition(const Eigen::Vector4d& x, double u_rad,
+                      const Eigen::Vector4d& x_next) noexcept;
+  bool add_output_row(double u_rad, const Eigen::Vector2d& y) noexcept;
+  void start_episode() noexcept;
+
+  struct Outcome {
+    bool accepted = false;  // the gain is installed in `gains`
+    bool finished = false;  // accepted, or the last attempt was refused (the bin stops learning)
+  };
+  // Steps 2-4 from `k_init` and the acceptance gate above; an accepted gain is installed in
+  // `gains`. RT-safe (the learner's fixed-size least squares).
+  Outcome learn(const ScheduleGain& k_init, GainSchedule& gains) noexcept;
+
+  // ρ of the closed loop of gain k (4 entries, or 6 with output feedback) on the nominal model;
+  // +inf for a gain of the wrong size or a non-finite one. Allocation-free.
+  double nominal_closed_loop_rho(const ScheduleGain& k) const noexcept;
+
+ private:
+  template <class L, class G>
+  Outcome learn_with(L& learner, const G& k_init, GainSchedule& gains) noexcept;
+  void count(int samples, int rejected) noexcept;
+
+  int bin_ = 0;
+  bool output_mode_ = false;
+  int gain_size_ = 4;
+  int learning_samples_ = 100;
+  bool learns_ = false;
+  long explore_k_ = 0;
+  std::unique_ptr<Learner> learner_;               // state feedback
+  std::unique_ptr<OutputLearner> output_learner_;  // output feedback
+  Eigen::Matrix4d nominal_a_ = Eigen::Matrix4d::Zero();
+  Eigen::Vector4d nominal_b_ = Eigen::Vector4d::Zero();
+  Eigen::Matrix<double, 6, 6> nominal_z_loop_ = Eigen::Matrix<double, 6, 6>::Zero();
+  ScheduleGain initial_k_ = ScheduleGain::Zero(1, 4);  // K0, or K̃0 of the bin
+  BinStatus status_;
+};
+
+}  // namespace adpilot::control

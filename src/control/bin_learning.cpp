@@ -1,0 +1,162 @@
+// One speed bin's learning and its acceptance gate (control/bin_learning.hpp).
+#include "adpilot/control/bin_learning.hpp"
+
+#include <cstddef>
+#include <limits>
+
+#include "adpilot/math/spectral_radius_fixed.hpp"
+#include "adpilot/model/lateral.hpp"
+
+namespace adpilot::control {
+
+BinLearning::BinLearning(const Config& config, int bin, bool learned)
+    : bin_(bin),
+      output_mode_(config.control.feedback == ControlConfig::Feedback::kOutput),
+      gain_size_(output_mode_ ? OutputFeedbackConfig::kGainSize : 4),
+      learning_samples_(config.control.learning_samples),
+      learns_(config.control.learn && !learned) {
+  Eigen::Matrix<double, 1, 1> r;
+  r(0, 0) = config.control.r;
+  if (output_mode_) {
+    Eigen::Matrix2d q_y = Eigen::Matrix2d::Zero();  // the cost on y = (x1, x3)
+    q_y(0, 0) = config.control.q_diag(0);
+    q_y(1, 1) = config.control.q_diag(2);
+    output_learner_ =
+        std::make_unique<OutputLearner>(q_y, r, config.control.output_feedback.learner);
+    initial_k_ = output_feedback_k0(config.vehicle, config.control, bin);
+    status_.k = ScheduleGain::Zero(1, gain_size_);
+    status_.p = ValueMatrix::Zero(gain_size_, gain_size_);
+  } else {
+    const Eigen::Matrix4d q = config.control.q_diag.asDiagonal();
+    learner_ = std::make_unique<Learner>(q, r, config.control.learner);
+    initial_k_ = config.control.k0;
+  }
+  const double v = bin_design_speed(config.control, bin);
+  model::LateralParams car = config.vehicle;
+  car.speed_mps = v;
+  const model::LateralModel m = model::zoh_lateral_model(car);
+  nominal_a_ = m.a;
+  nominal_b_ = m.b;
+  if (output_mode_) {
+    nominal_z_loop_ = output_feedback_closed_loop(output_feedback_theta(config.vehicle, v),
+                                                  Eigen::Matrix<double, 1, 6>::Zero());
+  }
+  status_.phase = learned ? LearnPhase::kApplied
+                          : (config.control.learn ? LearnPhase::kExploring : LearnPhase::kIdle);
+}
+
+BinLearning::BinLearning(BinLearning&&) noexcept = default;
+BinLearning& BinLearning::operator=(BinLearning&&) noexcept = default;
+BinLearning::~BinLearning() = default;
+
+void BinLearning::count(int samples, int rejected) noexcept {
+  status_.samples = samples;
+  status_.rejected_samples = rejected;
+}
+
+bool BinLearning::add_transition(const Eigen::Vector4d& x, double u_rad,
+                                 const Eigen::Vector4d& x_next) noexcept {
+  if (!learner_) {
+    return false;
+  }
+  Eigen::Matrix<double, 1, 1> u;
+  u(0, 0) = u_rad;
+  learner_->add_sample(x, u, x_next);
+  count(learner_->sample_count(), learner_->rejected_count());
+  return learner_->sample_count() >= learning_samples_;
+}
+
+bool BinLearning::add_output_row(double u_rad, const Eigen::Vector2d& y) noexcept {
+  if (!output_learner_) {
+    return false;
+  }
+  Eigen::Matrix<double, 1, 1> u;
+  u(0, 0) = u_rad;
+  output_learner_->add_sample(u, y);
+  count(output_learner_->sample_count(), output_learner_->rejected_count());
+  return output_learner_->sample_count() >= learning_samples_;
+}
+
+void BinLearning::start_episode() noexcept {
+  if (output_learner_) {
+    output_learner_->start_episode();
+    count(output_learner_->sample_count(), output_learner_->rejected_count());
+  }
+}
+
+double BinLearning::nominal_closed_loop_rho(const ScheduleGain& k) const noexcept {
+  if (k.cols() != gain_size_) {
+    return std::numeric_limits<double>::infinity();
+  }
+  if (output_mode_) {
+    Eigen::Matrix<double, 6, 6> f = nominal_z_loop_;
+    f.row(0) = -k;
+    return math::spectral_radius_fixed(f);
+  }
+  const Eigen::Matrix4d f = nominal_a_ - nominal_b_ * k;
+  return math::spectral_radius_fixed(f);
+}
+
+BinLearning::Outcome BinLearning::learn(const ScheduleGain& k_init, GainSchedule& gains) noexcept {
+  if (output_mode_) {
+    const OutputLearner::Gain k = k_init;
+    return learn_with(*output_learner_, k, gains);
+  }
+  const Learner::Gain k = k_init;
+  return learn_with(*learner_, k, gains);
+}
+
+template <class L, class G>
+BinLearning::Outcome BinLearning::learn_with(L& learner, const G& k_init,
+                                             GainSchedule& gains) noexcept {
+  BinStatus& st = status_;
+  st.phase = LearnPhase::kLearning;
+  const typename L::Result r = learner.learn(k_init);
+  ++st.attempts;
+  st.has_result = true;
+  st.last_status = r.status;
+  st.message = r.message;
+  st.rank = r.rank;
+  st.iterations = r.iterations;
+  st.delta_p = r.iterations >= 2 ? r.delta_p[static_cast<std::size_t>(r.iterations - 2)] : 0.0;
+  st.converged = r.converged;
+  st.k = r.k;
+  st.p = r.p;
+  st.phase = LearnPhase::kValidating;
+  const bool finite_k = r.k.allFinite();
+  st.closed_loop_rho = nominal_closed_loop_rho(r.k);  // inf for a non-finite gain
+  const bool stabilising = st.closed_loop_rho <= kMaxClosedLoopRho;
+  Outcome outcome;
+  if (r.ok() && r.converged && finite_k && stabilising &&
+      gains.set_learned(static_cast<std::size_t>(bin_), r.k.data(),
+                        static_cast<std::size_t>(gain_size_))) {
+    st.phase = LearnPhase::kApplied;
+    st.message = "accepted";
+    learns_ = false;
+    outcome.accepted = true;
+    outcome.finished = true;
+    st.samples = learner.sample_count();
+    return outcome;
+  }
+  if (r.ok() && !r.converged) {
+    st.message = "policy iteration did not converge within the iteration limit";
+  } else if (r.ok() && !finite_k) {
+    st.message = "non-finite gain";
+  } else if (r.ok() && !stabilising) {
+    st.message =
+        "refused: the gain does not stabilise the nominal model (closed-loop spectral radius "
+        "above 0.995)";
+  }
+  learner.reset();
+  st.samples = learner.sample_count();  // the rejected count stays that of the attempt
+  if (st.attempts >= kMaxAttempts) {
+    st.phase = LearnPhase::kFailed;
+    learns_ = false;  // stop exploring here; the fallback gain stays in use
+    outcome.finished = true;
+  } else {
+    st.phase = LearnPhase::kExploring;
+  }
+  return outcome;
+}
+
+}  // namespace adpilot::control
