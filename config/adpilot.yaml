@@ -260,3 +260,5 @@ storage:
   gains_path: /var/lib/adpilot/gains.txt  # (required) learned gains, kept across restarts
   # output_gains_path: /var/lib/adpilot/gains-output.txt  # K̃ of feedback: output; default:
   #                          # gains_path with "-output" before the extension; != gains_path
+  # windows_dir: /var/lib/adpilot/windows  # raw learning windows (t,u,y,r,v CSV, one per
+  #                          # learning attempt); default: "windows" beside gains_path

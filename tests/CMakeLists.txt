@@ -28,7 +28,11 @@ function(adpilot_add_test name)
   target_compile_definitions(${name} PRIVATE
     ADPILOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ADPILOT_BINARY_DIR="${PROJECT_BINARY_DIR}")
   adpilot_set_warnings(${name})
-  catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 300)
+  # --warn NoTests: a ctest entry whose name selects no test case fails instead of passing
+  # with "No tests ran" (a ';' in a TEST_CASE name splits it into two such entries: keep ';'
+  # out of test names).
+  catch_discover_tests(${name} TEST_PREFIX "${name}: " EXTRA_ARGS --warn NoTests
+                       PROPERTIES TIMEOUT 300)
 endfunction()
 
 # tests/<layer> mirrors src/<layer>; apps holds the end-to-end tests of the two executables,

@@ -4,4 +4,5 @@
 # the per-bin learning unit. Pure: no OS, no I/O, no clock.
 adpilot_add_layer(control
   SOURCES bin_learning.cpp config.cpp controller.cpp depth_rules.cpp engagement.cpp gain_schedule.cpp
+          window_recorder.cpp
   LAYERS math model adp follow safety estimation actuation)

@@ -33,6 +33,8 @@ Controller::Controller(const Config& config, GainSchedule gains)
       manoeuvre_(config.safety.manoeuvre, config.lane.start_lane),
       actuator_(config.actuation),
       exploration_(config.control.exploration, config.control.sample_time_s, 1),
+      window_(WindowRecorder::for_window(config.control.learning_samples,
+                                         config.control.sample_time_s)),
       engagement_(config.safety.engage_on_start),
       depth_(config.depth) {
   bin_count_ = static_cast<int>(gains_.bin_count());
@@ -68,11 +70,22 @@ estimation::SampleResult Controller::add_fix(const estimation::PositionFix& fix)
       plausibility_.check(fix.utime_us, fix.x_m, fix.y_m) != safety::FixVerdict::kPlausible) {
     return estimation::SampleResult::kImplausible;  // never reaches the filter
   }
-  return filter_.add_fix(fix);
+  const estimation::SampleResult r = filter_.add_fix(fix);
+  if (window_.active() && fix.valid &&
+      (r == estimation::SampleResult::kAccepted || r == estimation::SampleResult::kReplayed)) {
+    // x1 about the window's lane centre, as estimation::lateral_state forms it.
+    window_.add_offset(fix.utime_us, lateral_sign() * (fix.y_m - window_.lane_centre_y_m()));
+  }
+  return r;
 }
 
 estimation::SampleResult Controller::add_imu(const estimation::ImuSample& imu) noexcept {
-  return filter_.add_imu(imu);
+  const estimation::SampleResult r = filter_.add_imu(imu);
+  if (window_.active() && imu.yaw_rate_valid &&
+      (r == estimation::SampleResult::kAccepted || r == estimation::SampleResult::kReplayed)) {
+    window_.add_yaw_rate(imu.utime_us, config_.estimator.gyro_z_sign * imu.yaw_rate_radps);  // x4
+  }
+  return r;
 }
 
 void Controller::set_applied_steering(double steering_rad) noexcept {
@@ -81,6 +94,9 @@ void Controller::set_applied_steering(double steering_rad) noexcept {
   }
   if (history_pushed_) {
     history_.u_rad[0] = steering_rad;
+  }
+  if (window_u_pushed_) {
+    window_.set_last_steering(steering_rad);
   }
 }
 
@@ -230,6 +246,9 @@ void Controller::learn_bin(int bin, std::int64_t now_us) noexcept {
   out_.learning_event = true;
   out_.learned_bin = bin;
   out_.gain_accepted = outcome.accepted;
+  // This attempt's window is complete; the next attempt (after a refusal) records a new one.
+  out_.window_ready = window_.active() && window_.bin() == bin;
+  window_.stop();
   if (outcome.finished) {
     settle(now_us);
   }
@@ -252,6 +271,8 @@ void Controller::begin_tick(const ControllerInput& in) noexcept {
   out_.learning_event = false;
   out_.gain_accepted = false;
   out_.learned_bin = -1;
+  out_.window_ready = false;
+  window_u_pushed_ = false;
   if (start_us_ < 0) {
     start_us_ = in.now_us;
     start_epoch_us_ = in.now_epoch_us;
@@ -459,6 +480,7 @@ void Controller::store_sample(const ControllerInput& in, const TickState& t) noe
   } else if (!output_mode_ && consecutive) {
     enough = unit.add_transition(pending_.x, pending_.u_rad, x_learn);
   }
+  record_window(in, t);
   if (enough) {
     learn_bin(out_.speed_bin, in.now_us);  // Algorithm 2 / 4 once the bin has enough data
   }
@@ -467,6 +489,24 @@ void Controller::store_sample(const ControllerInput& in, const TickState& t) noe
   pending_.lane = target_lane;
   pending_.x = x_learn;
   pending_.u_rad = t.u_rad;  // replaced by set_applied_steering once the shell has written it
+}
+
+// The raw window of the collecting bin: one contiguous run of collecting ticks about one lane
+// centre (a gap or a change of bin or lane starts a new one); u and v of each tick here, fixes
+// and gyro samples as they reach the filter (add_fix, add_imu).
+void Controller::record_window(const ControllerInput& in, const TickState& t) noexcept {
+  const int bin = out_.speed_bin;
+  if (!t.collecting || !bins_[static_cast<std::size_t>(bin)].collecting()) {
+    window_.stop();
+    return;
+  }
+  if (!window_.active() || window_.bin() != bin ||
+      window_.lane_centre_y_m() != out_.lane_centre_y_m) {
+    window_.start(bin, out_.lane_centre_y_m, in.now_us);
+  }
+  window_.add_steering(in.now_us, t.u_rad);  // replaced by set_applied_steering
+  window_.add_speed(in.now_us, out_.pose.speed_mps);
+  window_u_pushed_ = true;
 }
 
 // Faults first (neutral), then manual, disengaged (neutral) or the driving type's command.

@@ -11,7 +11,7 @@ if(NOT SYSTEMD_FOUND)
 endif()
 adpilot_add_layer(runtime
   SOURCES config_describe.cpp config_control.cpp config_hardware.cpp config_io.cpp config_scenario.cpp daemon.cpp
-          daemon_events.cpp daemon_io.cpp daemon_telemetry.cpp
+          daemon_events.cpp daemon_io.cpp daemon_telemetry.cpp daemon_windows.cpp
           daemon_config.cpp device_clock.cpp fatal_neutral.cpp
           gain_store.cpp hardware_bridge.cpp loop_timer.cpp raw_window_file.cpp realtime.cpp
           sample_csv.cpp
@@ -21,3 +21,5 @@ adpilot_add_layer(runtime
   # PRIVATE: no systemd header appears in a public header (a static library still passes the
   # link dependency on to its users).
   PRIVATE_LIBS PkgConfig::SYSTEMD spdlog::spdlog)
+# The software version recorded in the raw learning windows (daemon_windows.cpp).
+target_compile_definitions(adpilot_runtime PRIVATE ADPILOT_VERSION="${PROJECT_VERSION}")

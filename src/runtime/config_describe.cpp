@@ -147,7 +147,7 @@ std::string describe(const DaemonConfig& c) {
     o << "\n";
   }
   o << "storage: gains in " << c.storage.gains_path << ", output-feedback gains in "
-    << c.storage.output_gains_path << "\n";
+    << c.storage.output_gains_path << ", raw learning windows in " << windows_dir(c) << "\n";
   if (c.sim) {
     const SimConfig& s = *c.sim;
     o << "sim: plant " << model::to_string(s.plant) << ", physics step " << s.physics_step_s

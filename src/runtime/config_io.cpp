@@ -144,8 +144,8 @@ void read_runtime_and_storage(const Reader& r, DaemonConfig& c) {
   c.runtime.watchdog_margin =
       r.real_or(rt, p, "watchdog_margin", 0.05, 0.9, c.runtime.watchdog_margin);
 
-  const YAML::Node st =
-      r.map(r.yaml().root(), "", "storage", {"gains_path", "output_gains_path"}, true);
+  const YAML::Node st = r.map(r.yaml().root(), "", "storage",
+                              {"gains_path", "output_gains_path", "windows_dir"}, true);
   c.storage.gains_path = r.string(st, "storage", "gains_path", false);
   std::string dflt = c.storage.gains_path;
   const std::size_t dot = dflt.rfind('.');
@@ -160,6 +160,7 @@ void read_runtime_and_storage(const Reader& r, DaemonConfig& c) {
     r.fail_key(st, "storage", "output_gains_path",
                "must differ from gains_path (the two feedback modes keep separate gains)");
   }
+  c.storage.windows_dir = r.string_or(st, "storage", "windows_dir", false, "");
 }
 
 }  // namespace adpilot::runtime::config

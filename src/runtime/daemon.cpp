@@ -75,8 +75,11 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
       timer_(bridge.clock(),
              static_cast<std::int64_t>(std::llround(config.control.sample_time_s * 1e9))),
       neighbour_tracks_(config.safety.manoeuvre.gap),
-      saver_gains_(active_gains_path(config), config.control.speed_bin_edges_mps,
-                   store_k0(config)) {
+      saver_gains_(active_gains_path(config), config.control.speed_bin_edges_mps, store_k0(config)),
+      window_mailbox_(control::WindowRecorder::for_window(config.control.learning_samples,
+                                                          config.control.sample_time_s)),
+      window_scratch_(window_mailbox_),
+      windows_dir_(windows_dir(config)) {
   gain_cleanup_ = gains_.remove_orphan_temp_files().message;  // before the saver thread starts
   gain_load_ = gains_.load();
   saver_gains_.load();
@@ -120,6 +123,9 @@ void Daemon::saver_main() {
         emit("gain save FAILED (the previous file is intact): " + error);
       }
       continue;  // look at the mailbox again before sleeping
+    }
+    if (write_pending_window()) {
+      continue;
     }
     if (stopping) {
       return;
@@ -247,6 +253,9 @@ void Daemon::after_write(const control::ControllerOutput& o, bool written) noexc
     for (int i = 0; i < controller_->gain_size(); ++i) {
       unsent_[bin].k[static_cast<std::size_t>(i)] = controller_->bin_status(o.learned_bin).k(0, i);
     }
+  }
+  if (o.window_ready) {
+    hand_over_window(o);
   }
   for (Mailbox& m : unsent_) {
     if (m.full && mailbox_mutex_.try_lock()) {

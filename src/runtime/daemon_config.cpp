@@ -83,6 +83,18 @@ Eigen::Matrix<double, 1, OutputFeedbackConfig::kGainSize> output_feedback_k0(con
   return control::output_feedback_k0(c.vehicle, c.control, bin);
 }
 
+std::string windows_dir(const DaemonConfig& c) {
+  if (!c.storage.windows_dir.empty()) {
+    return c.storage.windows_dir;
+  }
+  const std::string& gains = active_gains_path(c);
+  const std::size_t slash = gains.rfind('/');
+  if (slash == std::string::npos) {
+    return "windows";
+  }
+  return gains.substr(0, slash + 1) + "windows";
+}
+
 const std::string& active_gains_path(const DaemonConfig& c) {
   return c.control.feedback == ControlConfig::Feedback::kOutput ? c.storage.output_gains_path
                                                                 : c.storage.gains_path;

@@ -204,7 +204,7 @@ TEST_CASE("steering and speed are slew limited", "[actuation]") {
   CHECK(out.speed_mps == Approx(0.3));  // 0.3 m/s after 0.3 s at 1 m/s²
 }
 
-TEST_CASE("the ESC is held at neutral while it arms; steering moves at once", "[actuation]") {
+TEST_CASE("the ESC is held at neutral while it arms, steering moves at once", "[actuation]") {
   ActuationConfig c;
   c.esc.arming_s = 1.0;
   Actuator a(c);
@@ -289,7 +289,7 @@ TEST_CASE("an ESC profile without brake reverses straight from standstill", "[ac
   CHECK(out.throttle_pulse_us < c.esc.reverse_start_pulse_us);
 }
 
-TEST_CASE("faults and bad input go to neutral at once; recovery ramps from standstill",
+TEST_CASE("faults and bad input go to neutral at once, recovery ramps from standstill",
           "[actuation]") {
   const ActuationConfig c = no_arming();
   Actuator a(c);

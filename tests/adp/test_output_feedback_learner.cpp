@@ -190,7 +190,7 @@ TEST_CASE("Noise-free Algorithm 4 follows the model-based Algorithm 3 iterate by
   }
 }
 
-TEST_CASE("The report's K0-bar does not stabilise the default car; K0*Theta does") {
+TEST_CASE("The report's K0-bar does not stabilise the default car, K0*Theta does") {
   // Table 3 / §2.3.4.3: K̄0 = [−0.057, 0.187, −0.182, 3.016, 0.276, −10.646] on the report's car.
   // Applied to our default car as u = −K̄0·z (z in eq. (25) order) the closed loop of plant and
   // controller is unstable (ρ = 1.2748), so the tests and the simulator start from K̃0 = K0·Θ

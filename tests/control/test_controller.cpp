@@ -134,7 +134,7 @@ TEST_CASE("a shell fault (I2C) forces neutral even while the estimate is fine",
   CHECK((o.active_faults & control::fault::kI2c) != 0);
 }
 
-TEST_CASE("the joystick's deadman overrides autonomy; its e-stop disengages",
+TEST_CASE("the joystick's deadman overrides autonomy, its e-stop disengages",
           "[daemon][controller][joystick]") {
   Rig rig;
   for (int i = 0; i < 20; ++i) {

@@ -68,7 +68,7 @@ TEST_CASE("after DISENGAGE or an operator take-over only an explicit ENGAGE resu
   }
 }
 
-TEST_CASE("joystick presses count from the first state seen; e-stop held keeps it disengaged") {
+TEST_CASE("joystick presses count from the first state seen, e-stop held keeps it disengaged") {
   Engagement e(false);
   control::JoystickInput js;
   js.connected = true;
@@ -96,7 +96,7 @@ TEST_CASE("joystick presses count from the first state seen; e-stop held keeps i
 }
 
 TEST_CASE(
-    "depth rules: an obstacle with the left lane clear asks left once; stop in the new lane") {
+    "depth rules: an obstacle with the left lane clear asks left once, stop in the new lane") {
   control::DepthConfig cfg;
   cfg.enabled = true;
   cfg.obstacle_centre_m = 1.0;

@@ -83,7 +83,7 @@ TEST_CASE("pulse to counts clamps to 1..4095 and survives bad input", "[drivers]
   CHECK(p::pulse_us_to_counts(20000.0, 121, 25e6) == 4095);  // a whole 20 ms frame
 }
 
-TEST_CASE("counts round-trip exactly; pulses round-trip within half a count",
+TEST_CASE("counts round-trip exactly, pulses round-trip within half a count",
           "[drivers][pca9685]") {
   for (const double osc : {23e6, 25e6, 25.63071e6, 27e6}) {
     for (const std::uint8_t prescale : {std::uint8_t{3}, std::uint8_t{60}, std::uint8_t{121},

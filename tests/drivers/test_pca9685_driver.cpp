@@ -279,7 +279,7 @@ TEST_CASE("a reset in the middle of bring-up fails the verify and is retried",
   CHECK(b.run_until_ready());
 }
 
-TEST_CASE("channel write failures are counted by class; too many in a row lose the device",
+TEST_CASE("channel write failures are counted by class, too many in a row lose the device",
           "[drivers][pca9685]") {
   Pca9685Config config;
   config.max_consecutive_failures = 5;

@@ -165,7 +165,7 @@ TEST_CASE("e-stop blocks manual commands and needs a new deadman press", "[hal][
   CHECK(mapper.state().engage_presses == 1);
 }
 
-TEST_CASE("disconnect stops manual commands; mapping does not allocate", "[hal][joystick][rt]") {
+TEST_CASE("disconnect stops manual commands, mapping does not allocate", "[hal][joystick][rt]") {
   JoystickMapping m;
   JoystickMapper mapper(m);
   mapper.on_connect();

@@ -81,7 +81,7 @@ TEST_CASE("auto-increment: off writes every byte to one register, on wraps 0x45 
   CHECK(three[2] == 0x31);  // 0xFE rolls over to register 0, skipping 0xFF
 }
 
-TEST_CASE("MODE1 EXTCLK is sticky; MODE2 and address registers keep their read-only bits",
+TEST_CASE("MODE1 EXTCLK is sticky, MODE2 and address registers keep their read-only bits",
           "[hal][mock]") {
   MockPca9685 chip;
   write(chip, 0x00, {0x50});  // SLEEP | EXTCLK
@@ -163,7 +163,7 @@ TEST_CASE("ON == OFF without full bits is flagged and gives no pulse", "[hal][mo
   CHECK(chip.pulse_us(0) == 0.0);
 }
 
-TEST_CASE("restart procedure: sleeping with active channels pauses them; RESTART needs 500 µs",
+TEST_CASE("restart procedure: sleeping with active channels pauses them, RESTART needs 500 µs",
           "[hal][mock]") {
   MockPca9685 chip;
   run_at(chip, 121);

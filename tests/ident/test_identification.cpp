@@ -78,7 +78,7 @@ TEST_CASE("The output-error fit recovers the cornering stiffness within its stan
 }
 
 TEST_CASE(
-    "C_f, C_r and I_z separately: each reported with its standard error; 100 samples do "
+    "C_f, C_r and I_z separately: each reported with its standard error, 100 samples do "
     "not determine all three") {
   // Measured: from one 100-sample window the data fix C/I_z and the steady-state response but
   // hardly the common scale of C_f, C_r and I_z (relative standard errors of order 100 %), so

@@ -172,7 +172,7 @@ TEST_CASE("Histogram bins bracket every value with under 1/16 relative width") {
   }
 }
 
-TEST_CASE("Histogram percentiles of 1..1000 us are within the bin resolution; max is exact") {
+TEST_CASE("Histogram percentiles of 1..1000 us are within the bin resolution, max is exact") {
   DurationHistogram h;
   CHECK(h.percentile_ns(0.5) == 0);
   for (int i = 1000; i >= 1; --i) {

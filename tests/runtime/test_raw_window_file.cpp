@@ -48,3 +48,33 @@ TEST_CASE("An unreadable raw window file is refused with its name") {
   CHECK_THROWS_AS(adpilot::runtime::write_raw_window_file(RawWindow{}, "/nonexistent/dir/w.csv"),
                   std::runtime_error);
 }
+
+TEST_CASE("A recorded window becomes the file's series: seconds from its start, sorted") {
+  adpilot::control::WindowRecorder rec(4, 4, 4);
+  rec.start(0, 0.0, 1'000'000);
+  rec.add_steering(1'000'000, 0.1);
+  rec.add_steering(1'083'000, 0.2);
+  rec.add_offset(1'050'000, 0.02);
+  rec.add_offset(1'020'000, 0.01);  // a late fix, replayed by the filter: arrives second
+  rec.add_yaw_rate(1'010'000, -0.5);
+  rec.add_speed(1'000'000, 0.3);
+  const RawWindow w = adpilot::runtime::to_raw_window(rec, {{"speed_bin", "0"}});
+  REQUIRE(w.metadata.size() == 1);
+  REQUIRE(w.u.size() == 2);
+  CHECK(w.u[0].t == 0.0);
+  CHECK(w.u[1].t == Approx(0.083).margin(1e-12));
+  CHECK(w.u[1].value == 0.2);
+  REQUIRE(w.y.size() == 2);
+  CHECK(w.y[0].t == Approx(0.02).margin(1e-12));
+  CHECK(w.y[0].value == 0.01);
+  CHECK(w.y[1].value == 0.02);
+  CHECK(w.r[0].t == Approx(0.01).margin(1e-12));
+  CHECK(w.v[0].value == 0.3);
+  // The text parses back (the same checks `adpilot learn --raw` applies; no fix minimum here).
+  adpilot::ident::RawWindowReadOptions o;
+  o.min_fixes = 1;
+  const RawWindow back =
+      adpilot::ident::parse_raw_window(adpilot::ident::format_raw_window(w), "recorded.csv", o);
+  CHECK(back.y.size() == 2);
+  CHECK(back.u.size() == 2);
+}

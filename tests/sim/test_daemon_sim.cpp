@@ -20,9 +20,12 @@
 #include <vector>
 
 #include "adpilot/alloc/counter.hpp"
+#include "adpilot/ident/window_learning.hpp"
 #include "adpilot/math/lqr.hpp"
 #include "adpilot/math/state_reconstruction.hpp"
 #include "adpilot/model/lateral.hpp"
+#include "adpilot/runtime/raw_window_file.hpp"
+#include "adpilot/runtime/window_learning_config.hpp"
 #include "adpilot/sim/run.hpp"
 #include "adpilot/telemetry/telemetry.hpp"
 #include "support/temp_dir.hpp"
@@ -443,7 +446,7 @@ TEST_CASE("the loop makes no heap allocation per tick after start-up", "[daemon]
   REQUIRE(r.counters.events_dropped == 0);
 }
 
-TEST_CASE("an LCM operator command requests the lane change; STOP disengages",
+TEST_CASE("an LCM operator command requests the lane change, STOP disengages",
           "[daemon][sim][lcm]") {
   test::TempDir dir;
   DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
@@ -500,7 +503,7 @@ TEST_CASE("an LCM operator command requests the lane change; STOP disengages",
   REQUIRE_FALSE(daemon.controller().output().engaged);  // STOP holds until an ENGAGE
 }
 
-TEST_CASE("an I2C failure raises the fault; once the bus is back the outputs are neutral",
+TEST_CASE("an I2C failure raises the fault, once the bus is back the outputs are neutral",
           "[daemon][sim][failsafe]") {
   test::TempDir dir;
   DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
@@ -934,4 +937,74 @@ TEST_CASE("the daemon's log callback is never entered by two threads at once", "
   REQUIRE(r.counters.gains_saved >= 1);  // the saver thread logged too
   CHECK(lines.load() == static_cast<int>(r.log.size()));
   CHECK(most_inside.load() == 1);
+}
+
+TEST_CASE("each learning attempt leaves a raw window from which the car's K* is identified",
+          "[daemon][sim][learning]") {
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  // As on the car: the learner gets the estimator's states, the fixes have the Marvelmind's
+  // ±2 cm and the gyro 0.01 rad/s of noise (seeded).
+  c.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
+  c.sim->position_noise_m = 0.02;
+  c.sim->gyro_noise_radps = 0.01;
+  SimRunOptions o;
+  o.max_ticks = 150;  // one attempt in bin 0 (100 samples after the 2 s speed settling)
+  const SimRunResult r = sim::run_simulation(c, o);
+  INFO(sim::format_summary(r));
+  REQUIRE(r.daemon.exit_code == 0);
+  REQUIRE(r.counters.windows_written == 1);
+  REQUIRE(r.counters.window_write_failures == 0);
+  REQUIRE(r.counters.windows_dropped == 0);
+  const std::string windows = dir.path() + "/windows";
+  REQUIRE(runtime::windows_dir(c) == windows);
+  std::vector<std::string> files;
+  for (const std::string& name : test::TempDir::list(windows)) {
+    files.push_back(windows + "/" + name);
+  }
+  REQUIRE(files.size() == 1);
+  const ident::RawWindow w = runtime::read_raw_window_file(files[0]);
+  REQUIRE(w.find("speed_bin") != nullptr);
+  CHECK(*w.find("speed_bin") == "0");
+  CHECK(*w.find("attempt") == "1");
+  CHECK(*w.find("dropped_samples") == "0");
+  // One u and one v per collecting tick (the 100 transitions need 101 ticks), the fixes at the
+  // simulated 16 Hz and the gyro at 100 Hz over the same span.
+  REQUIRE(*w.find("ticks") == std::to_string(w.u.size()));
+  CHECK(w.u.size() == 101);
+  CHECK(w.v.size() == w.u.size());
+  const double span = w.u.back().t - w.u.front().t;
+  CHECK(span == Approx(100 * c.control.sample_time_s).margin(1e-3));
+  CHECK(std::abs(static_cast<double>(w.y.size()) - span * c.sim->position_rate_hz) <= 2.0);
+  CHECK(std::abs(static_cast<double>(w.r.size()) - span * c.sim->imu_rate_hz) <= 2.0);
+  // Independent truth: the output-error identification and Algorithm 2 on the smoothed states
+  // of this window (adpilot learn --raw) against K* of the simulated car by Algorithm 1. The
+  // learning issue's bar from 100 samples at ±2 cm is a median of 1 % and a maximum of 5 %.
+  const ident::WindowLearningResult learned =
+      ident::learn_from_window(w, runtime::window_learning_config(c, &w));
+  INFO(learned.message);
+  REQUIRE(learned.ok());
+  double speed = 0.0;
+  for (const ident::TimedValue& v : w.v) {
+    speed += v.value / static_cast<double>(w.v.size());
+  }
+  const Eigen::Matrix<double, 1, 4> ks = k_star(c, speed);
+  const double error = (learned.k - ks).norm() / ks.norm();
+  INFO("K = " << learned.k << ", K* = " << ks << ", error " << error);
+  CHECK(error < 0.05);
+}
+
+TEST_CASE("a window that cannot be written is reported and counted, and the run goes on",
+          "[daemon][sim][learning]") {
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  c.storage.windows_dir = dir.write("not-a-directory", "x") + "/windows";
+  SimRunOptions o;
+  o.max_ticks = 150;
+  const SimRunResult r = sim::run_simulation(c, o);
+  REQUIRE(r.daemon.exit_code == 0);
+  CHECK(r.counters.windows_written == 0);
+  CHECK(r.counters.window_write_failures == 1);
+  CHECK(log_has(r, "learning window NOT written: cannot create " + c.storage.windows_dir));
+  CHECK(r.bins[0].learned);  // learning itself is unaffected (truth states here)
 }

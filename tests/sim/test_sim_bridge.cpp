@@ -130,7 +130,7 @@ TEST_CASE("steering and throttle: calibration maps round trip, PCA counts within
   CHECK(std::abs(b.commanded_speed_mps() + 0.3) <= count_us * mps_per_us_rev);
 }
 
-TEST_CASE("an unarmed ESC does not drive; no pulse means stop", "[sim][bridge]") {
+TEST_CASE("an unarmed ESC does not drive, no pulse means stop", "[sim][bridge]") {
   const DaemonConfig cfg = make_config();
   SimBridge b(cfg);
   Pca9685 chip(b.i2c(), cfg.pwm.chip);

@@ -52,7 +52,7 @@ TEST_CASE("Euler plant: one substep is eq. (2) as printed at the substep", "[sim
   CHECK(v.state().x_m == Approx(1.0 + 0.5 * std::cos(-0.02) * 0.01).epsilon(1e-15));
 }
 
-TEST_CASE("speed follows the command with the first-order lag; X integrates it", "[sim][vehicle]") {
+TEST_CASE("speed follows the command with the first-order lag, X integrates it", "[sim][vehicle]") {
   const auto car = adpilot::test::default_car();
   const double tau = 0.2;
   SimVehicle v(car, Discretisation::kZeroOrderHold, tau);

@@ -239,7 +239,7 @@ TEST_CASE("with auth enabled a key file readable by others refuses the start",
   CHECK_NOTHROW(Inbound(c));
 }
 
-TEST_CASE("unsigned ENGAGE and lane changes are refused and counted; STOP passes unless barred",
+TEST_CASE("unsigned ENGAGE and lane changes are refused and counted, STOP passes unless barred",
           "[telemetry][auth][memq]") {
   adpilot::test::TempDir dir;
   const FleetKey k = test_key();

@@ -72,6 +72,7 @@
 #include "adpilot/control/depth_rules.hpp"
 #include "adpilot/control/engagement.hpp"
 #include "adpilot/control/gain_schedule.hpp"
+#include "adpilot/control/window_recorder.hpp"
 #include "adpilot/estimation/pose_filter.hpp"
 #include "adpilot/follow/platoon.hpp"
 #include "adpilot/safety/fix_plausibility.hpp"
@@ -172,6 +173,9 @@ struct ControllerOutput {
   bool learning_event = false;  // learn() ran this tick (see bins[speed_bin])
   bool gain_accepted = false;   // ... and its gain was installed
   int learned_bin = -1;         // the bin learn() ran for
+  // The raw learning window of that attempt is complete (Controller::window(), until the next
+  // tick): the shell hands it to a helper thread that writes it (ident/raw_window.hpp).
+  bool window_ready = false;
 };
 
 class Controller {
@@ -231,6 +235,8 @@ class Controller {
   const safety::Manoeuvre& manoeuvre() const noexcept { return manoeuvre_; }
   const actuation::Actuator& actuator() const noexcept { return actuator_; }
   const GainSchedule& gains() const noexcept { return gains_; }
+  // The raw learning window being recorded, or the one just completed (window_ready).
+  const WindowRecorder& window() const noexcept { return window_; }
   // True once learning has first finished in some bin (gain accepted or given up), or from the
   // first tick when the start bin does not learn; settled_us() is when (schedule entries with
   // after_learning count from it).
@@ -266,6 +272,7 @@ class Controller {
   void platoon_step(const ControllerInput& in, const TickState& t) noexcept;
   void control_law(const ControllerInput& in, TickState& t) noexcept;
   void store_sample(const ControllerInput& in, const TickState& t) noexcept;
+  void record_window(const ControllerInput& in, const TickState& t) noexcept;
   const ControllerOutput& actuate(const ControllerInput& in, const TickState& t) noexcept;
 
   int lane_of(double y_m) const noexcept;
@@ -299,10 +306,13 @@ class Controller {
   };
   IoHistory history_;
   std::unique_ptr<follow::PlatoonFollower> platoon_;  // platoon.enabled: allocated at setup
-  bool history_pushed_ = false;  // this tick's entry is history_[0] (set_applied_steering)
+  bool history_pushed_ = false;
+  bool window_u_pushed_ = false;  // this tick's u is the window's newest (set_applied_steering)  //
+                                  // this tick's entry is history_[0] (set_applied_steering)
   Pending pending_;
   double settled_speed_mps_ = 0.0;  // the actuator's speed target being timed
   std::int64_t speed_settled_since_us_ = -1;
+  WindowRecorder window_;  // the raw learning window of the collecting bin
   Engagement engagement_;  // the operator rules
   DepthRules depth_;       // the depth camera's rules
   std::uint32_t previous_faults_ = 0;

@@ -123,6 +123,9 @@ struct DaemonCounters {
   std::uint64_t events_dropped = 0;  // log ring full
   std::uint64_t fault_activations = 0;
   std::uint64_t gains_saved = 0, gain_save_failures = 0;
+  // Raw learning windows: written by the saver thread, failed writes, and windows the loop could
+  // not hand over (the writer still busy with the previous one).
+  std::uint64_t windows_written = 0, window_write_failures = 0, windows_dropped = 0;
 };
 
 struct DaemonResult {
@@ -257,6 +260,22 @@ class Daemon {
   Mailbox mailbox_;
   std::array<Mailbox, control::Controller::kMaxBins> unsent_{};  // accepted, not yet handed over
   GainStore saver_gains_;
+  // Raw learning windows (daemon_windows.cpp): the loop copies a completed window into
+  // window_mailbox_ (try_lock only, fixed capacity), the saver thread writes it to windows_dir_.
+  struct WindowInfo {
+    int bin = 0;
+    int attempt = 0;
+    bool accepted = false;
+    std::uint64_t tick = 0;
+  };
+  void hand_over_window(const control::ControllerOutput& o) noexcept;
+  bool write_pending_window();
+  std::mutex window_mutex_;
+  bool window_full_ = false;
+  WindowInfo window_info_;
+  control::WindowRecorder window_mailbox_;
+  control::WindowRecorder window_scratch_;  // the saver thread's copy
+  std::string windows_dir_;
   std::atomic<bool> threads_stop_{false};
   std::mutex wake_mutex_;
   std::condition_variable wake_;

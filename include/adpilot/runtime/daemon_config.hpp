@@ -72,6 +72,10 @@ struct StorageConfig {
   // control.feedback never discards the other mode's learned gains. Default: gains_path with
   // "-output" before its extension.
   std::string output_gains_path;
+  // Raw learning windows (ident/raw_window.hpp), one CSV file per learning attempt, written by
+  // a helper thread. Empty (the default): "windows" in the directory of the active gain file
+  // (windows_dir()). Created when missing.
+  std::string windows_dir;
 };
 
 // A scripted neighbour vehicle (simulator): piecewise-linear speed profile over sim time.
@@ -170,5 +174,8 @@ Eigen::MatrixXd output_feedback_theta(const DaemonConfig& config, double speed_m
 
 // The gain file of the configured feedback mode.
 const std::string& active_gains_path(const DaemonConfig& config);
+
+// Where raw learning windows go: storage.windows_dir, else "windows" beside the active gain file.
+std::string windows_dir(const DaemonConfig& config);
 
 }  // namespace adpilot::runtime
