@@ -100,6 +100,10 @@ control:                       # u = −K(speed)·x, learning by Algorithm 2
   speed_bin_edges_mps: [0.0, 0.4, 1.0]  # 2..17 strictly increasing edges >= 0 covering both speeds
   fallback_to_nearest_learned: true   # unlearned bin: nearest learned gain (true) or K0 (false)
   learn: true                  # collect, explore and learn at all
+  learn_from: window           # window: identify the car from the raw fixes, gyro and steering,
+  #                            # then Algorithm 2 on the smoothed states (helper thread);
+  #                            # states: Algorithm 2 on the estimator's states (the report's)
+  window_timeout_s: 10.0       # a window's learning must finish within this; [0.1, 600]
   cruise_speed_mps: 0.3        # driving type 1 (Table 1); [0.01, pwm.esc.forward_max_speed_mps]
   follow_speed_mps: 0.5        # driving type 2 (Table 1); [0.01, pwm.esc.forward_max_speed_mps]
   max_steering_rad: 0.5235987755982988  # |u| clamp; [0.001, pwm.steering.limit_deg in rad]

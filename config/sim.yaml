@@ -43,6 +43,7 @@ control:
   speed_bin_edges_mps: [0.0, 0.4, 1.0]    # bin 0 learns at cruise, bin 1 borrows its gain
   fallback_to_nearest_learned: true
   learn: true
+  learn_from: window                       # (with the truth as learning state: from states)
   cruise_speed_mps: 0.3
   follow_speed_mps: 0.5
   max_steering_rad: 0.5235987755982988

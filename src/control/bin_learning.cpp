@@ -112,43 +112,53 @@ BinLearning::Outcome BinLearning::learn_with(L& learner, const G& k_init,
   BinStatus& st = status_;
   st.phase = LearnPhase::kLearning;
   const typename L::Result r = learner.learn(k_init);
-  ++st.attempts;
-  st.has_result = true;
   st.last_status = r.status;
-  st.message = r.message;
   st.rank = r.rank;
   st.iterations = r.iterations;
   st.delta_p = r.iterations >= 2 ? r.delta_p[static_cast<std::size_t>(r.iterations - 2)] : 0.0;
   st.converged = r.converged;
-  st.k = r.k;
   st.p = r.p;
+  const char* message = r.message;
+  if (r.ok() && !r.converged) {
+    message = "policy iteration did not converge within the iteration limit";
+  } else if (r.ok() && !r.k.allFinite()) {
+    message = "non-finite gain";
+  }
+  const ScheduleGain k = r.k;
+  return conclude(r.ok() && r.converged, k, message, gains);
+}
+
+BinLearning::Outcome BinLearning::conclude(bool ok, const ScheduleGain& k, const char* message,
+                                           GainSchedule& gains) noexcept {
+  BinStatus& st = status_;
+  ++st.attempts;
+  st.has_result = true;
+  st.k = k;
+  st.message = message;
   st.phase = LearnPhase::kValidating;
-  const bool finite_k = r.k.allFinite();
-  st.closed_loop_rho = nominal_closed_loop_rho(r.k);  // inf for a non-finite gain
+  const bool finite_k = k.allFinite();
+  st.closed_loop_rho = nominal_closed_loop_rho(k);  // inf for a non-finite gain or wrong size
   const bool stabilising = st.closed_loop_rho <= kMaxClosedLoopRho;
   Outcome outcome;
-  if (r.ok() && r.converged && finite_k && stabilising &&
-      gains.set_learned(static_cast<std::size_t>(bin_), r.k.data(),
+  if (ok && finite_k && stabilising &&
+      gains.set_learned(static_cast<std::size_t>(bin_), k.data(),
                         static_cast<std::size_t>(gain_size_))) {
     st.phase = LearnPhase::kApplied;
     st.message = "accepted";
     learns_ = false;
     outcome.accepted = true;
     outcome.finished = true;
-    st.samples = learner.sample_count();
+    st.samples = learner_ ? learner_->sample_count() : output_learner_->sample_count();
     return outcome;
   }
-  if (r.ok() && !r.converged) {
-    st.message = "policy iteration did not converge within the iteration limit";
-  } else if (r.ok() && !finite_k) {
+  if (ok && !finite_k) {
     st.message = "non-finite gain";
-  } else if (r.ok() && !stabilising) {
+  } else if (ok && !stabilising) {
     st.message =
         "refused: the gain does not stabilise the nominal model (closed-loop spectral radius "
         "above 0.995)";
   }
-  learner.reset();
-  st.samples = learner.sample_count();  // the rejected count stays that of the attempt
+  reset_learner();  // the rejected count stays that of the attempt
   if (st.attempts >= kMaxAttempts) {
     st.phase = LearnPhase::kFailed;
     learns_ = false;  // stop exploring here; the fallback gain stays in use
@@ -157,6 +167,56 @@ BinLearning::Outcome BinLearning::learn_with(L& learner, const G& k_init,
     st.phase = LearnPhase::kExploring;
   }
   return outcome;
+}
+
+void BinLearning::reset_learner() noexcept {
+  if (learner_) {
+    learner_->reset();
+    status_.samples = learner_->sample_count();
+  } else {
+    output_learner_->reset();
+    status_.samples = output_learner_->sample_count();
+  }
+}
+
+void BinLearning::await_window(std::int64_t now_us) noexcept {
+  awaiting_ = true;
+  awaiting_since_us_ = now_us;
+  status_.phase = LearnPhase::kLearning;
+}
+
+bool BinLearning::finish_window(const WindowResult& result, GainSchedule& gains,
+                                Outcome* outcome) noexcept {
+  if (!awaiting_ || result.bin != bin_ || result.attempt != status_.attempts + 1) {
+    return false;
+  }
+  awaiting_ = false;
+  std::size_t n = 0;  // a copy of the reason (it is only valid during the tick)
+  for (const char* c = result.reason; c != nullptr && *c != '\0' && n + 1 < message_.size(); ++c) {
+    message_[n++] = *c;
+  }
+  message_[n] = '\0';
+  status_.last_status = result.ok ? adp::LearnStatus::kOk : adp::LearnStatus::kNotStabilising;
+  status_.iterations = result.iterations;
+  status_.converged = result.ok;
+  *outcome = conclude(result.ok, result.k, message_.data(), gains);
+  return true;
+}
+
+bool BinLearning::expire_window(std::int64_t now_us, std::int64_t timeout_us, GainSchedule& gains,
+                                Outcome* outcome) noexcept {
+  if (!awaiting_ || now_us - awaiting_since_us_ <= timeout_us) {
+    return false;
+  }
+  awaiting_ = false;
+  status_.last_status = adp::LearnStatus::kNotStabilising;
+  status_.iterations = 0;
+  status_.converged = false;
+  *outcome = conclude(false, ScheduleGain::Zero(1, gain_size_),
+                      "refused: no result from the window's learning within "
+                      "control.window_timeout_s",
+                      gains);
+  return true;
 }
 
 }  // namespace adpilot::control

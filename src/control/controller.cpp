@@ -240,17 +240,51 @@ safety::Request Controller::scheduled_request(std::int64_t now_us) noexcept {
 }
 
 void Controller::learn_bin(int bin, std::int64_t now_us) noexcept {
-  bool learned_source = false;
-  const Gain k_init = gain_for_bin(bin, &learned_source);
-  const BinLearning::Outcome outcome = bins_[static_cast<std::size_t>(bin)].learn(k_init, gains_);
-  out_.learning_event = true;
-  out_.learned_bin = bin;
-  out_.gain_accepted = outcome.accepted;
+  BinLearning& unit = bins_[static_cast<std::size_t>(bin)];
   // This attempt's window is complete; the next attempt (after a refusal) records a new one.
   out_.window_ready = window_.active() && window_.bin() == bin;
   window_.stop();
+  out_.learned_bin = bin;
+  if (config_.control.learn_from == ControlConfig::LearnFrom::kWindow) {
+    // The shell's helper learns from the window (the bin collects on this tick, so its window
+    // is open: record_window ran first); the result comes back in ControllerInput.
+    unit.await_window(now_us);
+    return;
+  }
+  bool learned_source = false;
+  const Gain k_init = gain_for_bin(bin, &learned_source);
+  report_learning(bin, unit.learn(k_init, gains_), now_us);
+}
+
+void Controller::report_learning(int bin, const BinLearning::Outcome& outcome,
+                                 std::int64_t now_us) noexcept {
+  out_.learning_event = true;
+  out_.learned_bin = bin;
+  out_.gain_accepted = outcome.accepted;
   if (outcome.finished) {
     settle(now_us);
+  }
+}
+
+void Controller::window_learning(const ControllerInput& in) noexcept {
+  if (config_.control.learn_from != ControlConfig::LearnFrom::kWindow) {
+    return;
+  }
+  BinLearning::Outcome outcome;
+  if (const WindowResult* r = in.window_result) {
+    if (r->bin >= 0 && r->bin < bin_count_ &&
+        bins_[static_cast<std::size_t>(r->bin)].finish_window(*r, gains_, &outcome)) {
+      report_learning(r->bin, outcome, in.now_us);
+      return;  // one learning event per tick
+    }
+  }
+  const auto timeout_us =
+      static_cast<std::int64_t>(std::llround(config_.control.window_timeout_s * 1e6));
+  for (int b = 0; b < bin_count_; ++b) {
+    if (bins_[static_cast<std::size_t>(b)].expire_window(in.now_us, timeout_us, gains_, &outcome)) {
+      report_learning(b, outcome, in.now_us);
+      return;
+    }
   }
 }
 
@@ -258,6 +292,7 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   TickState t;
   t.previous_manoeuvre = manoeuvre_.output();
   begin_tick(in);
+  window_learning(in);
   estimate(in, t);
   decide(in, t);
   platoon_step(in, t);

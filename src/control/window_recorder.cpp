@@ -10,7 +10,8 @@ WindowRecorder::WindowRecorder(std::size_t ticks, std::size_t fixes, std::size_t
     : u_(ticks), y_(fixes), r_(gyro), v_(ticks) {}
 
 WindowRecorder WindowRecorder::for_window(int samples, double sample_time_s) {
-  const auto ticks = static_cast<std::size_t>(std::max(samples, 1)) + 2;
+  // + 8: the first rows of output feedback only fill z's history (N = 2), and slack.
+  const auto ticks = static_cast<std::size_t>(std::max(samples, 1)) + 8;
   const auto per_tick = [sample_time_s](double rate_hz) {
     return std::max<std::size_t>(4, static_cast<std::size_t>(std::ceil(sample_time_s * rate_hz)));
   };

@@ -30,6 +30,10 @@ void read_control(const Reader& r, DaemonConfig& c, const YAML::Node& vehicle_no
   k.fallback_to_nearest_learned =
       r.flag_or(ctl, p, "fallback_to_nearest_learned", k.fallback_to_nearest_learned);
   k.learn = r.flag_or(ctl, p, "learn", k.learn);
+  k.learn_from = r.choice_or(ctl, p, "learn_from", {"window", "states"}, "window") == "states"
+                     ? ControlConfig::LearnFrom::kStates
+                     : ControlConfig::LearnFrom::kWindow;
+  k.window_timeout_s = r.real_or(ctl, p, "window_timeout_s", 0.1, 600.0, k.window_timeout_s);
   const double top = c.pwm.actuation.esc.forward_max_speed_mps;
   k.cruise_speed_mps = r.real_or(ctl, p, "cruise_speed_mps", 0.01, top, k.cruise_speed_mps);
   k.follow_speed_mps = r.real_or(ctl, p, "follow_speed_mps", 0.01, top, k.follow_speed_mps);

@@ -349,8 +349,13 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     pca_.step(now_us);
     control::ControllerInput in;
     fill_controller_input(now_us, epoch_us, tick, op, in);
+    in.window_result = take_window_result();
     const control::ControllerOutput& o = controller_->tick(in);
+    window_awaited_ = false;
     after_write(o, write_outputs(o.actuator));
+    if (options.wait_for_learning && window_awaited_) {
+      wait_for_window_result();
+    }
 
     ++counters_.ticks;
     log_events_of_tick(epoch_us);

@@ -59,7 +59,9 @@ control::Config control_config(const DaemonConfig& c) {
   if (c.sim) {
     k.schedule.insert(k.schedule.end(), c.sim->requests.begin(), c.sim->requests.end());
     if (c.sim->learning_state == SimConfig::LearningState::kTruth) {
+      // The simulator's truth checks Algorithm 2 itself: it is fed the true states.
       k.learning_state = control::Config::LearningState::kSupplied;
+      k.control.learn_from = ControlConfig::LearnFrom::kStates;
     }
   }
   k.safety = c.safety;

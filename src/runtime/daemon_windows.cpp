@@ -1,10 +1,13 @@
 // Raw learning windows (ident/raw_window.hpp) from the daemon: the loop hands a completed window
 // to the saver thread without blocking or allocating; the saver thread writes it atomically
-// (temp file, fsync, rename) as one CSV file per learning attempt in windows_dir(config).
+// (temp file, fsync, rename) as one CSV file per learning attempt in windows_dir(config); with
+// control.learn_from: window it first learns from it (ident::learn_from_window) and posts the
+// result back to the loop.
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
@@ -13,9 +16,12 @@
 #include <utility>
 #include <vector>
 
+#include "adpilot/adp/output_feedback_design.hpp"
+#include "adpilot/ident/window_learning.hpp"
 #include "adpilot/runtime/daemon.hpp"
 #include "adpilot/runtime/gain_store.hpp"
 #include "adpilot/runtime/raw_window_file.hpp"
+#include "adpilot/runtime/window_learning_config.hpp"
 
 #ifndef ADPILOT_VERSION
 #error "ADPILOT_VERSION is defined by src/runtime/CMakeLists.txt"
@@ -47,8 +53,11 @@ void Daemon::hand_over_window(const control::ControllerOutput& o) noexcept {
     window_full_ = true;
     const control::BinStatus& st = controller_->bin_status(o.learned_bin);
     window_info_.bin = o.learned_bin;
-    window_info_.attempt = st.attempts;
+    // Learning from states has counted this attempt already; from the window it is still open.
+    window_info_.attempt = o.learning_event ? st.attempts : st.attempts + 1;
     window_info_.accepted = o.gain_accepted;
+    window_info_.awaited = !o.learning_event;  // the bin waits for learn_from_window()
+    window_awaited_ = window_info_.awaited;
     window_info_.tick = counters_.ticks;
   }
   window_mutex_.unlock();
@@ -81,6 +90,9 @@ bool Daemon::write_pending_window() {
       {"dropped_samples", std::to_string(w.dropped())},
       {"software_version", ADPILOT_VERSION}};
   const ident::RawWindow window = to_raw_window(w, std::move(meta));
+  if (info.awaited) {
+    learn_from_window(window, info);  // first: the loop waits for it, the file can wait
+  }
   if (::mkdir(windows_dir_.c_str(), 0750) != 0 && errno != EEXIST) {
     ++counters_.window_write_failures;
     emit("learning window NOT written: cannot create " + windows_dir_ + ": " +
@@ -111,6 +123,84 @@ bool Daemon::write_pending_window() {
        " gyro samples" +
        (w.dropped() > 0 ? ", " + std::to_string(w.dropped()) + " samples dropped" : "") + ")");
   return true;
+}
+
+void Daemon::learn_from_window(const ident::RawWindow& window, const WindowInfo& info) {
+  control::WindowResult r;
+  r.bin = info.bin;
+  r.attempt = info.attempt;
+  std::string reason;
+  try {
+    ident::WindowLearningConfig c = window_learning_config(config_, &window);
+    if (controller_->output_feedback()) {
+      // Output feedback's cost is yᵀQ_y y with y = (x1, x3) (Algorithm 4): Q = CᵀQ_yC.
+      c.q(1, 1) = 0.0;
+      c.q(3, 3) = 0.0;
+    }
+    const ident::WindowLearningResult res = ident::learn_from_window(window, c);
+    r.ok = res.ok();
+    r.identified_rho = res.rho_closed_loop;
+    r.iterations = res.learner_iterations;
+    if (controller_->output_feedback()) {
+      // K̃ = K·Θ of eq. (25) on the identified model: the same control law as K where the
+      // identified model is right (Algorithm 4 on smoothed outputs would need the outputs'
+      // history model the fit already gives).
+      const Eigen::MatrixXd theta =
+          adp::lateral_output_feedback_theta(res.identified.a, res.identified.b);
+      r.k = control::ScheduleGain(res.k * theta);
+    } else {
+      r.k = control::ScheduleGain(res.k);
+    }
+    std::ostringstream o;
+    o.precision(6);
+    o << "window learning in speed bin " << info.bin << " (attempt " << info.attempt
+      << "): " << res.reason();
+    for (const ident::ParameterEstimate& p : res.ident.parameters) {
+      o << ", " << ident::to_string(p.which) << " = " << p.value << " +- " << p.std_error;
+    }
+    if (res.ok()) {
+      o << ", K = [" << res.k << "], rho(A_id - B_id K) = " << res.rho_closed_loop;
+    } else if (!res.message.empty()) {
+      o << " (" << res.message << ")";
+    }
+    reason = res.ok() ? "accepted" : res.reason() + (res.message.empty() ? "" : ": " + res.message);
+    emit(o.str());
+  } catch (const std::exception& e) {
+    r.ok = false;
+    reason = std::string("window learning failed: ") + e.what();
+    emit(reason);
+  }
+  {
+    const std::lock_guard<std::mutex> lock(window_mutex_);
+    result_mailbox_.full = true;
+    result_mailbox_.result = r;
+    std::snprintf(result_mailbox_.reason.data(), result_mailbox_.reason.size(), "%s",
+                  reason.c_str());
+  }
+  result_ready_.notify_all();
+}
+
+void Daemon::wait_for_window_result() {
+  std::unique_lock<std::mutex> lock(window_mutex_);
+  result_ready_.wait_for(lock, std::chrono::seconds(120),
+                         [this] { return result_mailbox_.full || threads_stop_.load(); });
+}
+
+const control::WindowResult* Daemon::take_window_result() noexcept {
+  if (!window_mutex_.try_lock()) {
+    return nullptr;  // the next tick takes it
+  }
+  const bool full = result_mailbox_.full;
+  if (full) {
+    window_result_ = result_mailbox_;
+    result_mailbox_.full = false;
+  }
+  window_mutex_.unlock();
+  if (!full) {
+    return nullptr;
+  }
+  window_result_.result.reason = window_result_.reason.data();
+  return &window_result_.result;
 }
 
 }  // namespace adpilot::runtime

@@ -107,3 +107,64 @@ TEST_CASE("a bin whose gain is in the file, or with learning off, never collects
   CHECK_FALSE(BinLearning(c, 0, false).collecting());
   CHECK(BinLearning(c, 0, false).status().phase == LearnPhase::kIdle);
 }
+
+TEST_CASE("a window result is taken only for the awaited attempt, and a silent helper times out") {
+  const control::Config c = shipped_config();
+  control::GainSchedule gains(c.control.speed_bin_edges_mps, k0_of(c));
+  BinLearning unit(c, 0, false);
+  BinLearning::Outcome out;
+  control::WindowResult r;
+  r.bin = 0;
+  r.attempt = 1;
+  r.ok = true;
+  {
+    // K* of the bin's nominal model (Algorithm 1): passes the gate (the report's K0 does not:
+    // its ρ is 0.99994).
+    model::LateralParams car = c.vehicle;
+    car.speed_mps = control::bin_design_speed(c.control, 0);
+    const model::LateralModel m = model::zoh_lateral_model(car);
+    Eigen::Matrix4d q = Eigen::Matrix4d::Zero();
+    q.diagonal() = c.control.q_diag;
+    Eigen::MatrixXd rr(1, 1);
+    rr(0, 0) = c.control.r;
+    math::PolicyIterationOptions pio;
+    pio.max_iterations = 200;
+    r.k = Eigen::RowVector4d(math::policy_iteration(m.a, m.b, q, rr, c.control.k0, pio).k);
+  }
+  r.reason = "accepted";
+  CHECK_FALSE(unit.finish_window(r, gains, &out));  // nothing awaited yet
+  unit.await_window(1'000'000);
+  CHECK(unit.awaiting_window());
+  CHECK_FALSE(unit.collecting());  // no exploration while the helper learns
+  control::WindowResult stale = r;
+  stale.attempt = 2;
+  CHECK_FALSE(unit.finish_window(stale, gains, &out));
+  control::WindowResult other_bin = r;
+  other_bin.bin = 1;
+  CHECK_FALSE(unit.finish_window(other_bin, gains, &out));
+  CHECK_FALSE(unit.expire_window(1'000'000 + 10'000'000, 10'000'000, gains, &out));
+  REQUIRE(unit.finish_window(r, gains, &out));
+  CHECK(out.accepted);
+  CHECK(gains.is_learned(0));
+  CHECK(std::string(unit.status().message) == "accepted");
+
+  // A refused result keeps the helper's reason; then a helper that never answers.
+  BinLearning bin1(c, 1, false);
+  bin1.await_window(0);
+  control::WindowResult refused;
+  refused.bin = 1;
+  refused.attempt = 1;
+  refused.ok = false;
+  refused.reason = "not_identifiable: standard error 14 % of c";
+  REQUIRE(bin1.finish_window(refused, gains, &out));
+  CHECK_FALSE(out.accepted);
+  CHECK(std::string(bin1.status().message) == refused.reason);
+  CHECK(bin1.collecting());  // collects again
+  bin1.await_window(5'000'000);
+  CHECK_FALSE(bin1.expire_window(15'000'000, 10'000'000, gains, &out));
+  REQUIRE(bin1.expire_window(15'000'001, 10'000'000, gains, &out));
+  CHECK_FALSE(out.accepted);
+  CHECK(bin1.status().attempts == 2);
+  CHECK(std::string(bin1.status().message).find("window_timeout_s") != std::string::npos);
+  CHECK_FALSE(gains.is_learned(1));
+}

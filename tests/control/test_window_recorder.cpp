@@ -63,11 +63,11 @@ TEST_CASE("a copy needs the same capacity and carries every sample") {
 
 TEST_CASE("the window's capacity covers its ticks, 50 Hz fixes and 400 Hz gyro samples") {
   const WindowRecorder w = WindowRecorder::for_window(100, 0.083);
-  CHECK(w.u().capacity() == 102);
-  CHECK(w.v().capacity() == 102);
-  CHECK(w.y().capacity() >= static_cast<std::size_t>(102 * 0.083 * 50));
-  CHECK(w.r().capacity() >= static_cast<std::size_t>(102 * 0.083 * 400));
+  CHECK(w.u().capacity() == 108);
+  CHECK(w.v().capacity() == 108);
+  CHECK(w.y().capacity() >= static_cast<std::size_t>(108 * 0.083 * 50));
+  CHECK(w.r().capacity() >= static_cast<std::size_t>(108 * 0.083 * 400));
   const WindowRecorder fast = WindowRecorder::for_window(10, 0.001);  // at least 4 per tick
-  CHECK(fast.y().capacity() == 12 * 4);
-  CHECK(fast.r().capacity() == 12 * 4);
+  CHECK(fast.y().capacity() == 18 * 4);
+  CHECK(fast.r().capacity() == 18 * 4);
 }

@@ -407,11 +407,19 @@ TEST_CASE("the loop makes no heap allocation per tick after start-up", "[daemon]
   test::TempDir dir;
   DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
   const bool output = GENERATE(false, true);  // state feedback, output feedback (Algorithm 4)
+  // From the true states (Algorithm 2 / 4 in the loop), or from the window (the helper's result
+  // handed back to the loop) with sensor noise, as on the car.
+  const bool window = GENERATE(false, true);
   if (output) {
     c.control.feedback = runtime::ControlConfig::Feedback::kOutput;
     c.storage.output_gains_path = dir.path() + "/gains-output.txt";
   }
-  INFO("output feedback: " << output);
+  if (window) {
+    c.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
+    c.sim->position_noise_m = 0.02;
+    c.sim->gyro_noise_radps = 0.01;
+  }
+  INFO("output feedback: " << output << ", from the window: " << window);
   // The counter sees allocations on the loop thread (proved on one tick below); the simulator's
   // own work (LCM publish, expm for a new speed) happens during the sleep, outside the bracket.
   std::unique_ptr<adpilot::alloc::AllocationCounter> counter;
@@ -939,7 +947,7 @@ TEST_CASE("the daemon's log callback is never entered by two threads at once", "
   CHECK(most_inside.load() == 1);
 }
 
-TEST_CASE("each learning attempt leaves a raw window from which the car's K* is identified",
+TEST_CASE("from ±2 cm fixes the daemon learns K* of the car from its raw window, and keeps it",
           "[daemon][sim][learning]") {
   test::TempDir dir;
   DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
@@ -992,6 +1000,45 @@ TEST_CASE("each learning attempt leaves a raw window from which the car's K* is 
   const double error = (learned.k - ks).norm() / ks.norm();
   INFO("K = " << learned.k << ", K* = " << ks << ", error " << error);
   CHECK(error < 0.05);
+  // The daemon ran the same computation on its helper thread and installed that gain
+  // (control.learn_from: window): bit for bit the offline result, first attempt.
+  REQUIRE(c.control.learn_from == runtime::ControlConfig::LearnFrom::kWindow);
+  REQUIRE(r.bins[0].learned);
+  CHECK(r.bins[0].attempts == 1);
+  CHECK((r.bins[0].k - learned.k).norm() == 0.0);
+  CHECK(log_has(r, "window learning in speed bin 0 (attempt 1): accepted"));
+  // ... and saved it: the next run starts with it.
+  runtime::GainStore store(c.storage.gains_path, c.control.speed_bin_edges_mps,
+                           std::vector<double>(c.control.k0.data(), c.control.k0.data() + 4));
+  REQUIRE(store.load().status == runtime::GainLoadResult::Status::kLoaded);
+  REQUIRE(store.is_learned(0));
+  for (int i = 0; i < 4; ++i) {
+    CHECK(store.gain_for_bin(0)[static_cast<std::size_t>(i)] == learned.k(i));
+  }
+}
+
+TEST_CASE("with output feedback the window gives K~ = K Theta of the identified model",
+          "[daemon][sim][learning]") {
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  c.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
+  c.sim->position_noise_m = 0.02;
+  c.sim->gyro_noise_radps = 0.01;
+  c.control.feedback = runtime::ControlConfig::Feedback::kOutput;
+  c.storage.output_gains_path = dir.path() + "/gains-output.txt";
+  SimRunOptions o;
+  o.max_ticks = 160;
+  const SimRunResult r = sim::run_simulation(c, o);
+  INFO(sim::format_summary(r));
+  REQUIRE(r.bins.size() >= 1);
+  const sim::SimBinReport& b0 = r.bins[0];
+  REQUIRE(b0.learned);
+  REQUIRE(b0.k.cols() == 6);
+  // K̃* = K*·Θ for output feedback's cost yᵀQ_y y (the summary's truth, from the simulated car).
+  const double error = (b0.k - b0.k_star).norm() / b0.k_star.norm();
+  INFO("K~ = " << b0.k << ", K~* = " << b0.k_star << ", error " << error);
+  CHECK(error < 0.05);
+  CHECK(b0.j_k < b0.j_k0);
 }
 
 TEST_CASE("a window that cannot be written is reported and counted, and the run goes on",

@@ -13,6 +13,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <memory>
 
@@ -58,6 +59,18 @@ struct BinStatus {
   double closed_loop_rho = 0.0;
 };
 
+// The result of learning from a bin's raw window (control.learn_from: window), computed off the
+// loop (ident::learn_from_window) and handed back to the controller through ControllerInput.
+struct WindowResult {
+  int bin = -1;
+  int attempt = 0;  // the attempt it answers (BinStatus::attempts + 1 when handed over)
+  bool ok = false;  // identification, Algorithm 2 and its cross-check all accepted
+  ScheduleGain k = ScheduleGain::Zero(1, 4);  // K (or K̃ = K·Θ of the identified model)
+  double identified_rho = 0.0;                // ρ(A_id − B_id K)
+  int iterations = 0;                         // Algorithm 2's policy evaluations
+  const char* reason = "";                    // "accepted" or why not; valid during the tick
+};
+
 class BinLearning {
  public:
   static constexpr double kMaxClosedLoopRho = 0.995;
@@ -74,7 +87,7 @@ class BinLearning {
   ~BinLearning();
 
   // The bin still collects, explores and learns.
-  bool collecting() const noexcept { return learns_; }
+  bool collecting() const noexcept { return learns_ && !awaiting_; }
   // The next step of the exploration signal's sample counter for this bin.
   long next_exploration_step() noexcept { return explore_k_++; }
   const ScheduleGain& initial_gain() const noexcept { return initial_k_; }
@@ -97,6 +110,19 @@ class BinLearning {
   // `gains`. RT-safe (the learner's fixed-size least squares).
   Outcome learn(const ScheduleGain& k_init, GainSchedule& gains) noexcept;
 
+  // control.learn_from: window. The bin has its samples and its window went to the helper:
+  // it stops collecting until finish_window() or the timeout (expire_window()).
+  void await_window(std::int64_t now_us) noexcept;
+  bool awaiting_window() const noexcept { return awaiting_; }
+  // The helper's result for this bin: the acceptance gate above (besides the helper's own
+  // checks: ρ(A_id − B_id K) ≤ 0.995 on the identified model, Algorithm 1 agreeing); an
+  // accepted gain is installed in `gains`. Ignored (false) when the bin awaits no result or it
+  // answers another attempt.
+  bool finish_window(const WindowResult& result, GainSchedule& gains, Outcome* outcome) noexcept;
+  // No result for longer than the timeout: a refused attempt. Returns true when it expired.
+  bool expire_window(std::int64_t now_us, std::int64_t timeout_us, GainSchedule& gains,
+                     Outcome* outcome) noexcept;
+
   // ρ of the closed loop of gain k (4 entries, or 6 with output feedback) on the nominal model;
   // +inf for a gain of the wrong size or a non-finite one. Allocation-free.
   double nominal_closed_loop_rho(const ScheduleGain& k) const noexcept;
@@ -104,6 +130,10 @@ class BinLearning {
  private:
   template <class L, class G>
   Outcome learn_with(L& learner, const G& k_init, GainSchedule& gains) noexcept;
+  // Accept `k` (after the gate) or refuse with `message`, then collect again or give up.
+  Outcome conclude(bool ok, const ScheduleGain& k, const char* message,
+                   GainSchedule& gains) noexcept;
+  void reset_learner() noexcept;
   void count(int samples, int rejected) noexcept;
 
   int bin_ = 0;
@@ -111,6 +141,9 @@ class BinLearning {
   int gain_size_ = 4;
   int learning_samples_ = 100;
   bool learns_ = false;
+  bool awaiting_ = false;
+  std::int64_t awaiting_since_us_ = 0;
+  std::array<char, 192> message_{};  // the window result's reason (BinStatus::message)
   long explore_k_ = 0;
   std::unique_ptr<Learner> learner_;               // state feedback
   std::unique_ptr<OutputLearner> output_learner_;  // output feedback

@@ -73,9 +73,16 @@ struct ControlConfig {
   std::vector<double> speed_bin_edges_mps{0.0, 0.4, 1.0};  // gain schedule bins
   // An unlearned bin uses the nearest learned bin's gain (true) or K0 (false).
   bool fallback_to_nearest_learned = true;
-  bool learn = true;                             // collect, explore and learn at all
-  double cruise_speed_mps = 0.3;                 // speed in driving type 1 (Table 1: |v| <= 0.3)
-  double follow_speed_mps = 0.5;                 // speed in driving type 2 (Table 1: 0.5)
+  bool learn = true;  // collect, explore and learn at all
+  // What a bin learns from once it has learning_samples transitions: its raw window (the
+  // output-error identification of the cornering stiffness from the fixes, the gyro and the
+  // applied steering, Algorithm 2 on the RTS-smoothed states of that model, cross-checked by
+  // Algorithm 1; on a helper thread, ident/window_learning.hpp), or Algorithm 2 directly on the
+  // estimator's states in the loop (the report's path; refused from ±2 cm fixes).
+  enum class LearnFrom { kWindow, kStates } learn_from = LearnFrom::kWindow;
+  double window_timeout_s = 10.0;  // no result from the helper within this: a refused attempt
+  double cruise_speed_mps = 0.3;   // speed in driving type 1 (Table 1: |v| <= 0.3)
+  double follow_speed_mps = 0.5;   // speed in driving type 2 (Table 1: 0.5)
   double max_steering_rad = 0.5235987755982988;  // |u| clamp before actuation (30°)
 };
 

@@ -128,6 +128,9 @@ struct ControllerInput {
   // learning instead of the estimate.
   bool truth_valid = false;
   Eigen::Vector4d truth_x = Eigen::Vector4d::Zero();
+  // control.learn_from: window: the helper's result for a bin's window, when one arrived since
+  // the last tick (null otherwise). Only valid during the tick.
+  const WindowResult* window_result = nullptr;
   // The newest leader_t of platoon.leader_id (V2V), for the platoon mode.
   bool leader_valid = false;
   std::int64_t leader_utime_us = 0;  // epoch µs
@@ -173,8 +176,9 @@ struct ControllerOutput {
   bool learning_event = false;  // learn() ran this tick (see bins[speed_bin])
   bool gain_accepted = false;   // ... and its gain was installed
   int learned_bin = -1;         // the bin learn() ran for
-  // The raw learning window of that attempt is complete (Controller::window(), until the next
-  // tick): the shell hands it to a helper thread that writes it (ident/raw_window.hpp).
+  // The raw learning window of this bin's attempt is complete (Controller::window(), until the
+  // next tick; learned_bin names the bin): the shell hands it to a helper thread that writes it
+  // (ident/raw_window.hpp) and, with control.learn_from: window, learns from it.
   bool window_ready = false;
 };
 
@@ -279,6 +283,9 @@ class Controller {
   bool off_road(double y_m) const noexcept;  // beyond the road's outer edges by off_road_m
   double lane_centre_y(int lane) const noexcept;
   void learn_bin(int bin, std::int64_t now_us) noexcept;
+  // control.learn_from: window: a result from the helper, and the timeout of those awaited.
+  void window_learning(const ControllerInput& in) noexcept;
+  void report_learning(int bin, const BinLearning::Outcome& outcome, std::int64_t now_us) noexcept;
   // Stores this tick's applied steering and output for output feedback (every tick's end).
   void record_history(bool y_valid, double x1_about_origin_m, double x3_rad) noexcept;
   OutputHistory history_about(double lane_centre_y_m) const noexcept;

@@ -28,7 +28,7 @@ class WindowRecorder {
   // Room for `ticks` ticks (u and v), `fixes` position fixes and `gyro` yaw-rate samples.
   WindowRecorder(std::size_t ticks, std::size_t fixes, std::size_t gyro);
   // The capacity for a window of `samples` transitions at sample time `sample_time_s`: every
-  // tick of the longest contiguous run (samples + 2), position fixes up to 50 Hz and gyro
+  // tick of the longest contiguous run (samples + 8), position fixes up to 50 Hz and gyro
   // samples up to 400 Hz (Marvelmind streams 1-25 Hz, the IMU ~100 Hz), each at least 4 per tick.
   static WindowRecorder for_window(int samples, double sample_time_s);
 

@@ -28,6 +28,7 @@
 #include "adpilot/control/controller.hpp"
 #include "adpilot/drivers/marvelmind.hpp"
 #include "adpilot/drivers/pca9685.hpp"
+#include "adpilot/ident/raw_window.hpp"
 #include "adpilot/runtime/bridge.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/device_clock.hpp"
@@ -110,6 +111,10 @@ struct DaemonOptions {
   int neutral_ticks_on_exit = 3;  // ticks of neutral pulses written before exit
   // Receives every formatted event line (logger thread). Default: stderr.
   std::function<void(const std::string&)> log;
+  // The simulator only (its clock is virtual): after handing a raw window over for learning
+  // (control.learn_from: window) the loop waits for the result, so that it arrives at the same
+  // tick whatever the machine's speed. On the car the loop never waits.
+  bool wait_for_learning = false;
 };
 
 // Counters the shell keeps (health telemetry and tests).
@@ -266,10 +271,26 @@ class Daemon {
     int bin = 0;
     int attempt = 0;
     bool accepted = false;
+    bool awaited = false;  // control.learn_from: window: the bin waits for its result
     std::uint64_t tick = 0;
   };
   void hand_over_window(const control::ControllerOutput& o) noexcept;
   bool write_pending_window();
+  // control.learn_from: window: the saver thread learns from the window it wrote and posts the
+  // result; the loop takes it (try_lock) into window_result_ for the next tick's input.
+  void learn_from_window(const ident::RawWindow& window, const WindowInfo& info);
+  const control::WindowResult* take_window_result() noexcept;
+  void wait_for_window_result();  // DaemonOptions::wait_for_learning (the simulator)
+  struct ResultMailbox {
+    bool full = false;
+    control::WindowResult result;
+    std::array<char, 192> reason{};
+  };
+  ResultMailbox result_mailbox_;          // guarded by window_mutex_
+  ResultMailbox window_result_;           // the loop's copy
+  bool window_awaited_ = false;           // handed over this tick, result awaited
+  std::condition_variable result_ready_;  // DaemonOptions::wait_for_learning
+
   std::mutex window_mutex_;
   bool window_full_ = false;
   WindowInfo window_info_;
