@@ -17,10 +17,13 @@
 // - u_k in a sample is the steering actually applied (after the actuator's clamp and slew and
 //   the PCA9685's count quantisation, reported back by the shell through set_applied_steering),
 //   not the controller's request: a 12-bit PWM count is 0.44° of steering, large against η.
-// - A learned gain is accepted only if the learner returns kOk, converged, with a finite K
-//   (the learner already requires the final P ≻ 0). Otherwise the bin's data are cleared and it
-//   collects again, at most kMaxLearningAttempts times; then it stops exploring in that bin and
-//   keeps its fallback gain. The outcome is reported (adp_status_t.result) either way.
+// - What a bin learns from (control.learn_from): its raw window (WindowRecorder), handed to the
+//   shell's helper thread, which identifies the car, runs Algorithm 2 on the smoothed states and
+//   returns the gain in ControllerInput::window_result; or Algorithm 2 in the loop on the
+//   estimator's states. Either way a gain is accepted only through BinLearning's gate
+//   (converged, finite, ρ on the nominal model ≤ 0.995); otherwise the bin's data are cleared
+//   and it collects again, at most kMaxLearningAttempts times; then it stops exploring in that
+//   bin and keeps its fallback gain. The outcome is reported (adp_status_t.result) either way.
 // - Faults (stale position, non-finite numbers, or any fault the shell raises: I2C, overruns,
 //   serial) disengage: outputs neutral (driving type 0) at once, the manoeuvre returns to keep
 //   lane in the lane nearest the car. Re-engaging needs an ENGAGE (operator command or joystick)
