@@ -6,6 +6,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstdio>
@@ -80,7 +81,6 @@ bool Daemon::write_pending_window() {
       {"vehicle", config_.source_path},
       {"speed_bin", std::to_string(info.bin)},
       {"attempt", std::to_string(info.attempt)},
-      {"accepted", info.accepted ? "true" : "false"},
       {"tick", std::to_string(info.tick)},
       {"k0", numbers(config_.control.k0.data(), 4)},
       {"sample_time_s", numbers(&config_.control.sample_time_s, 1)},
@@ -89,10 +89,15 @@ bool Daemon::write_pending_window() {
       {"ticks", std::to_string(w.ticks())},
       {"dropped_samples", std::to_string(w.dropped())},
       {"software_version", ADPILOT_VERSION}};
-  const ident::RawWindow window = to_raw_window(w, std::move(meta));
-  if (info.awaited) {
-    learn_from_window(window, info);  // first: the loop waits for it, the file can wait
-  }
+  ident::RawWindow window = to_raw_window(w, std::move(meta));
+  // What the attempt's learning said: Algorithm 2 in the loop (states) or the helper's result
+  // from this window, computed first because the loop waits for it (the file can wait).
+  const std::string result = info.awaited    ? learn_from_window(window, info)
+                             : info.accepted ? std::string("accepted")
+                                             : std::string("refused");
+  std::string one_line = result;  // a metadata value is one line
+  std::replace(one_line.begin(), one_line.end(), '\n', ' ');
+  window.metadata.emplace_back("learning", one_line);
   if (::mkdir(windows_dir_.c_str(), 0750) != 0 && errno != EEXIST) {
     ++counters_.window_write_failures;
     emit("learning window NOT written: cannot create " + windows_dir_ + ": " +
@@ -125,7 +130,7 @@ bool Daemon::write_pending_window() {
   return true;
 }
 
-void Daemon::learn_from_window(const ident::RawWindow& window, const WindowInfo& info) {
+std::string Daemon::learn_from_window(const ident::RawWindow& window, const WindowInfo& info) {
   control::WindowResult r;
   r.bin = info.bin;
   r.attempt = info.attempt;
@@ -178,6 +183,7 @@ void Daemon::learn_from_window(const ident::RawWindow& window, const WindowInfo&
                   reason.c_str());
   }
   result_ready_.notify_all();
+  return reason;
 }
 
 void Daemon::wait_for_window_result() {

@@ -976,6 +976,8 @@ TEST_CASE("from ±2 cm fixes the daemon learns K* of the car from its raw window
   CHECK(*w.find("speed_bin") == "0");
   CHECK(*w.find("attempt") == "1");
   CHECK(*w.find("dropped_samples") == "0");
+  REQUIRE(w.find("learning") != nullptr);
+  CHECK(*w.find("learning") == "accepted");  // the helper's verdict on this very window
   // One u and one v per collecting tick (the 100 transitions need 101 ticks), the fixes at the
   // simulated 16 Hz and the gyro at 100 Hz over the same span.
   REQUIRE(*w.find("ticks") == std::to_string(w.u.size()));

@@ -278,7 +278,8 @@ class Daemon {
   bool write_pending_window();
   // control.learn_from: window: the saver thread learns from the window it wrote and posts the
   // result; the loop takes it (try_lock) into window_result_ for the next tick's input.
-  void learn_from_window(const ident::RawWindow& window, const WindowInfo& info);
+  // Returns "accepted" or the refusal reason.
+  std::string learn_from_window(const ident::RawWindow& window, const WindowInfo& info);
   const control::WindowResult* take_window_result() noexcept;
   void wait_for_window_result();  // DaemonOptions::wait_for_learning (the simulator)
   struct ResultMailbox {
