@@ -50,7 +50,8 @@ foreach(msg operator_command neighbours leader depth)
                    SOURCES ${adpilot_src}/telemetry/validate.cpp LAYER telemetry)
 endforeach()
 adpilot_add_fuzz(gain_file HARNESS ${adpilot_fuzz_dir}/gain_file_fuzz.cpp
-                 SOURCES ${adpilot_src}/runtime/gain_store.cpp LAYER runtime)
+                 SOURCES ${adpilot_src}/runtime/gain_store.cpp
+                         ${adpilot_src}/control/gain_schedule.cpp LAYER runtime)
 adpilot_add_fuzz(yaml_config HARNESS ${adpilot_fuzz_dir}/yaml_config_fuzz.cpp
                  SOURCES ${adpilot_src}/runtime/yaml_reader.cpp
                          ${adpilot_src}/runtime/daemon_config.cpp
