@@ -148,7 +148,7 @@ BinLearning::Outcome BinLearning::conclude(bool ok, const ScheduleGain& k, const
     learns_ = false;
     outcome.accepted = true;
     outcome.finished = true;
-    st.samples = learner_ ? learner_->sample_count() : output_learner_->sample_count();
+    st.samples = sample_count();
     return outcome;
   }
   if (ok && !finite_k) {
@@ -172,11 +172,14 @@ BinLearning::Outcome BinLearning::conclude(bool ok, const ScheduleGain& k, const
 void BinLearning::reset_learner() noexcept {
   if (learner_) {
     learner_->reset();
-    status_.samples = learner_->sample_count();
   } else {
     output_learner_->reset();
-    status_.samples = output_learner_->sample_count();
   }
+  status_.samples = sample_count();
+}
+
+int BinLearning::sample_count() const noexcept {
+  return learner_ ? learner_->sample_count() : output_learner_->sample_count();
 }
 
 void BinLearning::await_window(std::int64_t now_us) noexcept {

@@ -27,6 +27,24 @@ std::vector<double> k0_of(const control::Config& c) {
   return std::vector<double>(c.control.k0.data(), c.control.k0.data() + 4);
 }
 
+// The bin's nominal ZOH model and its K* by Algorithm 1: the independent truth.
+model::LateralModel nominal_model(const control::Config& c, int bin) {
+  model::LateralParams car = c.vehicle;
+  car.speed_mps = control::bin_design_speed(c.control, bin);
+  return model::zoh_lateral_model(car);
+}
+
+Eigen::RowVector4d k_star_of(const control::Config& c, int bin) {
+  const model::LateralModel m = nominal_model(c, bin);
+  Eigen::Matrix4d q = Eigen::Matrix4d::Zero();
+  q.diagonal() = c.control.q_diag;
+  Eigen::MatrixXd r(1, 1);
+  r(0, 0) = c.control.r;
+  math::PolicyIterationOptions pio;
+  pio.max_iterations = 200;
+  return Eigen::RowVector4d(math::policy_iteration(m.a, m.b, q, r, c.control.k0, pio).k);
+}
+
 }  // namespace
 
 TEST_CASE("a bin learns K* from exact transitions of its nominal model and installs it") {
@@ -37,16 +55,8 @@ TEST_CASE("a bin learns K* from exact transitions of its nominal model and insta
   REQUIRE(unit.collecting());
   REQUIRE(unit.status().phase == LearnPhase::kExploring);
 
-  model::LateralParams car = c.vehicle;
-  car.speed_mps = control::bin_design_speed(c.control, bin);
-  const model::LateralModel m = model::zoh_lateral_model(car);
-  Eigen::Matrix4d q = Eigen::Matrix4d::Zero();
-  q.diagonal() = c.control.q_diag;
-  Eigen::MatrixXd r(1, 1);
-  r(0, 0) = c.control.r;
-  math::PolicyIterationOptions pio;
-  pio.max_iterations = 200;
-  const Eigen::RowVector4d k_star = math::policy_iteration(m.a, m.b, q, r, c.control.k0, pio).k;
+  const model::LateralModel m = nominal_model(c, bin);
+  const Eigen::RowVector4d k_star = k_star_of(c, bin);
 
   // u = −K0·x + η on the model, from a small offset (Algorithm 2, step 1).
   const adp::SumOfSinusoids eta(c.control.exploration, c.control.sample_time_s, 1);
@@ -117,20 +127,7 @@ TEST_CASE("a window result is taken only for the awaited attempt, and a silent h
   r.bin = 0;
   r.attempt = 1;
   r.ok = true;
-  {
-    // K* of the bin's nominal model (Algorithm 1): passes the gate (the report's K0 does not:
-    // its ρ is 0.99994).
-    model::LateralParams car = c.vehicle;
-    car.speed_mps = control::bin_design_speed(c.control, 0);
-    const model::LateralModel m = model::zoh_lateral_model(car);
-    Eigen::Matrix4d q = Eigen::Matrix4d::Zero();
-    q.diagonal() = c.control.q_diag;
-    Eigen::MatrixXd rr(1, 1);
-    rr(0, 0) = c.control.r;
-    math::PolicyIterationOptions pio;
-    pio.max_iterations = 200;
-    r.k = Eigen::RowVector4d(math::policy_iteration(m.a, m.b, q, rr, c.control.k0, pio).k);
-  }
+  r.k = k_star_of(c, 0);  // passes the gate (the report's K0 does not: its ρ is 0.99994)
   r.reason = "accepted";
   CHECK_FALSE(unit.finish_window(r, gains, &out));  // nothing awaited yet
   unit.await_window(1'000'000);

@@ -48,6 +48,14 @@ DaemonConfig sim_config(const std::string& gains_path, const std::string& scenar
   return c;
 }
 
+// As on the car: the learner gets the estimator's states, the fixes have the Marvelmind's
+// ±2 cm and the gyro 0.01 rad/s of noise (seeded).
+void on_car_sensors(DaemonConfig& c) {
+  c.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
+  c.sim->position_noise_m = 0.02;
+  c.sim->gyro_noise_radps = 0.01;
+}
+
 bool log_has(const SimRunResult& r, const std::string& text) {
   for (const std::string& line : r.log) {
     if (line.find(text) != std::string::npos) {
@@ -415,9 +423,7 @@ TEST_CASE("the loop makes no heap allocation per tick after start-up", "[daemon]
     c.storage.output_gains_path = dir.path() + "/gains-output.txt";
   }
   if (window) {
-    c.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
-    c.sim->position_noise_m = 0.02;
-    c.sim->gyro_noise_radps = 0.01;
+    on_car_sensors(c);
   }
   INFO("output feedback: " << output << ", from the window: " << window);
   // The counter sees allocations on the loop thread (proved on one tick below); the simulator's
@@ -951,11 +957,7 @@ TEST_CASE("from ±2 cm fixes the daemon learns K* of the car from its raw window
           "[daemon][sim][learning]") {
   test::TempDir dir;
   DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
-  // As on the car: the learner gets the estimator's states, the fixes have the Marvelmind's
-  // ±2 cm and the gyro 0.01 rad/s of noise (seeded).
-  c.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
-  c.sim->position_noise_m = 0.02;
-  c.sim->gyro_noise_radps = 0.01;
+  on_car_sensors(c);
   SimRunOptions o;
   o.max_ticks = 150;  // one attempt in bin 0 (100 samples after the 2 s speed settling)
   const SimRunResult r = sim::run_simulation(c, o);
@@ -1023,9 +1025,7 @@ TEST_CASE("with output feedback the window gives K~ = K Theta of the identified 
           "[daemon][sim][learning]") {
   test::TempDir dir;
   DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
-  c.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
-  c.sim->position_noise_m = 0.02;
-  c.sim->gyro_noise_radps = 0.01;
+  on_car_sensors(c);
   c.control.feedback = runtime::ControlConfig::Feedback::kOutput;
   c.storage.output_gains_path = dir.path() + "/gains-output.txt";
   SimRunOptions o;

@@ -134,6 +134,7 @@ class BinLearning {
   Outcome conclude(bool ok, const ScheduleGain& k, const char* message,
                    GainSchedule& gains) noexcept;
   void reset_learner() noexcept;
+  int sample_count() const noexcept;  // of the mode's learner
   void count(int samples, int rejected) noexcept;
 
   int bin_ = 0;
