@@ -35,6 +35,9 @@ function(adpilot_add_layer layer)
     list(APPEND deps adpilot_${dep})
   endforeach()
   target_link_libraries(adpilot_${layer} PUBLIC ${deps} ${L_LIBS} PRIVATE ${L_PRIVATE_LIBS})
+  # The external libraries of all layers, for builds that compile a chosen subset of the
+  # layers' sources (tests/fuzz: the libFuzzer targets' support code).
+  set_property(GLOBAL APPEND PROPERTY ADPILOT_EXTERNAL_LIBS ${L_LIBS} ${L_PRIVATE_LIBS})
   adpilot_set_warnings(adpilot_${layer})
   if(NOT L_NOT_IN_CORE)
     set_property(GLOBAL APPEND PROPERTY ADPILOT_LAYERS ${layer})

@@ -6,8 +6,14 @@ if(NOT Catch2_FOUND)
 endif()
 include(Catch)
 
+# Extra compile options for the test code only (not the layers under test). tools/run-tests
+# gives -O0 in the sanitizer build: the tests' own code (Catch2's assertion machinery, the
+# known-answer computations) then compiles in half the time, while the layers keep -O1.
+set(ADPILOT_TEST_COMPILE_OPTIONS "" CACHE STRING "Extra compile options of the test code")
+
 # Shared test support: the main, helpers, and the heap-allocation counter (adpilot_alloc).
 add_library(adpilot_test_support STATIC support/test_main.cpp)
+target_compile_options(adpilot_test_support PRIVATE ${ADPILOT_TEST_COMPILE_OPTIONS})
 target_include_directories(adpilot_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(adpilot_test_support PUBLIC Catch2::Catch2 adpilot_alloc)
 adpilot_set_warnings(adpilot_test_support)
@@ -21,6 +27,11 @@ function(adpilot_add_test name)
     message(FATAL_ERROR "adpilot_add_test(${name} LAYERS ... SOURCES ...)")
   endif()
   add_executable(${name} ${T_SOURCES})
+  # One translation unit per test executable: Catch2's and Eigen's headers are parsed, and the
+  # Eigen templates the files share instantiated, once (a quarter of the test code's compile
+  # time). File-local names must therefore differ between a target's files.
+  set_target_properties(${name} PROPERTIES UNITY_BUILD ON)
+  target_compile_options(${name} PRIVATE ${ADPILOT_TEST_COMPILE_OPTIONS})
   target_link_libraries(${name} PRIVATE adpilot_test_support)
   foreach(layer IN LISTS T_LAYERS)
     target_link_libraries(${name} PRIVATE adpilot_${layer})

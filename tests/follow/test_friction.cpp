@@ -16,15 +16,15 @@ using namespace adpilot::follow;
 
 namespace {
 
-struct Trained {
+struct FrictionTrained {
   TrainingOptions options;  // the report's training (§2.5.1), seed 2024
   TrainingData data;
   PolicyIterationResult pi;
 };
 
-const Trained& trained() {
-  static const Trained t = [] {
-    Trained r;
+const FrictionTrained& trained() {
+  static const FrictionTrained t = [] {
+    FrictionTrained r;
     r.data = collect_training_data(r.options);
     PolicyIterationOptions pio;  // Q = 10 I6, R = I2, the report's Φ_α with its constant
     r.pi = learn_policy(r.data.policy_data, pio);
@@ -47,7 +47,7 @@ TEST_CASE("projected solve of (74) equals the full least squares on full-rank da
           "[follow][friction]") {
   // Second method on the same data: where Θ_i has full rank, variable projection with tiny
   // thresholds is the same least-squares problem, so μ̂ must agree to rounding.
-  const Trained& t = trained();
+  const FrictionTrained& t = trained();
   REQUIRE(t.data.ok);
   REQUIRE(t.pi.ok);
   REQUIRE(t.pi.converged);
@@ -71,7 +71,7 @@ TEST_CASE("projected solve of (74) equals the full least squares on full-rank da
 
 TEST_CASE("friction re-learning (Fig. 29) replaces the controller and lowers the cost",
           "[follow][friction]") {
-  const Trained& t = trained();
+  const FrictionTrained& t = trained();
   REQUIRE(t.pi.ok);
   const FollowerController learned(t.data.feedforward.model, t.options.spacing, t.pi.mu);
   const LeaderTrack leader(circle_path(50.0, 50.0, 100.0), SpeedProfile{20.0});

@@ -12,12 +12,26 @@ set(adpilot_fuzz_dir ${CMAKE_CURRENT_SOURCE_DIR})
 set(adpilot_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
                        -fno-omit-frame-pointer)
 
-# adpilot_add_fuzz(<name> HARNESS <file> SOURCES <code under test...> LAYER <layer> [CORE])
+# The include roots of `layer` and of those below it (cmake/layers.cmake), and lcm-gen's headers
+# (SYSTEM, as for adpilot_telemetry: our warning flags are not for its code).
+function(adpilot_fuzz_layer_headers target layer)
+  target_include_directories(${target} PRIVATE
+    $<TARGET_PROPERTY:adpilot_${layer},INTERFACE_INCLUDE_DIRECTORIES>)
+  target_include_directories(${target} SYSTEM PRIVATE
+                             ${PROJECT_BINARY_DIR}/src/telemetry/lcmtypes/cpp)
+  add_dependencies(${target} adpilot_lcmtypes_gen)
+endfunction()
+
+# adpilot_add_fuzz(<name> HARNESS <file> SOURCES <code under test...> LAYER <layer>
+#                  [SUPPORT <sources...>])
 # LAYER: the layer the code under test belongs to (its headers, and what the replay links).
-# CORE: the libFuzzer target also links that layer's library (for what the code under test
-# calls); without it the target only needs the layer's and the generated LCM headers.
+# SUPPORT: the other sources the code under test calls, compiled without the fuzzer's
+# instrumentation into a support library of the libFuzzer target. Named one by one rather than
+# linking the layer libraries, so that the fuzz build compiles about a fifth of the code base
+# (not the learners and the car-following solver); a source missing here is a link error that
+# names the undefined symbol.
 function(adpilot_add_fuzz name)
-  cmake_parse_arguments(F "CORE" "HARNESS;LAYER" "SOURCES" ${ARGN})
+  cmake_parse_arguments(F "" "HARNESS;LAYER" "SOURCES;SUPPORT" ${ARGN})
   add_executable(${name}_replay ${adpilot_fuzz_dir}/fuzz_replay.cpp ${F_HARNESS})
   target_include_directories(${name}_replay PRIVATE ${adpilot_fuzz_dir})
   target_link_libraries(${name}_replay PRIVATE adpilot_${F_LAYER})
@@ -28,17 +42,18 @@ function(adpilot_add_fuzz name)
 
   if(CMAKE_CXX_COMPILER_ID MATCHES Clang)
     add_executable(fuzz_${name} ${F_HARNESS} ${F_SOURCES})
-    # The include roots of the layer and of those below it (cmake/layers.cmake).
-    target_include_directories(fuzz_${name} PRIVATE ${adpilot_fuzz_dir}
-      $<TARGET_PROPERTY:adpilot_${F_LAYER},INTERFACE_INCLUDE_DIRECTORIES>)
-    # lcm-gen's headers: SYSTEM, as for adpilot_telemetry (our warning flags are not for its code).
-    target_include_directories(fuzz_${name} SYSTEM PRIVATE
-                               ${PROJECT_BINARY_DIR}/src/telemetry/lcmtypes/cpp)
-    add_dependencies(fuzz_${name} adpilot_lcmtypes_gen)
+    adpilot_fuzz_layer_headers(fuzz_${name} ${F_LAYER})
+    target_include_directories(fuzz_${name} PRIVATE ${adpilot_fuzz_dir})
     target_compile_options(fuzz_${name} PRIVATE ${adpilot_fuzz_flags})
     target_link_libraries(fuzz_${name} PRIVATE ${adpilot_fuzz_flags})
-    if(F_CORE)
-      target_link_libraries(fuzz_${name} PRIVATE adpilot_${F_LAYER})
+    if(F_SUPPORT)
+      add_library(fuzz_${name}_support STATIC ${F_SUPPORT})
+      adpilot_fuzz_layer_headers(fuzz_${name}_support ${F_LAYER})
+      get_property(externals GLOBAL PROPERTY ADPILOT_EXTERNAL_LIBS)
+      list(REMOVE_DUPLICATES externals)
+      target_link_libraries(fuzz_${name}_support PUBLIC ${externals})
+      adpilot_set_warnings(fuzz_${name}_support)
+      target_link_libraries(fuzz_${name} PRIVATE fuzz_${name}_support)
     endif()
     adpilot_set_warnings(fuzz_${name})
   endif()
@@ -52,14 +67,19 @@ endforeach()
 adpilot_add_fuzz(gain_file HARNESS ${adpilot_fuzz_dir}/gain_file_fuzz.cpp
                  SOURCES ${adpilot_src}/runtime/gain_store.cpp
                          ${adpilot_src}/control/gain_schedule.cpp LAYER runtime)
+set(adpilot_yaml_sources runtime/yaml_reader.cpp runtime/daemon_config.cpp
+    runtime/config_hardware.cpp runtime/config_control.cpp runtime/config_io.cpp
+    runtime/config_scenario.cpp runtime/config_describe.cpp)
+set(adpilot_yaml_support runtime/gain_store.cpp control/config.cpp control/gain_schedule.cpp
+    adp/exploration.cpp adp/output_feedback_design.cpp math/lqr.cpp math/state_reconstruction.cpp
+    model/lateral.cpp follow/basis.cpp follow/controller.cpp follow/feedforward.cpp
+    follow/geometry.cpp follow/platoon.cpp safety/fix_plausibility.cpp safety/gap_checker.cpp
+    safety/manoeuvre.cpp estimation/pose_filter.cpp actuation/actuator.cpp hal/i2c_bus.cpp
+    hal/joystick.cpp drivers/pca9685.cpp telemetry/config.cpp)
+list(TRANSFORM adpilot_yaml_sources PREPEND ${adpilot_src}/)
+list(TRANSFORM adpilot_yaml_support PREPEND ${adpilot_src}/)
 adpilot_add_fuzz(yaml_config HARNESS ${adpilot_fuzz_dir}/yaml_config_fuzz.cpp
-                 SOURCES ${adpilot_src}/runtime/yaml_reader.cpp
-                         ${adpilot_src}/runtime/daemon_config.cpp
-                         ${adpilot_src}/runtime/config_hardware.cpp
-                         ${adpilot_src}/runtime/config_control.cpp
-                         ${adpilot_src}/runtime/config_io.cpp
-                         ${adpilot_src}/runtime/config_scenario.cpp
-                         ${adpilot_src}/runtime/config_describe.cpp LAYER runtime CORE)
+                 SOURCES ${adpilot_yaml_sources} LAYER runtime SUPPORT ${adpilot_yaml_support})
 
 # The seed generator, and the check that the committed seeds are its output.
 add_executable(fuzz_make_corpus ${adpilot_fuzz_dir}/make_corpus.cpp)

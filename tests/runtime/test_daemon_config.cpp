@@ -11,21 +11,14 @@
 #include "adpilot/runtime/config_error.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/safety/gap_checker.hpp"
+#include "support/files.hpp"
 #include "support/temp_dir.hpp"
 
 using namespace adpilot;
 using Catch::Matchers::Contains;
 
 namespace {
-const std::string kConfigDir = std::string(ADPILOT_SOURCE_DIR) + "/config";
 
-std::string read(const std::string& path) {
-  std::ifstream in(path);
-  REQUIRE(in);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 std::string replace(std::string text, const std::string& from, const std::string& to) {
   const auto at = text.find(from);
   REQUIRE(at != std::string::npos);
@@ -58,7 +51,7 @@ double rho_at(const std::string& text, const std::string& speed) {
 }  // namespace
 
 TEST_CASE("The car's configuration loads with the values written in it") {
-  const auto c = runtime::load_daemon_config(kConfigDir + "/adpilot.yaml");
+  const auto c = runtime::load_daemon_config(adpilot::test::config_dir() + "/adpilot.yaml");
   CHECK(c.devices.i2c_device == "/dev/i2c-8");
   CHECK(c.devices.serial_device.find("/dev/serial/by-id/") == 0);
   CHECK(c.devices.pca9685_address == 0x40);
@@ -81,6 +74,9 @@ TEST_CASE("The car's configuration loads with the values written in it") {
   CHECK(c.safety.manoeuvre.gap.headway_s == 0.5);
   CHECK(c.safety.manoeuvre.lane_count == 2);  // from lane.count
   CHECK(c.safety.on_fault == runtime::SafetyConfig::OnFault::kHold);
+  // Safe at boot: no autonomy before an operator's ENGAGE, neutral without a heartbeat.
+  CHECK_FALSE(c.safety.engage_on_start);
+  CHECK(c.safety.command_timeout_us == 2'000'000);
   CHECK(c.estimator.position_gate_chi2 == 13.8);
   CHECK(c.telemetry.outputs[3].name == "ADPILOT_GAP");
   CHECK(c.telemetry.outputs[3].max_rate_hz == 20.0);
@@ -99,7 +95,7 @@ TEST_CASE("The car's configuration loads with the values written in it") {
 }
 
 TEST_CASE("The simulator's configuration and both scenarios load") {
-  const auto c = runtime::load_daemon_config(kConfigDir + "/sim.yaml");
+  const auto c = runtime::load_daemon_config(adpilot::test::config_dir() + "/sim.yaml");
   REQUIRE(c.sim.has_value());
   // The simulator outruns the wall clock: no inbound rate limits unless the file sets them.
   CHECK(c.telemetry.limits.max_rate_hz[0] == 0.0);
@@ -109,7 +105,7 @@ TEST_CASE("The simulator's configuration and both scenarios load") {
   CHECK(s.physics_step_s == 0.010375);
   CHECK(s.seed == 7);
   CHECK(s.learning_state == runtime::SimConfig::LearningState::kTruth);
-  CHECK(s.scenario_path == kConfigDir + "/scenarios/learn_and_change.yaml");
+  CHECK(s.scenario_path == adpilot::test::config_dir() + "/scenarios/learn_and_change.yaml");
   CHECK(s.duration_s == 45.0);  // the scenario's duration_s overrides sim.duration_s
   REQUIRE(s.neighbours.size() == 2);
   CHECK(s.neighbours[1].vehicle_id == 3);
@@ -125,9 +121,9 @@ TEST_CASE("The simulator's configuration and both scenarios load") {
 
   // The abort scenario through an absolute path.
   test::TempDir dir;
-  const auto text =
-      replace(read(kConfigDir + "/sim.yaml"), "scenario: scenarios/learn_and_change.yaml",
-              "scenario: " + kConfigDir + "/scenarios/abort.yaml");
+  const auto text = replace(adpilot::test::read_file(adpilot::test::config_dir() + "/sim.yaml"),
+                            "scenario: scenarios/learn_and_change.yaml",
+                            "scenario: " + adpilot::test::config_dir() + "/scenarios/abort.yaml");
   const auto a = runtime::load_daemon_config(dir.write("sim.yaml", text));
   REQUIRE(a.sim->neighbours.size() == 2);
   const auto& f = a.sim->neighbours[1];
@@ -151,6 +147,7 @@ TEST_CASE("Left-out optional sections and keys take the struct defaults") {
   test::TempDir dir;
   const auto c = runtime::load_daemon_config(dir.write("min.yaml", text));
   const runtime::DaemonConfig d;
+  CHECK_FALSE(c.safety.engage_on_start);  // a left-out key never engages autonomy at start
   CHECK(c.devices.pca9685_address == d.devices.pca9685_address);
   CHECK(c.pwm.actuation.steering.centre_pulse_us == d.pwm.actuation.steering.centre_pulse_us);
   CHECK(c.vehicle.speed_mps == d.control.cruise_speed_mps);  // nominal speed = cruise speed
@@ -307,8 +304,8 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
        "unknown key (known: id, lane", "    speed: 1"},
   };
   REQUIRE(std::size(cases) >= 15);
-  const std::string car = read(kConfigDir + "/adpilot.yaml");
-  const std::string sim = read(kConfigDir + "/sim.yaml");
+  const std::string car = adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml");
+  const std::string sim = adpilot::test::read_file(adpilot::test::config_dir() + "/sim.yaml");
   for (const Broken& b : cases) {
     test::TempDir dir;
     const std::string file = b.file;
@@ -335,7 +332,7 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
 }
 
 TEST_CASE("Missing sections, keys and files are reported") {
-  const std::string car = read(kConfigDir + "/adpilot.yaml");
+  const std::string car = adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml");
   test::TempDir dir;
   {
     const auto text = replace(car, "storage:\n", "unused:\n");
@@ -352,7 +349,7 @@ TEST_CASE("Missing sections, keys and files are reported") {
     CHECK_THAT(error_of(dir.write("c.yaml", text)), Contains("c.yaml: storage: missing section"));
   }
   {
-    const std::string sim = read(kConfigDir + "/sim.yaml");
+    const std::string sim = adpilot::test::read_file(adpilot::test::config_dir() + "/sim.yaml");
     const auto text =
         replace(sim, "scenario: scenarios/learn_and_change.yaml", "scenario: nowhere.yaml");
     CHECK_THAT(error_of(dir.write("d.yaml", text)),
@@ -374,7 +371,7 @@ TEST_CASE("describe() reports K0's closed-loop spectral radius per speed bin") {
   // with the exact ZOH discretisation at t_s = 0.083 s, computed with SciPy 1.17.1 / NumPy 2.4.6
   // (scipy.linalg.expm of [[Ac, Bc], [0, 0]]·t_s, then max |numpy.linalg.eigvals|):
   //   V = 0.2 m/s: 0.9999608190, 0.3 m/s: 0.9999410958, 0.7 m/s: 0.9998612939.
-  const auto c = runtime::load_daemon_config(kConfigDir + "/adpilot.yaml");
+  const auto c = runtime::load_daemon_config(adpilot::test::config_dir() + "/adpilot.yaml");
   const std::string text = runtime::describe(c);
   CHECK(rho_at(text, "0.2") == Approx(0.9999608190).margin(2e-10));
   CHECK(rho_at(text, "0.7") == Approx(0.9998612939).margin(2e-10));
@@ -384,12 +381,12 @@ TEST_CASE("describe() reports K0's closed-loop spectral radius per speed bin") {
   // Bins centred on the cruise speed give the report's-car number at 0.3 m/s.
   test::TempDir dir;
   const auto edited =
-      replace(read(kConfigDir + "/adpilot.yaml"), "speed_bin_edges_mps: [0.0, 0.4, 1.0]",
-              "speed_bin_edges_mps: [0.2, 0.4, 1.0]");
+      replace(adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml"),
+              "speed_bin_edges_mps: [0.0, 0.4, 1.0]", "speed_bin_edges_mps: [0.2, 0.4, 1.0]");
   const auto c2 = runtime::load_daemon_config(dir.write("bins.yaml", edited));
   CHECK(rho_at(runtime::describe(c2), "0.3") == Approx(0.9999410958).margin(2e-10));
 
-  const auto s = runtime::load_daemon_config(kConfigDir + "/sim.yaml");
+  const auto s = runtime::load_daemon_config(adpilot::test::config_dir() + "/sim.yaml");
   const std::string st = runtime::describe(s);
   CHECK_THAT(st, Contains("learn_and_change.yaml: 2 neighbours, 1 requests") &&
                      Contains("results/sim-gains.txt") && Contains("8 per tick"));
@@ -399,9 +396,9 @@ TEST_CASE("The abort scenario's follower closes the gap below S_FT only after th
   // Second method for the hand computation in config/scenarios/abort.yaml: integrate the loaded
   // speed profile numerically (1 ms steps) against an ego at the cruise speed.
   test::TempDir dir;
-  const auto text =
-      replace(read(kConfigDir + "/sim.yaml"), "scenario: scenarios/learn_and_change.yaml",
-              "scenario: " + kConfigDir + "/scenarios/abort.yaml");
+  const auto text = replace(adpilot::test::read_file(adpilot::test::config_dir() + "/sim.yaml"),
+                            "scenario: scenarios/learn_and_change.yaml",
+                            "scenario: " + adpilot::test::config_dir() + "/scenarios/abort.yaml");
   const auto c = runtime::load_daemon_config(dir.write("sim.yaml", text));
   const auto& follower = c.sim->neighbours[1];
   REQUIRE(follower.lane == 1);
@@ -446,7 +443,8 @@ TEST_CASE("describe() with output feedback: K~0 = K0 Theta closes the same loop 
   // the test above).
   test::TempDir dir;
   const auto edited =
-      replace(read(kConfigDir + "/adpilot.yaml"), "  feedback: state", "  feedback: output");
+      replace(adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml"),
+              "  feedback: state", "  feedback: output");
   const auto c = runtime::load_daemon_config(dir.write("output.yaml", edited));
   REQUIRE(c.control.feedback == runtime::ControlConfig::Feedback::kOutput);
   REQUIRE_FALSE(c.control.output_feedback.has_k0);

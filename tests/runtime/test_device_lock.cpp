@@ -13,6 +13,7 @@
 #include <string>
 
 #include "adpilot/hal/linux/device_lock.hpp"
+#include "support/files.hpp"
 #include "support/temp_dir.hpp"
 
 namespace {
@@ -20,13 +21,6 @@ namespace {
 using adpilot::hal::linux_::DeviceBusyError;
 using adpilot::hal::linux_::DeviceLock;
 using adpilot::hal::linux_::DeviceLockConfig;
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // The message a second process gets, and the PID it names.
 struct Busy {
@@ -95,7 +89,7 @@ TEST_CASE("a second open of a locked PCA9685 fails naming the holder's PID, and 
     const DeviceLock first(c);
     REQUIRE(first.lock_file_path() == lock_file);
     REQUIRE(first.warning().empty());
-    REQUIRE(slurp(lock_file) == std::to_string(getpid()) + "\n");
+    REQUIRE(adpilot::test::file_text(lock_file) == std::to_string(getpid()) + "\n");
     const Busy second = try_lock(c);
     REQUIRE(second.busy);
     REQUIRE(second.holder == getpid());
@@ -103,7 +97,7 @@ TEST_CASE("a second open of a locked PCA9685 fails naming the holder's PID, and 
                                 std::to_string(getpid())) == 0);
     REQUIRE(second.message.find(lock_file) != std::string::npos);
   }
-  REQUIRE(slurp(lock_file).empty());  // released: no PID left behind
+  REQUIRE(adpilot::test::file_text(lock_file).empty());  // released: no PID left behind
   REQUIRE_FALSE(try_lock(c).busy);
 }
 
@@ -122,9 +116,10 @@ TEST_CASE(
 
   // A crashed holder: its PID stays in the file, the kernel drops its flocks with the process.
   kill_and_reap(h.pid);
-  REQUIRE(slurp(dir.path() + "/pca9685-i2c-8-0x40.lock") == std::to_string(h.pid) + "\n");
+  REQUIRE(adpilot::test::file_text(dir.path() + "/pca9685-i2c-8-0x40.lock") ==
+          std::to_string(h.pid) + "\n");
   const DeviceLock now(c);
-  REQUIRE(slurp(now.lock_file_path()) == std::to_string(getpid()) + "\n");
+  REQUIRE(adpilot::test::file_text(now.lock_file_path()) == std::to_string(getpid()) + "\n");
 }
 
 TEST_CASE("the i2c-dev node lock excludes a process with another lock directory",

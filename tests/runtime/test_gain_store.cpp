@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "adpilot/runtime/gain_store.hpp"
+#include "support/files.hpp"
 #include "support/temp_dir.hpp"
 
 using namespace adpilot::runtime;
@@ -31,13 +32,6 @@ namespace {
 
 const std::vector<double> kEdges{0.0, 0.5, 1.0, 1.5};
 const std::vector<double> kK0{1.0, 2.0, 3.0, 4.0};
-
-std::string read_all(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 void write_raw(const std::string& path, const std::string& text) {
   std::ofstream(path, std::ios::binary | std::ios::trunc) << text;
@@ -147,7 +141,7 @@ TEST_CASE("Gains survive a restart: a new store reads back exactly what was save
   CHECK(after.gain_for_bin(1) == kK0);
   CHECK(after.gain_for_bin(2) == std::vector<double>{-5.5, 6.25, 7.0, 8.125});
   CHECK(list_dir(dir.path()) == std::vector<std::string>{"gains.txt"});  // no temp file left
-  CHECK_THAT(read_all(path), Contains("adpilot-gains\nversion=1\n"));
+  CHECK_THAT(adpilot::test::file_text(path), Contains("adpilot-gains\nversion=1\n"));
 }
 
 TEST_CASE("A missing file is not an error: K0 everywhere") {
@@ -243,7 +237,7 @@ TEST_CASE("A failing save leaves the previous file intact and no temp file behin
   TempDir dir;
   const std::string path = dir.path() + "/gains.txt";
   REQUIRE(learned_store(path).save().empty());
-  const std::string before = read_all(path);
+  const std::string before = adpilot::test::file_text(path);
 
   GainStore changed(path, kEdges, kK0);
   const double k[] = {42, 43, 44, 45};
@@ -263,7 +257,7 @@ TEST_CASE("A failing save leaves the previous file intact and no temp file behin
     const std::string message = changed.save(ops);
     INFO(message);
     CHECK_THAT(message, Contains(path) && Contains(c.what) && Contains(std::strerror(c.error)));
-    CHECK(read_all(path) == before);
+    CHECK(adpilot::test::file_text(path) == before);
     CHECK(list_dir(dir.path()) == std::vector<std::string>{"gains.txt"});
     GainStore reloaded(path, kEdges, kK0);
     CHECK(reloaded.load().status == Status::kLoaded);
@@ -282,7 +276,7 @@ TEST_CASE("A real write failure (file-size limit, effective even for root) keeps
   TempDir dir;
   const std::string path = dir.path() + "/gains.txt";
   REQUIRE(learned_store(path).save().empty());
-  const std::string before = read_all(path);
+  const std::string before = adpilot::test::file_text(path);
   const pid_t pid = fork();
   REQUIRE(pid >= 0);
   if (pid == 0) {
@@ -304,7 +298,7 @@ TEST_CASE("A real write failure (file-size limit, effective even for root) keeps
   REQUIRE(waitpid(pid, &status, 0) == pid);
   REQUIRE(WIFEXITED(status));
   CHECK(WEXITSTATUS(status) == 0);
-  CHECK(read_all(path) == before);
+  CHECK(adpilot::test::file_text(path) == before);
   CHECK(list_dir(dir.path()) == std::vector<std::string>{"gains.txt"});
 }
 
@@ -312,7 +306,7 @@ TEST_CASE("An unwritable directory keeps the old file (only checkable without ro
   TempDir dir;
   const std::string path = dir.path() + "/gains.txt";
   REQUIRE(learned_store(path).save().empty());
-  const std::string before = read_all(path);
+  const std::string before = adpilot::test::file_text(path);
   if (geteuid() == 0) {
     WARN("running as root: permissions do not stop root; covered by the injected failures");
     return;
@@ -322,7 +316,7 @@ TEST_CASE("An unwritable directory keeps the old file (only checkable without ro
   const std::string message = changed.save();
   chmod(dir.path().c_str(), 0700);
   CHECK_THAT(message, Contains("cannot create a temporary file") && Contains("Permission denied"));
-  CHECK(read_all(path) == before);
+  CHECK(adpilot::test::file_text(path) == before);
 }
 
 TEST_CASE("Saving again replaces the file with the new table") {

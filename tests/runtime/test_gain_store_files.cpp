@@ -33,8 +33,8 @@ using Status = GainLoadResult::Status;
 
 namespace {
 
-const std::vector<double> kEdges{0.0, 0.5, 1.0, 1.5};
-const std::vector<double> kK0{1.0, 2.0, 3.0, 4.0};
+const std::vector<double> kFileEdges{0.0, 0.5, 1.0, 1.5};
+const std::vector<double> kFileK0{1.0, 2.0, 3.0, 4.0};
 
 bool exists(const std::string& path) {
   struct stat st {};
@@ -56,7 +56,7 @@ std::string load_in_child(const std::string& path, int timeout_ms) {
   REQUIRE(pid >= 0);
   if (pid == 0) {
     ::close(fds[0]);
-    GainStore store(path, kEdges, kK0);
+    GainStore store(path, kFileEdges, kFileK0);
     const GainLoadResult r = store.load();
     const std::string line =
         std::string(r.status == Status::kRejected ? "rejected: " : "other: ") + r.message;
@@ -122,7 +122,7 @@ void make_real_orphan(const std::string& path) {
   const pid_t pid = ::fork();
   REQUIRE(pid >= 0);
   if (pid == 0) {
-    GainStore s(path, kEdges, kK0);
+    GainStore s(path, kFileEdges, kFileK0);
     const double k[] = {5, 6, 7, 8};
     s.set_learned(0, k, 4);
     DieBeforeRename ops;
@@ -197,7 +197,7 @@ TEST_CASE("A 1 GiB sparse file is refused at once, without reading it into memor
   REQUIRE(::ftruncate(fd, 1LL << 30) == 0);  // sparse: no disk blocks
   ::close(fd);
   const long rss_before = max_rss_kib();
-  GainStore store(path, kEdges, kK0);
+  GainStore store(path, kFileEdges, kFileK0);
   const GainLoadResult r = store.load();
   CHECK(r.status == Status::kRejected);
   CHECK_THAT(r.message, Contains(path) && Contains("too large: 1073741824 bytes") &&
@@ -209,7 +209,7 @@ TEST_CASE("A 1 GiB sparse file is refused at once, without reading it into memor
 TEST_CASE("Orphan temp files of this gains file are removed at start, nothing else") {
   TempDir dir;
   const std::string path = dir.path() + "/gains.txt";
-  GainStore store(path, kEdges, kK0);
+  GainStore store(path, kFileEdges, kFileK0);
   const double k[] = {9, 8, 7, 6};
   REQUIRE(store.set_learned(1, k, 4));
   REQUIRE(store.save().empty());
@@ -265,7 +265,7 @@ TEST_CASE("Orphan temp files of this gains file are removed at start, nothing el
   CHECK(::rmdir((dir.path() + "/gains.txt.tmp.Dir123").c_str()) == 0);  // TempDir unlinks files
 
   // The saved file itself is untouched and still loads.
-  GainStore reloaded(path, kEdges, kK0);
+  GainStore reloaded(path, kFileEdges, kFileK0);
   CHECK(reloaded.load().status == Status::kLoaded);
   CHECK(reloaded.is_learned(1));
 
@@ -283,7 +283,7 @@ TEST_CASE("A temp file locked by a save in progress is kept") {
   std::string tmp = path + ".tmp.XXXXXX";
   const int fd = ops.create_temp(tmp);
   REQUIRE(fd >= 0);
-  GainStore store(path, kEdges, kK0);
+  GainStore store(path, kFileEdges, kFileK0);
   const TempCleanup busy = store.remove_orphan_temp_files();
   CHECK(busy.removed.empty());
   CHECK(exists(tmp));
@@ -295,7 +295,7 @@ TEST_CASE("A temp file locked by a save in progress is kept") {
 }
 
 TEST_CASE("A missing directory is not an error for the cleanup") {
-  GainStore store("/nonexistent-adpilot-dir/gains.txt", kEdges, kK0);
+  GainStore store("/nonexistent-adpilot-dir/gains.txt", kFileEdges, kFileK0);
   const TempCleanup c = store.remove_orphan_temp_files();
   CHECK(c.removed.empty());
   CHECK(c.message.empty());
@@ -306,11 +306,11 @@ TEST_CASE("Subnormal learned gains survive a save and a restart (found by fuzz_g
   // exact; the reader refused such files, so a saved gain was lost at the next start.
   TempDir dir;
   const std::string path = dir.path() + "/gains.txt";
-  GainStore before(path, kEdges, kK0);
+  GainStore before(path, kFileEdges, kFileK0);
   const double k[] = {4.9406564584124654e-324, 1.0, 2.2250738585072009e-308, -1e-310};
   REQUIRE(before.set_learned(0, k, 4));
   REQUIRE(before.save().empty());
-  GainStore after(path, kEdges, kK0);
+  GainStore after(path, kFileEdges, kFileK0);
   const GainLoadResult r = after.load();
   INFO(r.message);
   REQUIRE(r.status == Status::kLoaded);
@@ -323,7 +323,7 @@ TEST_CASE("Subnormal learned gains survive a save and a restart (found by fuzz_g
     b.replace(b.find("bin.0=") + 6, b.find(',', b.find("bin.0=")) - b.find("bin.0=") - 6, bad);
     char crc[32];
     std::snprintf(crc, sizeof crc, "crc32=0x%08x\n", crc32(b.data(), b.size()));
-    GainStore s(path, kEdges, kK0);
+    GainStore s(path, kFileEdges, kFileK0);
     INFO(bad);
     CHECK(s.load_text(b + crc).status == Status::kRejected);
   }

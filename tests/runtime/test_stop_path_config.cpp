@@ -13,6 +13,7 @@
 
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/stop_path_config.hpp"
+#include "support/files.hpp"
 #include "support/temp_dir.hpp"
 
 namespace {
@@ -21,17 +22,10 @@ using adpilot::runtime::StopPathConfig;
 
 const std::string kCarConfig = std::string(ADPILOT_SOURCE_DIR) + "/config/adpilot.yaml";
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 // The car configuration with the first line starting (after indentation) with `key:` replaced
 // by `replacement`; `line` is set to that line's 1-based number.
 std::string edit(const std::string& key, const std::string& replacement, int& line) {
-  std::istringstream in(slurp(kCarConfig));
+  std::istringstream in(adpilot::test::file_text(kCarConfig));
   std::string out, l;
   int n = 0;
   line = 0;

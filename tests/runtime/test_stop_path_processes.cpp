@@ -22,23 +22,15 @@
 
 #include "adpilot/hal/linux/device_lock.hpp"
 #include "adpilot/hal/linux/pty.hpp"
+#include "support/files.hpp"
 #include "support/run_command.hpp"
 #include "support/temp_dir.hpp"
 
 namespace {
 
-const std::string kConfigDir = std::string(ADPILOT_SOURCE_DIR) + "/config";
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 // The car configuration with each `key: value` line (first occurrence, indentation kept) replaced.
 std::string car_config(const std::vector<std::pair<std::string, std::string>>& edits) {
-  std::istringstream in(slurp(kConfigDir + "/adpilot.yaml"));
+  std::istringstream in(adpilot::test::file_text(adpilot::test::config_dir() + "/adpilot.yaml"));
   std::vector<bool> done(edits.size(), false);
   std::string out, l;
   while (std::getline(in, l)) {
@@ -69,7 +61,7 @@ std::pair<std::string, std::string> fleet_key(const adpilot::test::TempDir& dir)
 
 // The 1-based line of the first `key:` in config/adpilot.yaml (what car_config() edits).
 int line_of(const std::string& key) {
-  std::istringstream in(slurp(kConfigDir + "/adpilot.yaml"));
+  std::istringstream in(adpilot::test::file_text(adpilot::test::config_dir() + "/adpilot.yaml"));
   std::string l;
   for (int n = 1; std::getline(in, l); ++n) {
     const auto start = l.find_first_not_of(' ');
@@ -103,7 +95,7 @@ DaemonRun signal_sim_daemon(const std::vector<int>& signals) {
     const int e = ::open(err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
     dup2(e, STDERR_FILENO);
     const std::string gains = dir.path() + "/gains.txt";
-    const std::string config = kConfigDir + "/sim.yaml";
+    const std::string config = adpilot::test::config_dir() + "/sim.yaml";
     execl(bin.c_str(), bin.c_str(), "--sim", config.c_str(), "--lcm-url", "memq://", "--gains",
           gains.c_str(), "--realtime-factor", "1", "--quiet", static_cast<char*>(nullptr));
     _exit(127);
@@ -126,7 +118,7 @@ DaemonRun signal_sim_daemon(const std::vector<int>& signals) {
   }
   close(out[0]);
   REQUIRE(waitpid(pid, &r.status, 0) == pid);
-  r.err = slurp(err_path);
+  r.err = adpilot::test::file_text(err_path);
   return r;
 }
 
@@ -381,7 +373,7 @@ std::string smbus_led_line(int first, const std::vector<double>& pulses) {
 // Waits (bounded, 20 s) until `path` contains `text`; false on timeout.
 bool wait_for_text(const std::string& path, const std::string& text) {
   for (int i = 0; i < 2000; ++i) {
-    if (slurp(path).find(text) != std::string::npos) {
+    if (adpilot::test::file_text(path).find(text) != std::string::npos) {
       return true;
     }
     timespec t{0, 10 * 1000 * 1000};  // poll period of the bounded wait
@@ -414,8 +406,8 @@ pid_t start_car_daemon(const ShimBus& bus, const std::string& config, const std:
   }
   // The loop's first LEDn write (neutral: no fixes) shows it runs.
   const bool running = wait_for_text(bus.log, smbus_led_line(0, {1500.0, 1500.0}));
-  INFO(slurp(err));
-  INFO(slurp(bus.log));
+  INFO(adpilot::test::file_text(err));
+  INFO(adpilot::test::file_text(bus.log));
   if (!running) {
     kill(pid, SIGKILL);
     waitpid(pid, nullptr, 0);
@@ -451,7 +443,7 @@ TEST_CASE(
   REQUIRE(r.status == 0);
   REQUIRE(r.out.find("vehicle.mass_kg") != std::string::npos);                      // the warning
   REQUIRE(r.out.find("PCA9685 on " + bus.node + " at 0x40") != std::string::npos);  // item 11
-  const std::string log = slurp(bus.log);
+  const std::string log = adpilot::test::file_text(bus.log);
   INFO(log);
   REQUIRE(log.find(smbus_led_line(0, {1500.0})) != std::string::npos);
   REQUIRE(log.find(smbus_led_line(1, {1500.0})) != std::string::npos);
@@ -466,7 +458,7 @@ TEST_CASE(
   adpilot::hal::linux_::PseudoTerminal gps;  // the Marvelmind port (silent: no fixes)
   const std::string config = car_daemon_config(bus, gps);
   const pid_t pid = start_car_daemon(bus, config, bus.dir.path() + "/adpilotd.err", false);
-  REQUIRE(slurp(bus.node).empty());  // nothing but ioctls so far
+  REQUIRE(adpilot::test::file_text(bus.node).empty());  // nothing but ioctls so far
   const std::string in_use =
       "PCA9685 on " + bus.node + " address 0x40 is in use by PID " + std::to_string(pid);
 
@@ -485,7 +477,7 @@ TEST_CASE(
                                  " --set 1=1700 --lock-dir " + bus.dir.path() + " 2>&1");
   CHECK(set.status == adpilot::hal::linux_::DeviceBusyError::kExitCode);
   CHECK(set.out.find(in_use) != std::string::npos);
-  CHECK(slurp(bus.log).find(smbus_led_line(1, {1700.0})) == std::string::npos);
+  CHECK(adpilot::test::file_text(bus.log).find(smbus_led_line(1, {1700.0})) == std::string::npos);
 
   // The watchdog's kill: SIGABRT. The handler writes both channels' LEDn registers with write(2).
   REQUIRE(kill(pid, SIGABRT) == 0);
@@ -493,7 +485,7 @@ TEST_CASE(
   REQUIRE(waitpid(pid, &status, 0) == pid);
   REQUIRE(WIFSIGNALED(status));
   REQUIRE(WTERMSIG(status) == SIGABRT);
-  const std::string raw = slurp(bus.node);
+  const std::string raw = adpilot::test::file_text(bus.node);
   std::string expected;
   for (int ch = 0; ch < 2; ++ch) {
     const std::vector<std::uint8_t> m = [&] {
@@ -509,14 +501,14 @@ TEST_CASE(
   REQUIRE(raw == expected);
 
   // ExecStopPost= right after: the dead daemon's locks are gone, no waiting needed.
-  const std::size_t before = slurp(bus.log).size();
+  const std::size_t before = adpilot::test::file_text(bus.log).size();
   const Output stop =
       adpilot::test::run_command(bus.env() + ADPILOT_CLI + " pwm --neutral --config " + config +
                                  " --lock-dir " + bus.dir.path() + " --lock-wait-ms 0 2>&1");
   INFO(stop.out);
   REQUIRE(stop.status == 0);
   REQUIRE(stop.out.find("in use") == std::string::npos);
-  const std::string written = slurp(bus.log).substr(before);
+  const std::string written = adpilot::test::file_text(bus.log).substr(before);
   INFO(written);
   REQUIRE(written.find(smbus_led_line(0, {1500.0})) != std::string::npos);
   REQUIRE(written.find(smbus_led_line(1, {1500.0})) != std::string::npos);
@@ -528,15 +520,16 @@ TEST_CASE("on an SMBus-only adapter the fatal-signal neutral goes out as I2C-blo
   adpilot::hal::linux_::PseudoTerminal gps;
   const std::string config = car_daemon_config(bus, gps);
   const pid_t pid = start_car_daemon(bus, config, bus.dir.path() + "/adpilotd.err", true);
-  const std::size_t before = slurp(bus.log).size();
+  const std::size_t before = adpilot::test::file_text(bus.log).size();
   REQUIRE(kill(pid, SIGABRT) == 0);
   int status = 0;
   REQUIRE(waitpid(pid, &status, 0) == pid);
   REQUIRE(WIFSIGNALED(status));
   REQUIRE(WTERMSIG(status) == SIGABRT);
-  REQUIRE(slurp(bus.node).empty());  // no write(2): the adapter cannot do plain I2C messages
+  REQUIRE(adpilot::test::file_text(bus.node)
+              .empty());  // no write(2): the adapter cannot do plain I2C messages
   // The last two SMBus writes are the handler's, one channel each (the loop writes both at once).
-  const std::string log = slurp(bus.log);
+  const std::string log = adpilot::test::file_text(bus.log);
   const std::string tail = smbus_led_line(0, {1500.0}) + smbus_led_line(1, {1500.0});
   INFO(log.substr(before));
   REQUIRE(log.size() >= tail.size());

@@ -16,6 +16,7 @@
 #include "adpilot/runtime/config_error.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/yaml_reader.hpp"
+#include "support/files.hpp"
 #include "support/temp_dir.hpp"
 
 using namespace adpilot;
@@ -23,18 +24,8 @@ using Catch::Matchers::Contains;
 
 namespace {
 
-const std::string kConfigDir = std::string(ADPILOT_SOURCE_DIR) + "/config";
-
-std::string read(const std::string& path) {
-  std::ifstream in(path);
-  REQUIRE(in);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 // 1-based line of the n-th (0-based) occurrence of `needle` at the start of a line.
-int line_of(const std::string& text, const std::string& needle, int nth = 0) {
+int nth_line_of(const std::string& text, const std::string& needle, int nth = 0) {
   std::istringstream in(text);
   std::string line;
   int number = 0;
@@ -48,7 +39,7 @@ int line_of(const std::string& text, const std::string& needle, int nth = 0) {
   return 0;
 }
 
-std::string error_of(const std::string& path) {
+std::string loader_error(const std::string& path) {
   try {
     runtime::load_daemon_config(path);
   } catch (const runtime::ConfigError& e) {
@@ -107,27 +98,29 @@ TEST_CASE("A key written twice in a section is refused, naming both lines") {
   test::TempDir dir;
   // The second mass would be ignored by yaml-cpp (a lookup finds the first): refuse it.
   const std::string text =
-      insert_after(read(kConfigDir + "/adpilot.yaml"), "  mass_kg: 3.0", "  mass_kg: 30.0\n");
+      insert_after(adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml"),
+                   "  mass_kg: 3.0", "  mass_kg: 30.0\n");
   const std::string path = dir.write("dup.yaml", text);
-  const int first = line_of(text, "  mass_kg: 3.0");
-  const int second = line_of(text, "  mass_kg: 30.0");
+  const int first = nth_line_of(text, "  mass_kg: 3.0");
+  const int second = nth_line_of(text, "  mass_kg: 30.0");
   REQUIRE(second == first + 1);
-  CHECK(error_of(path) == path + ":" + std::to_string(second) +
-                              ": vehicle.mass_kg: key 'mass_kg' duplicates line " +
-                              std::to_string(first));
+  CHECK(loader_error(path) == path + ":" + std::to_string(second) +
+                                  ": vehicle.mass_kg: key 'mass_kg' duplicates line " +
+                                  std::to_string(first));
 }
 
 TEST_CASE("A section written twice is refused, naming both lines") {
   test::TempDir dir;
-  const std::string original = read(kConfigDir + "/adpilot.yaml");
+  const std::string original =
+      adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml");
   const std::string text = original + "lane:\n  width_m: 0.6\n";
   const std::string path = dir.write("dup.yaml", text);
-  CHECK(error_of(path) == path + ":" + std::to_string(line_of(text, "lane:", 1)) +
-                              ": lane: key 'lane' duplicates line " +
-                              std::to_string(line_of(text, "lane:")));
+  CHECK(loader_error(path) == path + ":" + std::to_string(nth_line_of(text, "lane:", 1)) +
+                                  ": lane: key 'lane' duplicates line " +
+                                  std::to_string(nth_line_of(text, "lane:")));
   // The unchanged file still loads: the check does not refuse good files.
-  CHECK(error_of(dir.write("good.yaml", original)) == "no error");
-  CHECK(error_of(kConfigDir + "/sim.yaml") == "no error");
+  CHECK(loader_error(dir.write("good.yaml", original)) == "no error");
+  CHECK(loader_error(adpilot::test::config_dir() + "/sim.yaml") == "no error");
 }
 
 TEST_CASE("Duplicates are found in every mapping: flow style, quoted keys, list items") {
@@ -169,7 +162,7 @@ TEST_CASE("Keys that are not strings are refused with a ConfigError, not a YAML 
   const std::string null_key = dir.write("n.yaml", "a:\n  ~: 1\n");
   CHECK_THAT(reader_error(null_key), Contains(":2: a: a key must be a plain string, not a null"));
   // Through the daemon loader as well (its key checks convert keys to strings).
-  CHECK_THAT(error_of(list_key), Contains("a key must be a plain string"));
+  CHECK_THAT(loader_error(list_key), Contains("a key must be a plain string"));
 }
 
 TEST_CASE("Pathological trees are refused promptly: deep nesting, self alias, alias bomb") {

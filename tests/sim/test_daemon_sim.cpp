@@ -28,6 +28,7 @@
 #include "adpilot/runtime/window_learning_config.hpp"
 #include "adpilot/sim/run.hpp"
 #include "adpilot/telemetry/telemetry.hpp"
+#include "support/files.hpp"
 #include "support/temp_dir.hpp"
 
 namespace {
@@ -37,11 +38,9 @@ using runtime::DaemonConfig;
 using sim::SimRunOptions;
 using sim::SimRunResult;
 
-const std::string kConfigDir = std::string(ADPILOT_SOURCE_DIR) + "/config";
-
 DaemonConfig sim_config(const std::string& gains_path, const std::string& scenario) {
-  DaemonConfig c = runtime::load_daemon_config(kConfigDir + "/sim.yaml");
-  runtime::load_scenario(kConfigDir + "/scenarios/" + scenario, c);
+  DaemonConfig c = runtime::load_daemon_config(adpilot::test::config_dir() + "/sim.yaml");
+  runtime::load_scenario(adpilot::test::config_dir() + "/scenarios/" + scenario, c);
   c.storage.gains_path = gains_path;
   c.telemetry.url = "memq://";
   c.sim->learning_state = runtime::SimConfig::LearningState::kTruth;
@@ -336,7 +335,7 @@ TEST_CASE("adpilotd --sim exits 0 with neutral outputs on SIGTERM", "[daemon][si
     close(out[0]);
     close(out[1]);
     const std::string gains = dir.path() + "/gains.txt";
-    const std::string config = kConfigDir + "/sim.yaml";
+    const std::string config = adpilot::test::config_dir() + "/sim.yaml";
     // Real time so that the signal lands while the car is driving.
     execl(bin.c_str(), bin.c_str(), "--sim", config.c_str(), "--lcm-url", "memq://", "--gains",
           gains.c_str(), "--realtime-factor", "1", "--quiet", "--summary", summary.c_str(),

@@ -1,4 +1,4 @@
-// The shipped config/sim.yaml loads; errors name the file, line, key and allowed range.
+// The shipped_text config/sim.yaml loads; errors name the file, line, key and allowed range.
 #include <catch2/catch.hpp>
 #include <fstream>
 #include <sstream>
@@ -11,7 +11,7 @@ using namespace adpilot;
 using Catch::Matchers::Contains;
 
 namespace {
-std::string shipped() {
+std::string shipped_text() {
   std::ifstream in(std::string(ADPILOT_SOURCE_DIR) + "/config/sim.yaml");
   std::stringstream s;
   s << in.rdbuf();
@@ -22,7 +22,7 @@ std::string replace(std::string text, const std::string& from, const std::string
   REQUIRE(at != std::string::npos);
   return text.replace(at, from.size(), to);
 }
-int line_of(const std::string& text, const std::string& needle) {
+int text_line_of(const std::string& text, const std::string& needle) {
   const auto at = text.find(needle);
   int line = 1;
   for (std::size_t i = 0; i < at; ++i) {
@@ -42,7 +42,7 @@ std::string error_of(const std::string& text) {
 }
 }  // namespace
 
-TEST_CASE("The shipped simulator configuration loads with the documented defaults") {
+TEST_CASE("The shipped_text simulator configuration loads with the documented defaults") {
   const auto c = sim::load_lane_change_config(std::string(ADPILOT_SOURCE_DIR) + "/config/sim.yaml");
   CHECK(c.car.sample_time_s == 0.083);
   CHECK(c.learning_steps == 100);
@@ -52,11 +52,12 @@ TEST_CASE("The shipped simulator configuration loads with the documented default
 }
 
 TEST_CASE("Configuration errors name file, line, key and range") {
-  const std::string base = shipped();
+  const std::string base = shipped_text();
   {
     const auto text = replace(base, "speed_mps: 0.3", "speed_mps: -1");
     const auto e = error_of(text);
-    CHECK_THAT(e, Contains("sim.yaml:" + std::to_string(line_of(text, "speed_mps: -1")) + ":"));
+    CHECK_THAT(e,
+               Contains("sim.yaml:" + std::to_string(text_line_of(text, "speed_mps: -1")) + ":"));
     CHECK_THAT(e, Contains("vehicle.speed_mps") && Contains("[0.01, 100]"));
   }
   {

@@ -40,7 +40,7 @@ DaemonConfig make_config(double ts = 0.083, int substeps = 8) {
   return c;
 }
 
-struct Collect : mm::Sink {
+struct BridgeCollect : mm::Sink {
   std::vector<mm::PositionSample> positions;
   std::vector<mm::ImuRawSample> imu;
   void on_position(const mm::PositionSample& s) override { positions.push_back(s); }
@@ -186,7 +186,7 @@ TEST_CASE("fixes and IMU through the pty match the simulated car, one fix per ti
   Pca9685 chip(b.i2c(), cfg.pwm.chip);
   bring_up(b, chip);
   mm::Parser parser;
-  Collect sink;
+  BridgeCollect sink;
   const auto& esc = cfg.pwm.actuation.esc;
   REQUIRE(chip.set_pulse_us(cfg.devices.throttle_channel, esc.neutral_pulse_us).ok());
   REQUIRE(chip.set_pulse_us(cfg.devices.steering_channel,
@@ -198,7 +198,7 @@ TEST_CASE("fixes and IMU through the pty match the simulated car, one fix per ti
       SimBridge::kStartNs + ((b.clock().now_ns() - SimBridge::kStartNs) / period + 1) * period;
   b.clock().sleep_until_ns(t0);
   drain(b, parser, sink);
-  sink = Collect{};
+  sink = BridgeCollect{};
   REQUIRE(chip.set_pulse_us(cfg.devices.throttle_channel, act::throttle_pulse_us(esc, 0.5)).ok());
   const double mm_tol = 0.0005 + 1e-9;
   const double lsb = 0.0175 * kPi / 180.0;
@@ -237,7 +237,7 @@ TEST_CASE("frames per tick at the default rates, and the cost of a simulated tic
   Pca9685 chip(b.i2c(), cfg.pwm.chip);
   bring_up(b, chip);
   mm::Parser parser;
-  Collect sink;
+  BridgeCollect sink;
   REQUIRE(chip.set_pulse_us(cfg.devices.throttle_channel, 1500.0).ok());
   sleep_for(b, 83'000'000);
   REQUIRE(chip.set_pulse_us(cfg.devices.throttle_channel, 1630.0).ok());
@@ -280,7 +280,7 @@ TEST_CASE("noise is seeded: same seed same bytes, statistics as configured", "[s
   auto run = [&](std::vector<mm::PositionSample>* fixes) {
     SimBridge b(cfg);
     mm::Parser parser;
-    Collect sink;
+    BridgeCollect sink;
     for (int k = 0; k < 150; ++k) {  // car at rest (no pulses): truth is the start pose
       sleep_for(b, 83'000'000);
       drain(b, parser, sink);
@@ -313,7 +313,7 @@ TEST_CASE("position latency: a fix is written latency later with its time-passed
   cfg.sim->position_latency_s = 0.1;
   SimBridge b(cfg);
   mm::Parser parser;
-  Collect sink;
+  BridgeCollect sink;
   for (int k = 0; k < 24; ++k) {
     sleep_for(b, 83'000'000);
     drain(b, parser, sink);
@@ -503,7 +503,7 @@ TEST_CASE("real-time pacing changes only the wall-clock speed, not the run", "[s
     o.realtime_factor = factor;
     SimBridge b(cfg, nullptr, {}, o);
     mm::Parser parser;
-    Collect sink;
+    BridgeCollect sink;
     for (int k = 0; k < 12; ++k) {
       sleep_for(b, 83'000'000);
       drain(b, parser, sink);

@@ -37,13 +37,13 @@ class TestClock final : public adpilot::telemetry::ReceiveClock {
   std::int64_t t_us = 0;
 };
 
-void handle_all(lcm::LCM& lcm) {
+void deliver_all(lcm::LCM& lcm) {
   while (lcm.handleTimeout(0) > 0) {
   }
 }
 
-adpilot::operator_command_t command(std::int8_t code, std::int64_t utime, std::int64_t seq = 1,
-                                    std::int32_t target = 1) {
+adpilot::operator_command_t inbound_command(std::int8_t code, std::int64_t utime,
+                                            std::int64_t seq = 1, std::int32_t target = 1) {
   adpilot::operator_command_t m{};
   m.utime = utime;
   m.seq = seq;
@@ -74,34 +74,34 @@ TEST_CASE("a host clock step neither locks commands out nor shifts the loop's ti
   auto wall = [&](std::int64_t step) { return epoch() + step; };
 
   // Before the step: a lane change stamped 10 ms ago is accepted.
-  auto before = command(C::COMMAND_LANE_CHANGE_LEFT, wall(0) - 10'000, 1);
+  auto before = inbound_command(C::COMMAND_LANE_CHANGE_LEFT, wall(0) - 10'000, 1);
   lcm.publish("ADPILOT_COMMAND", &before);
-  handle_all(lcm);
+  deliver_all(lcm);
   REQUIRE(in.drain(epoch(), wall(0), out, 8) == 1);
   CHECK(out[0].utime == epoch() - 10'000);
 
   // The step. A sender on the stepped clock stamps its command 10 ms before the next tick.
   mono += 83'333;
-  auto after = command(C::COMMAND_LANE_CHANGE_RIGHT, wall(step_us) - 10'000, 2);
+  auto after = inbound_command(C::COMMAND_LANE_CHANGE_RIGHT, wall(step_us) - 10'000, 2);
   SECTION("judged on the frozen start offset (the defect) it is refused") {
     lcm.publish("ADPILOT_COMMAND", &after);
-    handle_all(lcm);
+    deliver_all(lcm);
     CHECK(in.drain(epoch(), out, 8) == 0);
     CHECK(rejected(in, Input::kCommand, step_us > 0 ? Reject::kFuture : Reject::kStale) == 1);
   }
   SECTION("judged on the wall clock now it is accepted, on the loop's timeline") {
     lcm.publish("ADPILOT_COMMAND", &after);
-    handle_all(lcm);
+    deliver_all(lcm);
     REQUIRE(in.drain(epoch(), wall(step_us), out, 8) == 1);
     CHECK(out[0].seq == 2);
     CHECK(out[0].utime == epoch() - 10'000);  // 10 ms old on the loop's timeline too
     // A command stamped before the step and delivered after it is as old (or as early) as the
     // step says, and refused; a STOP stamped the same way is honoured.
-    auto old_engage = command(C::COMMAND_ENGAGE, wall(0) - 10'000, 3);
-    auto old_stop = command(C::COMMAND_STOP, wall(0) - 10'000, 4);
+    auto old_engage = inbound_command(C::COMMAND_ENGAGE, wall(0) - 10'000, 3);
+    auto old_stop = inbound_command(C::COMMAND_STOP, wall(0) - 10'000, 4);
     lcm.publish("ADPILOT_COMMAND", &old_engage);
     lcm.publish("ADPILOT_COMMAND", &old_stop);
-    handle_all(lcm);
+    deliver_all(lcm);
     REQUIRE(in.drain(epoch(), wall(step_us), out, 8) == 1);
     CHECK(out[0].command == C::COMMAND_STOP);
     CHECK(out[0].utime == 0);  // out of window: honoured, but no heartbeat
@@ -125,13 +125,13 @@ TEST_CASE("STOP and DISENGAGE are honoured whatever their utime, ENGAGE only whe
   for (const std::int64_t t : absurd) {
     for (const std::int8_t code :
          {C::COMMAND_STOP, C::COMMAND_DISENGAGE, C::COMMAND_ENGAGE, C::COMMAND_LANE_CHANGE_LEFT}) {
-      auto m = command(code, t, ++seq);
+      auto m = inbound_command(code, t, ++seq);
       lcm.publish("ADPILOT_COMMAND", &m);
     }
   }
-  auto fresh = command(C::COMMAND_ENGAGE, now - 1'000, ++seq);
+  auto fresh = inbound_command(C::COMMAND_ENGAGE, now - 1'000, ++seq);
   lcm.publish("ADPILOT_COMMAND", &fresh);
-  handle_all(lcm);
+  deliver_all(lcm);
   adpilot::operator_command_t out[32];
   const std::size_t n = in.drain(now, out, 32);
   REQUIRE(n == 2 * std::size(absurd) + 1);
@@ -162,7 +162,7 @@ TEST_CASE("inbound messages with bytes after their encoding are refused and coun
   auto publish = [&](const char* channel, const std::vector<std::uint8_t>& d) {
     lcm.publish(channel, d.data(), static_cast<unsigned>(d.size()));
   };
-  const auto cmd = command(C::COMMAND_LANE_CHANGE_LEFT, now - 1'000);
+  const auto cmd = inbound_command(C::COMMAND_LANE_CHANGE_LEFT, now - 1'000);
   adpilot::depth_t depth{};
   depth.utime = now - 1'000;
   depth.centre_m = depth.left_m = depth.right_m = depth.max_range_m = 5.0f;
@@ -184,7 +184,7 @@ TEST_CASE("inbound messages with bytes after their encoding are refused and coun
   publish("ADPILOT_COMMAND", env);
   env.push_back(0);
   publish("ADPILOT_COMMAND", env);
-  handle_all(lcm);
+  deliver_all(lcm);
 
   adpilot::operator_command_t out[8];
   CHECK(in.drain(now, out, 8) == 2);  // the exact plain one and the exact envelope
@@ -258,9 +258,9 @@ TEST_CASE("50 of 50 commands get through a 20k msg/s flood, which raises a count
       clock.t_us = tick_start + i * kStepUs;
       const std::int64_t utime = kEpoch0 + clock.t_us;
       if (i == ours_at) {
-        const auto m =
-            command(tick % 2 == 0 ? C::COMMAND_LANE_CHANGE_LEFT : C::COMMAND_LANE_CHANGE_RIGHT,
-                    utime, 1000 + tick);
+        const auto m = inbound_command(
+            tick % 2 == 0 ? C::COMMAND_LANE_CHANGE_LEFT : C::COMMAND_LANE_CHANGE_RIGHT, utime,
+            1000 + tick);
         if (signed_commands) {
           const auto d = adpilot::telemetry::sign_message(key, "ADPILOT_COMMAND", 7, tick + 1, m);
           lcm.publish("ADPILOT_COMMAND", d.data(), static_cast<unsigned>(d.size()));
@@ -271,7 +271,7 @@ TEST_CASE("50 of 50 commands get through a 20k msg/s flood, which raises a count
         ++flood_sent;
         switch (flood) {
           case Flood::kOtherCar: {
-            const auto m = command(C::COMMAND_LANE_CHANGE_LEFT, utime, i, 2);
+            const auto m = inbound_command(C::COMMAND_LANE_CHANGE_LEFT, utime, i, 2);
             lcm.publish("ADPILOT_COMMAND", &m);
             break;
           }
@@ -294,18 +294,18 @@ TEST_CASE("50 of 50 commands get through a 20k msg/s flood, which raises a count
             }
             break;
           case Flood::kUnsignedEngage: {
-            const auto m = command(C::COMMAND_ENGAGE, utime, i);
+            const auto m = inbound_command(C::COMMAND_ENGAGE, utime, i);
             lcm.publish("ADPILOT_COMMAND", &m);
             break;
           }
         }
       }
       if (++in_chunk == 16) {
-        handle_all(lcm);
+        deliver_all(lcm);
         in_chunk = 0;
       }
     }
-    handle_all(lcm);
+    deliver_all(lcm);
     in_chunk = 0;
     // The loop's tick, at the end of the tick period.
     clock.t_us = tick_start + kTickUs;
