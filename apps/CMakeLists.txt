@@ -14,3 +14,7 @@ add_executable(adpilotd adpilotd/main.cpp adpilot/args.cpp)
 target_include_directories(adpilotd PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(adpilotd PRIVATE adpilot::core)
 adpilot_set_warnings(adpilotd)
+# --version of both programs (apps/adpilot/args.cpp).
+foreach(program adpilot adpilotd)
+  target_compile_definitions(${program} PRIVATE ADPILOT_VERSION="${PROJECT_VERSION}")
+endforeach()

@@ -150,8 +150,11 @@ safety:
   overrun_streak_limit: 5      # consecutive loop overruns → neutral; [1, 1000]
   i2c_failure_limit: 3         # consecutive failed PCA9685 writes → neutral; [1, 1000]
   on_fault: hold               # hold (neutral until cleared and ENGAGE) | exit (systemd restarts)
-  engage_on_start: true        # drive as soon as arming and the first fix are done
-  command_timeout_us: 0        # 0 = none; else no operator heartbeat this long → neutral; [0, 6e7]
+  engage_on_start: false       # true: drive as soon as arming and the first fix are done; false:
+                               #   wait for ENGAGE (adpilot command engage, or the joystick)
+  command_timeout_us: 2000000  # no operator command this long → neutral (FAULT_COMMAND_TIMEOUT);
+                               #   keep `adpilot command heartbeat --every 0.2` running on the
+                               #   ground station; 0 = none (joystick-only driving); [0, 6e7]
   plausibility:                # fixes and estimates that cannot be real → FAULT_IMPLAUSIBLE_POSITION
     map_x_m: [-50, 50]         # fixes outside the beacons' map are dropped; [min, max] in m
     map_y_m: [-50, 50]         #   (the lane centres must lie inside map_y_m)

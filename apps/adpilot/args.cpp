@@ -44,6 +44,10 @@ bool ArgParser::parse(const std::vector<std::string>& args) {
       std::cout << help();
       return false;
     }
+    if (arg == "--version") {
+      std::cout << version_line();
+      return false;
+    }
     if (arg.size() > 2 && arg.compare(0, 2, "--") == 0) {
       std::string name = arg;
       std::optional<std::string> inline_value;
@@ -123,7 +127,16 @@ std::string ArgParser::help() const {
     s << left << spec.help << "\n";
   }
   s << "  --help, -h                show this help\n";
+  s << "  --version                 show the version\n";
   return s.str();
+}
+
+std::string ArgParser::version_line() const {
+  return command_.substr(0, command_.find(' ')) + " " + version() + "\n";
+}
+
+const char* version() {
+  return ADPILOT_VERSION;
 }
 
 double parse_double(const std::string& what, const std::string& text) {

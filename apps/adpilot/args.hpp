@@ -1,5 +1,6 @@
 // A small command-line parser shared by the adpilot subcommands: --flag, --option VALUE or
-// --option=VALUE, positionals, generated --help, and number parsing with one-line errors.
+// --option=VALUE, positionals, generated --help, --version, and number parsing with one-line
+// errors.
 #pragma once
 
 #include <optional>
@@ -25,7 +26,8 @@ class ArgParser {
   void add_repeatable_option(const std::string& name, const std::string& metavar,
                              const std::string& help);
 
-  // Parses args; returns false when --help/-h was given (the help text has been printed).
+  // Parses args; returns false when --help/-h or --version was given (the help text or
+  // "<program> <version>" has been printed).
   // Throws UsageError for unknown options, missing values or repeated options.
   bool parse(const std::vector<std::string>& args);
 
@@ -35,6 +37,8 @@ class ArgParser {
   std::vector<std::string> values(const std::string& name) const;
   const std::vector<std::string>& positionals() const { return positionals_; }
   std::string help() const;
+  // "<program> <version>\n": the program is the first word of the command name.
+  std::string version_line() const;
 
  private:
   struct Spec {
@@ -50,6 +54,9 @@ class ArgParser {
   std::vector<std::pair<std::string, std::string>> given_;
   std::vector<std::string> positionals_;
 };
+
+// The project's version (CMake's PROJECT_VERSION).
+const char* version();
 
 // Strict number parsing: the whole text must be a finite number. `what` names the flag.
 double parse_double(const std::string& what, const std::string& text);

@@ -218,7 +218,7 @@ std::string counters_text(const mm::ParserCounters& c, bool as_json) {
 }
 
 int run_gps(const std::vector<std::string>& args) {
-  ArgParser p("gps", "(--device PATH | --file CAPTURE) [options]",
+  ArgParser p("adpilot gps", "(--device PATH | --file CAPTURE) [options]",
               "Decodes the Marvelmind hedgehog stream (positions, raw and fused IMU, distances, "
               "beacons) from a serial device or a capture file and prints every sample; counters "
               "go to stderr at the end. The device is opened read-only: the tool never writes to "

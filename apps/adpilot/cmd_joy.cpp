@@ -56,7 +56,7 @@ std::string state_text(const hal::JoystickState& s, bool as_json) {
 
 int run_joy(const std::vector<std::string>& args) {
   hal::JoystickMapping defaults;
-  ArgParser p("joy", "[--device /dev/input/js0] [mapping options] [--json]",
+  ArgParser p("adpilot joy", "[--device /dev/input/js0] [mapping options] [--json]",
               "Prints the mapped joystick state whenever it changes. Manual commands (steering, "
               "throttle) are non-zero only while the manual (deadman) button is held after a "
               "fresh press with the throttle near neutral, and no e-stop is held; unplugging "

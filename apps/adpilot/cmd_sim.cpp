@@ -275,6 +275,10 @@ int run_sim(const std::vector<std::string>& args) {
                  "                (--output-feedback: from lateral offset and heading only)\n";
     return args.empty() ? 2 : 0;
   }
+  if (args[0] == "--version") {
+    std::cout << "adpilot " << version() << "\n";
+    return 0;
+  }
   if (args[0] == "lane-change") {
     return run_lane_change(std::vector<std::string>(args.begin() + 1, args.end()));
   }

@@ -11,7 +11,8 @@
 namespace {
 
 void print_help() {
-  std::cout << "usage: adpilot <command> [options]   (adpilot <command> --help for details)\n\n"
+  std::cout << "usage: adpilot <command> [options]   (adpilot <command> --help for details)\n"
+               "       adpilot --version\n\n"
                "Data-driven lane-change and car-following control for a scaled car.\n\n"
                "commands:\n";
   for (const auto& c : adpilot::cli::commands()) {
@@ -31,6 +32,10 @@ int main(int argc, char* argv[]) {
   const std::string name = argv[1];
   if (name == "--help" || name == "-h" || name == "help") {
     print_help();
+    return 0;
+  }
+  if (name == "--version") {
+    std::cout << "adpilot " << adpilot::cli::version() << "\n";
     return 0;
   }
   for (const auto& c : adpilot::cli::commands()) {

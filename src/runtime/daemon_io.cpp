@@ -87,6 +87,7 @@ void Daemon::drain_inbound(std::int64_t now_epoch_us, std::int64_t now_wall_us,
       case C::COMMAND_LANE_CHANGE_RIGHT:
         op->request = safety::Request::kChangeRight;
         break;
+      case C::COMMAND_HEARTBEAT:  // only the link's age (last_command_us_ above)
       default:
         break;
     }

@@ -135,7 +135,7 @@ Reject check_command_fields(const adpilot::operator_command_t& m, const InboundL
   if (m.target_vehicle_id != l.own_vehicle_id) {
     return Reject::kUnknownId;
   }
-  if (m.command < C::COMMAND_ENGAGE || m.command > C::COMMAND_SET_MODE) {
+  if (m.command < C::COMMAND_ENGAGE || m.command > C::COMMAND_HEARTBEAT) {
     return Reject::kUnknownCode;
   }
   if (m.command == C::COMMAND_SET_MODE && (m.mode < C::MODE_LANE_KEEP || m.mode > C::MODE_LEARN)) {

@@ -5,6 +5,7 @@
 #include <catch2/catch.hpp>
 #include <cstdio>
 #include <regex>
+#include <sstream>
 #include <string>
 
 #include "adpilot/math/lqr.hpp"
@@ -80,6 +81,41 @@ TEST_CASE("Every command answers --help") {
     CHECK(r.status == 0);
     CHECK_THAT(r.out, Contains("usage:"));
   }
+}
+
+// The subcommands `adpilot --help` lists (the lines after "commands:"), and the simulator's
+// scenario: every one of them, found from the program's own listing rather than a list here.
+std::vector<std::string> listed_commands() {
+  const auto r = run("--help");
+  REQUIRE(r.status == 0);
+  const auto from = r.out.find("commands:\n");
+  REQUIRE(from != std::string::npos);
+  std::istringstream body(r.out.substr(from + 10));
+  const std::regex entry(R"(  ([a-z][a-z-]*)  .*)");
+  std::vector<std::string> names;
+  std::smatch m;
+  for (std::string l; std::getline(body, l);) {
+    if (std::regex_match(l, m, entry)) {
+      names.push_back(m[1].str());
+    }
+  }
+  return names;
+}
+
+TEST_CASE("Every command answers --version with the project's version") {
+  const std::string expected = "adpilot " ADPILOT_EXPECTED_VERSION "\n";
+  std::vector<std::string> commands = listed_commands();
+  CHECK(commands.size() >= 10);
+  commands.emplace_back("sim lane-change");
+  commands.emplace_back("");  // adpilot --version itself
+  for (const std::string& c : commands) {
+    const auto r = run(c + " --version");
+    INFO("adpilot " << c << " --version: " << r.out);
+    CHECK(r.status == 0);
+    CHECK(r.out == expected);
+  }
+  // --help mentions it.
+  CHECK_THAT(run("learn --help").out, Contains("--version"));
 }
 
 TEST_CASE("Bad input to adpilot learn gives a one-line error and a non-zero exit") {

@@ -81,7 +81,8 @@ struct Accepted<adpilot::operator_command_t> {
     ADPILOT_FUZZ_REQUIRE(m.command == C::COMMAND_ENGAGE || m.command == C::COMMAND_DISENGAGE ||
                          m.command == C::COMMAND_LANE_CHANGE_LEFT ||
                          m.command == C::COMMAND_LANE_CHANGE_RIGHT ||
-                         m.command == C::COMMAND_STOP || m.command == C::COMMAND_SET_MODE);
+                         m.command == C::COMMAND_STOP || m.command == C::COMMAND_SET_MODE ||
+                         m.command == C::COMMAND_HEARTBEAT);
     if (m.command == C::COMMAND_SET_MODE) {
       ADPILOT_FUZZ_REQUIRE(m.mode == C::MODE_LANE_KEEP || m.mode == C::MODE_LANE_CHANGE ||
                            m.mode == C::MODE_FOLLOW || m.mode == C::MODE_LEARN);

@@ -239,8 +239,10 @@ TEST_CASE("with auth enabled a key file readable by others refuses the start",
   CHECK_NOTHROW(Inbound(c));
 }
 
-TEST_CASE("unsigned ENGAGE and lane changes are refused and counted, STOP passes unless barred",
-          "[telemetry][auth][memq]") {
+TEST_CASE(
+    "unsigned ENGAGE, lane changes and heartbeats are refused and counted, STOP passes unless "
+    "barred",
+    "[telemetry][auth][memq]") {
   adpilot::test::TempDir dir;
   const FleetKey k = test_key();
   TelemetryConfig c;
@@ -260,10 +262,11 @@ TEST_CASE("unsigned ENGAGE and lane changes are refused and counted, STOP passes
   auto publish_raw = [&](const char* channel, const std::vector<std::uint8_t>& d) {
     lcm.publish(channel, d.data(), static_cast<unsigned>(d.size()));
   };
-  // Unsigned: ENGAGE, two lane changes, SET_MODE, STOP, DISENGAGE.
+  // Unsigned: ENGAGE, two lane changes, SET_MODE, a heartbeat (a spoofed one must not keep a
+  // dead link alive), STOP, DISENGAGE.
   for (const std::int8_t code :
        {C::COMMAND_ENGAGE, C::COMMAND_LANE_CHANGE_LEFT, C::COMMAND_LANE_CHANGE_RIGHT,
-        C::COMMAND_SET_MODE, C::COMMAND_STOP, C::COMMAND_DISENGAGE}) {
+        C::COMMAND_SET_MODE, C::COMMAND_HEARTBEAT, C::COMMAND_STOP, C::COMMAND_DISENGAGE}) {
     const auto m = command(code, now);
     lcm.publish("ADPILOT_COMMAND", &m);
   }
@@ -278,6 +281,10 @@ TEST_CASE("unsigned ENGAGE and lane changes are refused and counted, STOP passes
   auto truncated = adpilot::telemetry::sign_message(k, "ADPILOT_COMMAND", 7, 3, engage);
   truncated.resize(truncated.size() - 16);
   publish_raw("ADPILOT_COMMAND", truncated);
+  // A signed heartbeat passes.
+  publish_raw("ADPILOT_COMMAND",
+              adpilot::telemetry::sign_message(k, "ADPILOT_COMMAND", 7, 4,
+                                               command(C::COMMAND_HEARTBEAT, now)));
   // Leader: unsigned refused; signed by itself (2) accepted; signed by 7 for vehicle 2 refused.
   adpilot::leader_t leader{};
   leader.utime = now;
@@ -294,25 +301,26 @@ TEST_CASE("unsigned ENGAGE and lane changes are refused and counted, STOP passes
   const std::size_t n = in.drain(now, out, 16);
   const auto s = in.stats(Input::kCommand);
   auto rejected = [&](Reject r) { return s.rejected[static_cast<std::size_t>(r)]; };
-  // 4 unsigned non-safe commands, +2 unsigned safe ones when STOP/DISENGAGE must be signed.
-  CHECK(rejected(Reject::kUnauthenticated) == (stop_unsigned ? 4u : 6u));
+  // 5 unsigned non-safe commands, +2 unsigned safe ones when STOP/DISENGAGE must be signed.
+  CHECK(rejected(Reject::kUnauthenticated) == (stop_unsigned ? 5u : 7u));
   CHECK(rejected(Reject::kReplay) == 1);
   CHECK(rejected(Reject::kBadMac) == 1);
   CHECK(rejected(Reject::kUndecodable) == 1);  // the truncated envelope
-  REQUIRE(n == (stop_unsigned ? 3u : 1u));
+  REQUIRE(n == (stop_unsigned ? 4u : 2u));
   if (stop_unsigned) {
     CHECK(out[0].command == C::COMMAND_STOP);
     CHECK(out[1].command == C::COMMAND_DISENGAGE);
   }
-  CHECK(out[n - 1].command == C::COMMAND_ENGAGE);
-  CHECK(out[n - 1].seq == 42);
+  CHECK(out[n - 2].command == C::COMMAND_ENGAGE);
+  CHECK(out[n - 2].seq == 42);
+  CHECK(out[n - 1].command == C::COMMAND_HEARTBEAT);
 
   adpilot::leader_t leaders[4];
   REQUIRE(in.drain(now, leaders, 4) == 1);
   const auto ls = in.stats(Input::kLeader);
   CHECK(ls.rejected[static_cast<std::size_t>(Reject::kUnauthenticated)] == 1);
   CHECK(ls.rejected[static_cast<std::size_t>(Reject::kUnknownSigner)] == 1);
-  CHECK(in.unauthenticated_total() == (stop_unsigned ? 4u : 6u) + 1 + 1 + 1 + 1);
+  CHECK(in.unauthenticated_total() == (stop_unsigned ? 5u : 7u) + 1 + 1 + 1 + 1);
   in.unsubscribe(lcm);
 }
 

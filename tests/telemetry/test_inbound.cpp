@@ -159,8 +159,12 @@ TEST_CASE("commands for another car or with unknown codes are refused", "[teleme
   SECTION("unknown command") {
     m.command = 0;
     CHECK(validate(m, l, kNow) == Reject::kUnknownCode);
-    m.command = 7;
+    m.command = adpilot::operator_command_t::COMMAND_HEARTBEAT + 1;
     CHECK(validate(m, l, kNow) == Reject::kUnknownCode);
+  }
+  SECTION("a heartbeat is a known code") {
+    m.command = adpilot::operator_command_t::COMMAND_HEARTBEAT;
+    CHECK(validate(m, l, kNow) == Reject::kNone);
   }
   SECTION("set-mode needs a known mode") {
     m.command = adpilot::operator_command_t::COMMAND_SET_MODE;

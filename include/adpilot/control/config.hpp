@@ -96,7 +96,9 @@ struct SafetyConfig {
   // After a fault: hold neutral and wait for it to clear (and an ENGAGE), or exit non-zero so
   // systemd restarts the service.
   enum class OnFault { kHold, kExit } on_fault = OnFault::kHold;
-  bool engage_on_start = true;  // drive autonomously as soon as arming and the first fix are done
+  // Drive autonomously as soon as arming and the first fix are done. Off unless configured: a
+  // car that boots (systemctl enable) waits for an operator's ENGAGE or the joystick's.
+  bool engage_on_start = false;
   std::int64_t command_timeout_us = 0;  // 0 = none; else no operator heartbeat → neutral
   // Map bounds, reach between fixes, road edges (FAULT_IMPLAUSIBLE_POSITION).
   safety::PlausibilityConfig plausibility;
