@@ -154,7 +154,8 @@ safety:
                                #   wait for ENGAGE (adpilot command engage, or the joystick)
   command_timeout_us: 2000000  # no operator command this long → neutral (FAULT_COMMAND_TIMEOUT);
                                #   keep `adpilot command heartbeat --every 0.2` running on the
-                               #   ground station; 0 = none (joystick-only driving); [0, 6e7]
+                               #   ground station (joystick manual driving needs none);
+                               #   0 = none; [0, 6e7]
   plausibility:                # fixes and estimates that cannot be real → FAULT_IMPLAUSIBLE_POSITION
     map_x_m: [-50, 50]         # fixes outside the beacons' map are dropped; [min, max] in m
     map_y_m: [-50, 50]         #   (the lane centres must lie inside map_y_m)

@@ -545,6 +545,9 @@ void Controller::record_window(const ControllerInput& in, const TickState& t) no
 }
 
 // Faults first (neutral), then manual, disengaged (neutral) or the driving type's command.
+// Manual driving (the deadman held) goes on through the two faults that concern autonomy only:
+// no position fix (driving by hand needs none) and a silent ground station (the heartbeat guards
+// the link that engages and steers autonomy; the operator holding the joystick needs none).
 const ControllerOutput& Controller::actuate(const ControllerInput& in,
                                             const TickState& t) noexcept {
   const safety::ManoeuvreOutput& man = out_.manoeuvre;
@@ -556,7 +559,8 @@ const ControllerOutput& Controller::actuate(const ControllerInput& in,
   out_.new_faults = faults & ~previous_faults_;
   previous_faults_ = faults;
   out_.active_faults = faults;
-  if ((faults & ~fault::kPositionStale) != 0 || (faults != 0 && !out_.manual)) {
+  constexpr std::uint32_t kAutonomyOnly = fault::kPositionStale | fault::kCommandTimeout;
+  if ((faults & ~kAutonomyOnly) != 0 || (faults != 0 && !out_.manual)) {
     if (out_.new_faults != 0 && man.phase != safety::Phase::kKeepLane) {
       manoeuvre_.reset(out_.current_lane >= 0 ? out_.current_lane : manoeuvre_.origin_lane());
     }

@@ -222,6 +222,39 @@ TEST_CASE("with a command timeout, a silent ground station is a fault (neutral)"
   CHECK_FALSE(rig.controller->output().engaged);
 }
 
+TEST_CASE("the joystick drives by hand without a ground station's heartbeat",
+          "[daemon][controller][failsafe][joystick]") {
+  // The heartbeat guards autonomy over the link; the operator holding the deadman needs none
+  // (the shipped car configuration has a 2 s timeout and no station may be running). Every
+  // other fault still holds the car neutral.
+  Rig rig;
+  rig.config.safety.command_timeout_us = 500'000;
+  rig.controller = std::make_unique<control::Controller>(runtime::control_config(rig.config),
+                                                         rig.gains->schedule());
+  control::JoystickInput js;
+  js.connected = true;
+  control::OperatorInput op;
+  op.joystick = &js;
+  for (int i = 0; i < 20; ++i) {  // no command ever: the timeout fault is active
+    rig.tick(op);
+  }
+  REQUIRE((rig.controller->output().active_faults & control::fault::kCommandTimeout) != 0);
+  REQUIRE(rig.controller->output().actuator.neutral);
+  js.manual_active = true;
+  js.throttle = 0.5;
+  const auto& m = rig.tick(op);
+  CHECK(m.manual);
+  CHECK((m.active_faults & control::fault::kCommandTimeout) != 0);
+  CHECK_FALSE(m.actuator.neutral);
+  CHECK(m.command.speed_mps == Approx(0.15));
+  CHECK_FALSE(m.engaged);  // manual driving is not autonomy
+  // An implausible fix on top is a fault that stops manual driving too.
+  rig.fix_y_m = -2'147'483.648;
+  const auto& absurd = rig.tick(op);
+  CHECK((absurd.active_faults & control::fault::kImplausiblePosition) != 0);
+  CHECK(absurd.actuator.neutral);
+}
+
 TEST_CASE("a CRC-valid absurd fix (+2147 km, -2147 km) never steers: neutral until plausible",
           "[daemon][controller][failsafe][plausibility]") {
   // Reproduces the adversarial run: fixes at x = +2147 km, y = -2147 km used to be gated for
