@@ -383,6 +383,7 @@ void Controller::decide(const ControllerInput& in, TickState& t) noexcept {
   out_.emergency_stop = depth_.emergency_stop();
   const bool engaged = engagement_.engaged();
   out_.engaged = engaged;
+  out_.engage_refused_faults = engagement_.refused_faults();
   if (request == safety::Request::kNone && engaged && !out_.manual) {
     request = scheduled_request(in.now_us);  // a schedule entry fires only while engaged
   }

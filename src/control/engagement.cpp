@@ -36,8 +36,12 @@ safety::Request Engagement::update(const OperatorInput& op, std::uint32_t faults
     require_operator();  // the operator took over: only an explicit ENGAGE resumes
     return joystick_request;
   }
+  refused_faults_ = 0;
   if (faults != 0) {
     engaged_ = false;
+    if (engage) {
+      refused_faults_ = faults;  // the pre-arm checks: every fault must clear first
+    }
     return joystick_request;
   }
   if (engage) {

@@ -45,6 +45,10 @@ std::string to_string(const DaemonEvent& e) {
     case K::kEngaged:
       os << (e.engaged ? "engaged (autonomous)" : "disengaged: outputs neutral");
       break;
+    case K::kEngageRefused:
+      os << "ENGAGE refused: " << faults_text(e.fault_bits)
+         << " active (every fault must clear first; the ENGAGE is not remembered)";
+      break;
     case K::kFaultRaised:
       os << "FAULT " << faults_text(e.fault_bits) << ": outputs neutral";
       break;
@@ -132,6 +136,11 @@ void Daemon::log_events_of_tick(std::int64_t epoch_us) noexcept {
     ++counters_.fault_activations;
     e.kind = DaemonEvent::Kind::kFaultRaised;
     e.fault_bits = o.new_faults;
+    log_event(e);
+  }
+  if (o.engage_refused_faults != 0) {
+    e.kind = DaemonEvent::Kind::kEngageRefused;
+    e.fault_bits = o.engage_refused_faults;
     log_event(e);
   }
   if (o.engaged != last_engaged_) {

@@ -68,6 +68,29 @@ TEST_CASE("after DISENGAGE or an operator take-over only an explicit ENGAGE resu
   }
 }
 
+TEST_CASE("an ENGAGE during a fault is refused with the faults named and never taken later") {
+  // engage_on_start off (the car's shipped setting): only an ENGAGE engages.
+  Engagement e(false);
+  OperatorInput engage;
+  engage.engage = true;
+  std::int64_t t = 0;
+  const std::uint32_t stale_and_silent =
+      control::fault::kPositionStale | control::fault::kCommandTimeout;
+  e.update(engage, stale_and_silent, t);
+  CHECK_FALSE(e.engaged());
+  CHECK(e.refused_faults() == stale_and_silent);
+  e.update({}, stale_and_silent, t += kTickUs);
+  CHECK(e.refused_faults() == 0);  // one refusal per ENGAGE
+  for (int i = 0; i < 40; ++i) {   // the faults clear: the refused ENGAGE does not come back
+    e.update({}, 0, t += kTickUs);
+    REQUIRE_FALSE(e.engaged());
+    REQUIRE(e.refused_faults() == 0);
+  }
+  e.update(engage, 0, t += kTickUs);
+  CHECK(e.engaged());
+  CHECK(e.refused_faults() == 0);
+}
+
 TEST_CASE("joystick presses count from the first state seen, e-stop held keeps it disengaged") {
   Engagement e(false);
   control::JoystickInput js;

@@ -4,7 +4,7 @@ adpilot_add_test(test_runtime LAYERS runtime
                  SOURCES test_sample_csv.cpp test_daemon_config.cpp test_yaml_reader.cpp
                          test_raw_window_file.cpp)
 adpilot_add_test(test_daemon_parts LAYERS runtime
-  SOURCES test_loop_timer.cpp test_realtime.cpp test_gain_store.cpp test_gain_store_files.cpp
+  SOURCES test_daemon_events.cpp test_loop_timer.cpp test_realtime.cpp test_gain_store.cpp test_gain_store_files.cpp
           test_device_clock.cpp)
 
 # systemd: the notifier, and the install tree of cmake/install.cmake (check_install.sh).

@@ -151,6 +151,7 @@ struct ControllerOutput {
   safety::Request request = safety::Request::kNone;  // this tick's request (any source)
   safety::ManoeuvreOutput manoeuvre;
   bool engaged = false;
+  std::uint32_t engage_refused_faults = 0;  // this tick's ENGAGE was refused by these faults
   bool manual = false;
   bool depth_request = false;   // the depth rule asked for the change to the left this tick
   bool emergency_stop = false;  // latched: an obstacle ahead in the new lane (depth rule)

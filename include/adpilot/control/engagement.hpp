@@ -4,6 +4,8 @@
 // - any fault disengages; re-engaging needs an ENGAGE (command or the joystick's engage press)
 //   after every fault has cleared, or — with safety.engage_on_start and no operator take-over —
 //   happens by itself once the faults have been clear for kAutoReengageUs;
+// - an ENGAGE while any fault is active is refused, not remembered (the car does not engage by
+//   itself later when the fault clears); refused_faults() names the faults that refused it;
 // - require_operator() (a filter re-initialisation, the depth rules' emergency stop) is an
 //   operator take-over: only an ENGAGE resumes.
 // The joystick reports press counters; a change from the previous tick is a press (the first
@@ -36,11 +38,15 @@ class Engagement {
     auto_engage_ = false;
   }
   bool engaged() const noexcept { return engaged_; }
+  // The fault bits that refused this tick's ENGAGE (command or joystick press); 0 when there was
+  // no ENGAGE or it was taken.
+  std::uint32_t refused_faults() const noexcept { return refused_faults_; }
 
  private:
   bool engage_on_start_;
   bool auto_engage_;
   bool engaged_ = false;
+  std::uint32_t refused_faults_ = 0;
   std::int64_t faults_clear_since_us_ = -1;
   bool joystick_seen_ = false;
   std::uint32_t last_engage_presses_ = 0;

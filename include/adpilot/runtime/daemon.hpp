@@ -61,6 +61,7 @@ struct DaemonEvent {
     kStarted,          // lane
     kPwmReady,         // prescale, frequency_hz (achieved)
     kEngaged,          // engaged
+    kEngageRefused,    // fault_bits that refused an ENGAGE (the pre-arm checks)
     kFaultRaised,      // fault_bits that became active
     kFaultCleared,     // fault_bits that cleared
     kManoeuvre,        // phase, previous_phase, abort_reason, lane (the target lane)
