@@ -24,6 +24,13 @@ std::int64_t wall_utime_us() {
       .count();
 }
 
+// The commands --every may repeat: the heartbeat, and the two that only make the car safer.
+bool repeatable(std::int8_t command) {
+  using C = adpilot::operator_command_t;
+  return command == C::COMMAND_HEARTBEAT || command == C::COMMAND_STOP ||
+         command == C::COMMAND_DISENGAGE;
+}
+
 int run(const std::vector<std::string>& args) {
   using C = adpilot::operator_command_t;
   ArgParser p(
@@ -42,7 +49,8 @@ int run(const std::vector<std::string>& args) {
       "for that long. Keep one running while the car drives itself:\n"
       "  adpilot command heartbeat --every 0.2 --target ID [--key-file ... --sender-id ...]\n"
       "--every S sends the command every S seconds (0.02 to 10) until SIGINT/SIGTERM, each\n"
-      "with a new utime and a counter and seq one higher than the last.");
+      "with a new utime and a counter and seq one higher than the last: heartbeat, stop and\n"
+      "disengage only (a repeated engage or lane change would undo an operator's stop).");
   p.add_option("--target", "ID", "target_vehicle_id (telemetry.limits.own_vehicle_id of the car)");
   p.add_option("--key-file", "FILE", "fleet key: 64 hex digits or 32 bytes, mode 0600 or 0400");
   p.add_option("--sender-id", "ID", "this station's id, one of telemetry.auth.sender_ids");
@@ -87,6 +95,13 @@ int run(const std::vector<std::string>& args) {
     every_s = parse_double("--every", *v);
     if (!(every_s >= 0.02 && every_s <= 10.0)) {
       throw UsageError("--every: between 0.02 and 10 seconds, not " + *v);
+    }
+    // A repeated ENGAGE, lane change or mode change would undo an operator's STOP or e-stop
+    // within one period: only what keeps the link alive or makes the car safer repeats.
+    if (!repeatable(code->second.first)) {
+      throw UsageError("--every repeats only heartbeat, stop or disengage, not '" +
+                       p.positionals()[0] + "' (a repeated " + p.positionals()[0] +
+                       " would undo an operator's stop)");
     }
   }
   C m{};

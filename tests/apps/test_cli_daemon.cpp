@@ -277,3 +277,13 @@ TEST_CASE("adpilot command --every refuses a period outside [0.02, 10] s") {
   CHECK(r.status == 2);
   CHECK_THAT(r.out, Contains("--every"));
 }
+
+TEST_CASE("adpilot command --every never repeats an ENGAGE, a lane change or a mode change") {
+  // Repeated, they would re-engage the car within one period after an operator's STOP.
+  for (const char* c : {"engage", "left", "right", "mode=follow"}) {
+    const auto r = adpilot_cli(std::string("command ") + c + " --target 1 --every 0.2");
+    INFO(c << ": " << r.out);
+    CHECK(r.status == 2);
+    CHECK_THAT(r.out, Contains("repeats only heartbeat, stop or disengage"));
+  }
+}
