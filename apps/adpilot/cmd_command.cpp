@@ -14,6 +14,7 @@
 #include "adpilot/stop_signal.hpp"
 #include "adpilot/telemetry/auth.hpp"
 #include "adpilot/telemetry/messages.hpp"
+#include "adpilot/telemetry/validate.hpp"
 
 namespace adpilot::cli {
 namespace {
@@ -24,11 +25,11 @@ std::int64_t wall_utime_us() {
       .count();
 }
 
-// The commands --every may repeat: the heartbeat, and the two that only make the car safer.
-bool repeatable(std::int8_t command) {
-  using C = adpilot::operator_command_t;
-  return command == C::COMMAND_HEARTBEAT || command == C::COMMAND_STOP ||
-         command == C::COMMAND_DISENGAGE;
+// The commands --every may repeat: the heartbeat, and those that only make the car safer (the
+// validator's own list: STOP, DISENGAGE).
+bool repeatable(const adpilot::operator_command_t& m) {
+  return m.command == adpilot::operator_command_t::COMMAND_HEARTBEAT ||
+         telemetry::is_safe_command(m);
 }
 
 int run(const std::vector<std::string>& args) {
@@ -98,7 +99,9 @@ int run(const std::vector<std::string>& args) {
     }
     // A repeated ENGAGE, lane change or mode change would undo an operator's STOP or e-stop
     // within one period: only what keeps the link alive or makes the car safer repeats.
-    if (!repeatable(code->second.first)) {
+    C probe{};
+    probe.command = code->second.first;
+    if (!repeatable(probe)) {
       throw UsageError("--every repeats only heartbeat, stop or disengage, not '" +
                        p.positionals()[0] + "' (a repeated " + p.positionals()[0] +
                        " would undo an operator's stop)");

@@ -35,6 +35,11 @@ struct Rig {
     gains = std::make_unique<runtime::GainStore>(
         config.storage.gains_path, config.control.speed_bin_edges_mps,
         std::vector<double>(config.control.k0.data(), config.control.k0.data() + 4));
+    rebuild();
+  }
+
+  // A new controller from `config` (after a test changed it).
+  void rebuild() {
     controller =
         std::make_unique<control::Controller>(runtime::control_config(config), gains->schedule());
   }
@@ -203,8 +208,7 @@ TEST_CASE("with a command timeout, a silent ground station is a fault (neutral)"
           "[daemon][controller][failsafe]") {
   Rig rig;
   rig.config.safety.command_timeout_us = 500'000;
-  rig.controller = std::make_unique<control::Controller>(runtime::control_config(rig.config),
-                                                         rig.gains->schedule());
+  rig.rebuild();
   rig.heartbeat = true;
   for (int i = 0; i < 30; ++i) {
     rig.tick();
@@ -229,8 +233,7 @@ TEST_CASE("the joystick drives by hand without a ground station's heartbeat",
   // other fault still holds the car neutral.
   Rig rig;
   rig.config.safety.command_timeout_us = 500'000;
-  rig.controller = std::make_unique<control::Controller>(runtime::control_config(rig.config),
-                                                         rig.gains->schedule());
+  rig.rebuild();
   control::JoystickInput js;
   js.connected = true;
   control::OperatorInput op;
