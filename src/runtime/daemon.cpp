@@ -1,9 +1,8 @@
-// adpilotd's loop: devices → controller → PCA9685 and telemetry (see daemon.hpp): set-up, the
-// gain-saver thread and the loop. The per-tick I/O is daemon_io.cpp, the telemetry
-// daemon_telemetry.cpp, the event log daemon_events.cpp.
+// adpilotd's loop: inputs → controller → outputs and telemetry (see daemon.hpp): set-up, the
+// gain-saver thread and the loop. The per-tick I/O is the input stage (input_stage.cpp) and the
+// output stage (output_stage.cpp), the telemetry daemon_telemetry.cpp, the event log
+// daemon_events.cpp.
 #include "adpilot/runtime/daemon.hpp"
-
-#include "daemon_sink.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -14,11 +13,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "adpilot/math/constants.hpp"
 #include "adpilot/telemetry/telemetry.hpp"
-
-using adpilot::math::kDegToRad;
-using adpilot::math::kPi;
 
 namespace adpilot::runtime {
 
@@ -38,21 +33,6 @@ std::vector<double> store_k0(const DaemonConfig& c) {
   return std::vector<double>(c.control.k0.data(), c.control.k0.data() + 4);
 }
 
-// What the controller reads of the joystick's state.
-control::JoystickInput joystick_input(const hal::JoystickState& js) noexcept {
-  control::JoystickInput j;
-  j.connected = js.connected;
-  j.manual_active = js.manual_active;
-  j.steering = js.steering;
-  j.throttle = js.throttle;
-  j.estop_held = js.estop_held;
-  j.engage_presses = js.engage_presses;
-  j.estop_presses = js.estop_presses;
-  j.change_left_presses = js.change_left_presses;
-  j.change_right_presses = js.change_right_presses;
-  return j;
-}
-
 }  // namespace
 
 // --- set-up ---------------------------------------------------------------------------------
@@ -64,17 +44,10 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
       telemetry_(telemetry),
       notifier_(notifier != nullptr ? notifier : &null_notifier_),
       gains_(active_gains_path(config), config.control.speed_bin_edges_mps, store_k0(config)),
-      pca_(bridge.i2c(), config.pwm.chip),
-      parser_([&config] {
-        drivers::marvelmind::ParserConfig p;
-        if (config.devices.hedgehog_address != 0) {
-          p.hedgehog_address = config.devices.hedgehog_address;
-        }
-        return p;
-      }()),
+      input_(config, bridge, telemetry),
+      output_(config, bridge.i2c()),
       timer_(bridge.clock(),
              static_cast<std::int64_t>(std::llround(config.control.sample_time_s * 1e9))),
-      neighbour_tracks_(config.safety.manoeuvre.gap),
       saver_gains_(active_gains_path(config), config.control.speed_bin_edges_mps, store_k0(config)),
       window_mailbox_(control::WindowRecorder::for_window(config.control.learning_samples,
                                                           config.control.sample_time_s)),
@@ -84,7 +57,22 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
   gain_load_ = gains_.load();
   saver_gains_.load();
   controller_ = std::make_unique<control::Controller>(control_config(config_), gains_.schedule());
-  sink_ = std::make_unique<Sink>(*this);
+}
+
+DaemonCounters Daemon::counters() const noexcept {
+  DaemonCounters c = counters_;
+  const InputCounters& in = input_.counters();
+  c.serial_bytes = in.serial_bytes;
+  c.serial_errors = in.serial_errors;
+  c.fixes = in.fixes;
+  c.imu_samples = in.imu_samples;
+  c.neighbour_messages = in.neighbour_messages;
+  c.commands = in.commands;
+  c.depth_messages = in.depth_messages;
+  c.leader_messages = in.leader_messages;
+  c.pwm_writes = output_.counters().pwm_writes;
+  c.pwm_write_failures = output_.counters().pwm_write_failures;
+  return c;
 }
 
 Daemon::~Daemon() {
@@ -160,29 +148,15 @@ void Daemon::log_gain_load() {
 // PCA9685 bring-up with outputs off, then neutral before anything else. False (and the reason
 // in `result`) when the chip does not come up in time.
 bool Daemon::bring_up_pwm(const DaemonOptions& options, DaemonResult& result) {
-  MonotonicClock& clock = bridge_.clock();
-  const std::int64_t bring_up_start = clock.now_ns();
-  while (!pca_.ready()) {
-    const std::int64_t now = clock.now_ns();
-    if (now - bring_up_start > options.pwm_bring_up_timeout_us * 1000) {
-      result.exit_code = 1;
-      result.reason = std::string("PCA9685 did not come up within ") +
-                      std::to_string(options.pwm_bring_up_timeout_us / 1000) + " ms (state " +
-                      drivers::to_string(pca_.state()) + ", I2C errors " +
-                      std::to_string(pca_.counters().bus_errors.total) + ", last errno " +
-                      std::to_string(pca_.counters().bus_errors.last_error_number) +
-                      "): check the bus, the address and the board's power";
-      emit(result.reason);
-      return false;
-    }
-    pca_.step(now / 1000);
-    clock.sleep_until_ns(clock.now_ns() + 1'000'000);
+  if (!output_.bring_up(bridge_.clock(), options.pwm_bring_up_timeout_us, &result.reason)) {
+    result.exit_code = 1;
+    emit(result.reason);
+    return false;
   }
-  write_outputs(actuation::Actuator::neutral_output(config_.pwm.actuation));
   DaemonEvent e;
   e.kind = DaemonEvent::Kind::kPwmReady;
-  e.prescale = pca_.prescale();
-  e.frequency_hz = pca_.achieved_frequency_hz();
+  e.prescale = output_.chip().prescale();
+  e.frequency_hz = output_.chip().achieved_frequency_hz();
   log_event(e);
   e.kind = DaemonEvent::Kind::kStarted;
   e.lane = config_.lane.start_lane;
@@ -190,61 +164,39 @@ bool Daemon::bring_up_pwm(const DaemonOptions& options, DaemonResult& result) {
   return true;
 }
 
-// What the controller sees this tick: time, the merged neighbours, the operator, the shell's
-// faults, the latest depth and leader messages.
-void Daemon::fill_controller_input(std::int64_t now_us, std::int64_t epoch_us, const Tick& tick,
-                                   const control::OperatorInput& op,
-                                   control::ControllerInput& in) noexcept {
-  in.now_us = now_us;
-  in.now_epoch_us = epoch_us;
-  in.dt_s = config_.control.sample_time_s;
-  neighbour_tracks_.table(epoch_us, neighbours_);
-  in.neighbours = &neighbours_;
-  in.op = op;
-  std::uint32_t shell = 0;
-  if (serial_down_) {
-    shell |= control::fault::kSerial;
+// The fixes and gyro samples decoded this tick reach the filter in the order they arrived.
+void Daemon::feed_estimator(const Inputs& in) noexcept {
+  for (std::size_t i = 0; i < in.sample_count; ++i) {
+    const InputSample& sample = in.samples[i];
+    if (sample.kind == InputSample::Kind::kFix) {
+      controller_->add_fix(sample.fix);
+    } else {
+      controller_->add_imu(sample.imu);
+    }
   }
-  if (pwm_failure_streak_ >= config_.safety.i2c_failure_limit ||
-      pca_.state() == drivers::Pca9685State::kLost) {
-    shell |= control::fault::kI2c;
-  }
-  if (tick.overrun_streak >= static_cast<std::uint32_t>(config_.safety.overrun_streak_limit)) {
-    shell |= control::fault::kOverrunStreak;
-  }
-  in.shell_faults = shell;
-  in.last_command_epoch_us = last_command_us_;
-  in.depth.valid = depth_valid_;
-  in.depth.utime_us = depth_.utime;
-  in.depth.centre_m = depth_.centre_m;
-  in.depth.left_m = depth_.left_m;
-  in.depth.right_m = depth_.right_m;
-  in.leader_valid = leader_valid_;
-  in.leader_utime_us = leader_.utime;
-  in.leader_lane = leader_.lane;
-  in.leader.x_m = leader_.x_m;
-  in.leader.y_m = leader_.y_m;
-  in.leader.yaw_rad = leader_.yaw_rad;
-  in.leader.speed_mps = leader_.speed_mps;
-  in.leader.yaw_rate_radps = leader_.yaw_rate_radps;
-  in.leader.accel_mps2 = leader_.accel_mps2;
-  in.leader.curvature_1pm = leader_.curvature_1pm;
-  in.truth_valid = bridge_.true_lateral_state(0.0, &in.truth_x);
 }
 
-// After the PCA9685 write: the steering the chip really emits (12-bit counts) back to the
-// controller, and an accepted gain handed to the saver thread without ever blocking the loop.
-void Daemon::after_write(const control::ControllerOutput& o, bool written) noexcept {
-  if (written) {
-    pwm_failure_streak_ = 0;
-    const std::uint16_t counts = pca_.counts_for_pulse_us(o.actuator.steering_pulse_us);
-    const double pulse =
-        drivers::pca9685::counts_to_pulse_us(counts, pca_.prescale(), pca_.oscillator_hz());
-    const double servo =
-        actuation::steering_servo_deg_from_pulse(config_.pwm.actuation.steering, pulse);
-    controller_->set_applied_steering(actuation::steering_deg_from_servo_deg(servo) * kDegToRad);
-  } else {
-    ++pwm_failure_streak_;
+// The faults the shell sees: the serial link, the PCA9685, the loop's overruns.
+std::uint32_t Daemon::shell_faults(const ReadStatus& read, const Tick& tick) const noexcept {
+  std::uint32_t faults = 0;
+  if (read.serial_down) {
+    faults |= control::fault::kSerial;
+  }
+  if (output_.faulted()) {
+    faults |= control::fault::kI2c;
+  }
+  if (tick.overrun_streak >= static_cast<std::uint32_t>(config_.safety.overrun_streak_limit)) {
+    faults |= control::fault::kOverrunStreak;
+  }
+  return faults;
+}
+
+// After the PCA9685 write: the steering the chip really emits (the output stage's, after the
+// 12-bit quantisation) back to the controller, and an accepted gain handed to the saver thread
+// without ever blocking the loop.
+void Daemon::after_write(const control::ControllerOutput& o, const WriteStatus& written) noexcept {
+  if (written.ok) {
+    controller_->set_applied_steering(written.applied_steering_rad);
   }
   if (o.gain_accepted) {
     const auto bin = static_cast<std::size_t>(o.learned_bin);
@@ -276,8 +228,8 @@ void Daemon::shut_down(const DaemonOptions& options, int exit_code, const char* 
   notifier_->stopping();
   for (int i = 0; i < options.neutral_ticks_on_exit; ++i) {
     const actuation::ActuatorOutput& n = controller_->hold_neutral(dt_s);
-    pca_.step(clock.now_ns() / 1000);
-    write_outputs(n);
+    output_.step(clock.now_ns() / 1000);
+    output_.write(n);
     if (i + 1 < options.neutral_ticks_on_exit) {
       clock.sleep_until_ns(clock.now_ns() + static_cast<std::int64_t>(dt_s * 1e9));
     }
@@ -335,24 +287,17 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     if (begin_observer_) {
       begin_observer_(*this);
     }
-    const std::int64_t now_ns = clock.now_ns();
-    const std::int64_t now_us = now_ns / 1000;
-    const std::int64_t epoch_us = bridge_.epoch_us(now_ns);
-
-    read_serial(now_us);
-    control::OperatorInput op;
-    drain_inbound(epoch_us, bridge_.wall_us(now_ns), &op);
-    if (const hal::JoystickState* js = bridge_.poll_joystick()) {
-      joystick_ = joystick_input(*js);
-      op.joystick = &joystick_;
-    }
-    pca_.step(now_us);
-    control::ControllerInput in;
-    fill_controller_input(now_us, epoch_us, tick, op, in);
+    const ReadStatus read = input_.read(clock.now_ns(), inputs_);
+    control::ControllerInput& in = inputs_.controller;
+    const std::int64_t epoch_us = in.now_epoch_us;
+    feed_estimator(inputs_);
+    output_.step(in.now_us);
+    in.dt_s = config_.control.sample_time_s;
+    in.shell_faults = shell_faults(read, tick);
     in.window_result = take_window_result();
     const control::ControllerOutput& o = controller_->tick(in);
     window_awaited_ = false;
-    after_write(o, write_outputs(o.actuator));
+    after_write(o, output_.write(o.actuator));
     if (options.wait_for_learning && window_awaited_) {
       wait_for_window_result();
     }

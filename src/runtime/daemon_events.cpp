@@ -167,7 +167,7 @@ void Daemon::log_events_of_tick(std::int64_t epoch_us) noexcept {
   if (o.depth_request || (o.emergency_stop && !last_emergency_)) {
     e.kind = DaemonEvent::Kind::kDepth;
     e.emergency_stop = o.emergency_stop;
-    e.value = {depth_.centre_m, depth_.left_m, depth_.right_m, 0.0};
+    e.value = {inputs_.depth.centre_m, inputs_.depth.left_m, inputs_.depth.right_m, 0.0};
     log_event(e);
   }
   last_emergency_ = o.emergency_stop;

@@ -88,7 +88,7 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   a.throttle_pulse_us = static_cast<float>(o.actuator.throttle_pulse_us);
   a.steering_limited = o.actuator.steering_limited || o.actuator.rate_limited;
   a.speed_limited = o.actuator.speed_limited;
-  a.outputs_enabled = !o.actuator.neutral && pca_.ready();
+  a.outputs_enabled = !o.actuator.neutral && output_.ready();
 
   adpilot::adp_status_t& d = adp_msg_;
   const control::BinStatus& b = controller_->bin_status(o.speed_bin);
@@ -181,15 +181,15 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   h.compute_max_us = static_cast<float>(lh.compute.max_ns / 1e3);
   h.overruns_total = static_cast<std::int64_t>(lh.overruns);
   h.overrun_streak = static_cast<std::int32_t>(lh.overrun_streak);
-  h.serial_bytes_total = static_cast<std::int64_t>(counters_.serial_bytes);
-  h.serial_errors_total = static_cast<std::int64_t>(counters_.serial_errors);
-  const drivers::marvelmind::ParserCounters& pc = parser_.counters();
+  h.serial_bytes_total = static_cast<std::int64_t>(input_.counters().serial_bytes);
+  h.serial_errors_total = static_cast<std::int64_t>(input_.counters().serial_errors);
+  const drivers::marvelmind::ParserCounters& pc = input_.parser_counters();
   h.parser_frames_total = static_cast<std::int64_t>(pc.frames_ok);
   h.parser_crc_errors_total = static_cast<std::int64_t>(pc.crc_errors);
   h.parser_resyncs_total = static_cast<std::int64_t>(pc.bytes_skipped);
-  h.i2c_writes_total = static_cast<std::int64_t>(pca_.counters().channel_writes);
+  h.i2c_writes_total = static_cast<std::int64_t>(output_.chip().counters().channel_writes);
   h.i2c_retries_total = static_cast<std::int64_t>(bridge_.i2c_retries());
-  h.i2c_errors_total = static_cast<std::int64_t>(pca_.counters().failed_writes);
+  h.i2c_errors_total = static_cast<std::int64_t>(output_.chip().counters().failed_writes);
   h.telemetry_dropped_total =
       telemetry_ != nullptr ? static_cast<std::int64_t>(telemetry_->publisher().dropped_total())
                             : 0;

@@ -18,6 +18,7 @@
 #include "adpilot/math/constants.hpp"
 #include "adpilot/sim/marvelmind_encoder.hpp"
 #include "adpilot/telemetry/messages.hpp"
+#include "adpilot/telemetry/telemetry.hpp"
 
 using adpilot::math::kPi;
 
@@ -100,12 +101,12 @@ std::int64_t SimBridge::Schedule::next() const noexcept {
 }
 
 SimBridge::SimBridge(const runtime::DaemonConfig& config, lcm::LCM* lcm,
-                     std::function<std::uint64_t()> neighbours_delivered, SimBridgeOptions options)
+                     std::function<std::uint64_t()> delivered, SimBridgeOptions options)
     : config_(config),
       sim_(checked_sim(config)),
       options_(options),
       lcm_(lcm),
-      neighbours_delivered_(std::move(neighbours_delivered)),
+      delivered_(std::move(delivered)),
       clock_(*this),
       vehicle_(config.vehicle, sim_.plant, sim_.speed_time_constant_s),
       pca_(config.pwm.chip.oscillator_hz),
@@ -201,6 +202,19 @@ SimBridge::SimBridge(const runtime::DaemonConfig& config, lcm::LCM* lcm,
 }
 
 SimBridge::~SimBridge() = default;
+
+std::function<std::uint64_t()> inbound_handled(const telemetry::Telemetry& telemetry) {
+  return [&telemetry] {
+    std::uint64_t n = 0;
+    for (const telemetry::Input channel :
+         {telemetry::Input::kNeighbours, telemetry::Input::kLeader, telemetry::Input::kDepth}) {
+      const telemetry::InputStats s = telemetry.inbound().stats(channel);
+      n += s.received + s.rejected_total();  // a refused message was handled too: never wait
+                                             // for it
+    }
+    return n;
+  };
+}
 
 std::int64_t SimBridge::epoch_us(std::int64_t monotonic_ns) const {
   return epoch0_us_ + (monotonic_ns - kStartNs) / 1000;
@@ -440,13 +454,13 @@ void SimBridge::publish_depth(std::int64_t t_ns) {
   if (size > 0 && lcm_publish(lcm_->getUnderlyingLCM(), depth_channel_.c_str(), lcm_buffer_.data(),
                               static_cast<unsigned>(size)) == 0) {
     ++counters_.depth_messages;
+    ++published_;
   }
 }
 
 void SimBridge::publish_leader(std::int64_t t_ns) {
   // The platoon leader's own V2V broadcast: its map pose (reference point at the body centre, as
-  // the ego car's hedgehog), speed and acceleration, on a straight lane. Sent before the
-  // neighbour table so that its delivery is covered by the neighbour wait.
+  // the ego car's hedgehog), speed and acceleration, on a straight lane.
   const NeighbourState& s = neighbour_states_[static_cast<std::size_t>(leader_index_)];
   const double side =
       config_.lane.convention == estimation::LateralConvention::kModelYLeft ? 1.0 : -1.0;
@@ -470,6 +484,7 @@ void SimBridge::publish_leader(std::int64_t t_ns) {
   if (size > 0 && lcm_publish(lcm_->getUnderlyingLCM(), leader_channel_.c_str(), lcm_buffer_.data(),
                               static_cast<unsigned>(size)) == 0) {
     ++counters_.leader_messages;
+    ++published_;
   }
 }
 
@@ -486,7 +501,7 @@ void SimBridge::publish_neighbours(std::int64_t t_ns) {
     const int size = m.encode(lcm_buffer_.data(), 0, static_cast<int>(lcm_buffer_.size()));
     if (size > 0 && lcm_publish(lcm_->getUnderlyingLCM(), neighbour_channel_.c_str(),
                                 lcm_buffer_.data(), static_cast<unsigned>(size)) == 0) {
-      ++neighbours_published_;
+      ++published_;
       ++counters_.neighbour_messages;
     }
   };
@@ -530,12 +545,12 @@ void SimBridge::wait_delivery() {
       ++counters_.serial_delivery_timeouts;
     }
   }
-  if (lcm_ != nullptr && neighbours_delivered_ && neighbours_published_ > 0) {
+  if (lcm_ != nullptr && delivered_ && published_ > 0) {
     // The daemon's telemetry thread dispatches LCM messages: nothing to block on here, so check
     // the count and yield, bounded.
     const auto deadline =
         std::chrono::steady_clock::now() + std::chrono::milliseconds(options_.delivery_timeout_ms);
-    while (neighbours_delivered_() < neighbours_published_) {
+    while (delivered_() < published_) {
       if (std::chrono::steady_clock::now() >= deadline) {
         ++counters_.neighbour_delivery_timeouts;
         break;

@@ -132,10 +132,7 @@ SimRunResult run_simulation(const runtime::DaemonConfig& config_in, const SimRun
   }
   SimBridgeOptions bridge_options;
   bridge_options.realtime_factor = options.realtime_factor;
-  SimBridge bridge(
-      config, &lcm,
-      [&telemetry] { return telemetry.inbound().stats(telemetry::Input::kNeighbours).received; },
-      bridge_options);
+  SimBridge bridge(config, &lcm, inbound_handled(telemetry), bridge_options);
 
   runtime::Daemon daemon(config, bridge, &telemetry, nullptr);
 

@@ -203,9 +203,7 @@ TEST_CASE("outputs go neutral within the stale limit after position data stops",
   REQUIRE(lcm.good());
   telemetry::Telemetry telemetry(c.telemetry, lcm);
   REQUIRE(telemetry.start());
-  sim::SimBridge sim(c, &lcm, [&telemetry] {
-    return telemetry.inbound().stats(telemetry::Input::kNeighbours).received;
-  });
+  sim::SimBridge sim(c, &lcm, sim::inbound_handled(telemetry));
   CuttableBridge bridge(sim);
   runtime::Daemon daemon(c, bridge, &telemetry, nullptr);
   constexpr std::uint64_t kCutTick = 60;  // engaged and driving at 0.3 m/s by then
@@ -269,9 +267,7 @@ TEST_CASE("the watchdog is fed by every tick, also while a sensor outage holds n
   REQUIRE(lcm.good());
   telemetry::Telemetry telemetry(c.telemetry, lcm);
   REQUIRE(telemetry.start());
-  sim::SimBridge sim(c, &lcm, [&telemetry] {
-    return telemetry.inbound().stats(telemetry::Input::kNeighbours).received;
-  });
+  sim::SimBridge sim(c, &lcm, sim::inbound_handled(telemetry));
   CuttableBridge bridge(sim);
   CountingNotifier notifier;
   runtime::Daemon daemon(c, bridge, &telemetry, &notifier);
@@ -469,9 +465,7 @@ TEST_CASE("an LCM operator command requests the lane change, STOP disengages",
   REQUIRE(lcm.good());
   telemetry::Telemetry telemetry(c.telemetry, lcm);
   REQUIRE(telemetry.start());
-  sim::SimBridge sim(c, &lcm, [&telemetry] {
-    return telemetry.inbound().stats(telemetry::Input::kNeighbours).received;
-  });
+  sim::SimBridge sim(c, &lcm, sim::inbound_handled(telemetry));
   runtime::Daemon daemon(c, sim, &telemetry, nullptr);
   const std::string channel = c.telemetry.inputs[telemetry::index(telemetry::Input::kCommand)];
   auto send = [&](std::int8_t command, std::int64_t seq) {
@@ -876,9 +870,7 @@ TEST_CASE("after a +-60 s host clock step operator commands are still honoured",
   REQUIRE(lcm.good());
   telemetry::Telemetry telemetry(c.telemetry, lcm);
   REQUIRE(telemetry.start());
-  sim::SimBridge sim(c, &lcm, [&telemetry] {
-    return telemetry.inbound().stats(telemetry::Input::kNeighbours).received;
-  });
+  sim::SimBridge sim(c, &lcm, sim::inbound_handled(telemetry));
   SteppedWallClock host(sim);
   runtime::Daemon daemon(c, host, &telemetry, nullptr);
   const std::string channel = c.telemetry.inputs[telemetry::index(telemetry::Input::kCommand)];

@@ -3,7 +3,7 @@
 // daemon never knows whether it drives the car, the simulator or a test; it only asks a bridge.
 //
 // The car's bridge (hardware_bridge.hpp) is CLOCK_MONOTONIC + SerialPort + LinuxI2cBus +
-// JoystickDevice. The simulator's (sim_bridge.hpp) is a simulated clock whose sleep advances the
+// JoystickDevice. The simulator's (sim/bridge.hpp) is a simulated clock whose sleep advances the
 // simulated car, a SerialPort on a pseudo-terminal fed with real Marvelmind frames, and the mock
 // PCA9685 whose latched pulses steer and drive the simulated car.
 #pragma once

@@ -1,7 +1,8 @@
 // adpilotd's imperative shell around the Controller (controller.hpp): one loop that, every
-// tick, reads the Marvelmind bytes, drains inbound LCM messages, runs the controller, writes the
-// PCA9685, fills telemetry, pings the service manager, and keeps time on an absolute grid. The
-// same loop runs on the car and in the simulator: only the Bridge differs (bridge.hpp).
+// tick, reads its inputs (InputStage::read: Marvelmind bytes, inbound LCM, joystick), runs the
+// controller, writes its outputs (OutputStage::write: the PCA9685), fills telemetry, pings the
+// service manager, and keeps time on an absolute grid. The same loop runs on the car and in the
+// simulator: only the Bridge that supplies the devices differs (bridge.hpp).
 //
 // Lifecycle: construct (loads gains, validates, allocates everything) → run() (brings the
 // PCA9685 up with outputs neutral, real-time set-up already done by the caller, READY=1, loop)
@@ -26,15 +27,14 @@
 #include <thread>
 
 #include "adpilot/control/controller.hpp"
-#include "adpilot/drivers/marvelmind.hpp"
 #include "adpilot/drivers/pca9685.hpp"
 #include "adpilot/ident/raw_window.hpp"
 #include "adpilot/runtime/bridge.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
-#include "adpilot/runtime/device_clock.hpp"
 #include "adpilot/runtime/gain_store.hpp"
+#include "adpilot/runtime/input_stage.hpp"
 #include "adpilot/runtime/loop_timer.hpp"
-#include "adpilot/safety/neighbour_tracks.hpp"
+#include "adpilot/runtime/output_stage.hpp"
 #include "adpilot/telemetry/messages.hpp"
 #include "adpilot/telemetry/spsc.hpp"
 
@@ -157,8 +157,9 @@ class Daemon {
   DaemonResult run(const DaemonOptions& options);
 
   const control::Controller& controller() const noexcept { return *controller_; }
-  const DaemonCounters& counters() const noexcept { return counters_; }
-  const drivers::Pca9685& pca9685() const noexcept { return pca_; }
+  // The loop's counters and its input and output stages'.
+  DaemonCounters counters() const noexcept;
+  const drivers::Pca9685& pca9685() const noexcept { return output_.chip(); }
   const LoopTimer& timer() const noexcept { return timer_; }
   const GainLoadResult& gain_load_result() const noexcept { return gain_load_; }
   // The last telemetry frames filled (tests and the simulator's summary).
@@ -178,20 +179,13 @@ class Daemon {
   }
 
  private:
-  class Sink;  // Marvelmind samples → estimator
-  // The stages of run(): start, one tick's input and after-write steps, stop.
+  // The steps of run(): start, one tick's input and after-write steps, stop.
   void log_gain_load();
   bool bring_up_pwm(const DaemonOptions& options, DaemonResult& result);
-  void fill_controller_input(std::int64_t now_us, std::int64_t epoch_us, const Tick& tick,
-                             const control::OperatorInput& op,
-                             control::ControllerInput& in) noexcept;
-  void after_write(const control::ControllerOutput& o, bool written) noexcept;
+  void feed_estimator(const Inputs& in) noexcept;
+  std::uint32_t shell_faults(const ReadStatus& read, const Tick& tick) const noexcept;
+  void after_write(const control::ControllerOutput& o, const WriteStatus& written) noexcept;
   void shut_down(const DaemonOptions& options, int exit_code, const char* reason);
-  void read_serial(std::int64_t now_us) noexcept;
-  void drain_inbound(std::int64_t now_epoch_us, std::int64_t now_wall_us,
-                     control::OperatorInput* op) noexcept;
-  void merge_neighbours(const adpilot::neighbours_t& m) noexcept;
-  bool write_outputs(const actuation::ActuatorOutput& out) noexcept;  // false: write failed
   void fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept;
   void log_event(const DaemonEvent& e) noexcept;
   void log_events_of_tick(std::int64_t epoch_us) noexcept;
@@ -208,30 +202,14 @@ class Daemon {
   GainLoadResult gain_load_;
   std::string gain_cleanup_;  // orphan temp files removed at start (log line; empty: none)
   std::unique_ptr<control::Controller> controller_;
-  control::JoystickInput joystick_;  // this tick's joystick state, as the controller reads it
-  drivers::Pca9685 pca_;
-  drivers::marvelmind::Parser parser_;
-  std::unique_ptr<Sink> sink_;
+  InputStage input_;
+  OutputStage output_;
+  Inputs inputs_;  // this tick's, filled by input_.read (a member: it holds the sample buffer)
   LoopTimer timer_;
-  DeviceClockMap position_time_, imu_time_;  // device clock → host monotonic µs
-  std::array<std::uint8_t, 512> serial_buffer_{};
-  bool serial_down_ = false;
-  safety::NeighbourTracks neighbour_tracks_;  // per sender and vehicle id
-  safety::NeighbourTable neighbours_;         // built from the tracks every tick
-  std::array<adpilot::neighbours_t, 8> neighbour_batch_{};
-  std::array<adpilot::operator_command_t, 8> command_batch_{};
-  std::array<adpilot::depth_t, 8> depth_batch_{};
-  adpilot::depth_t depth_{};
-  bool depth_valid_ = false;
-  std::array<adpilot::leader_t, 8> leader_batch_{};
-  adpilot::leader_t leader_{};  // newest from platoon.leader_id
-  bool leader_valid_ = false;
   bool last_platooning_ = false;
   int last_platoon_fault_ = 0;
-  std::int64_t last_command_us_ = 0;
   bool last_emergency_ = false;
-  int pwm_failure_streak_ = 0;
-  DaemonCounters counters_;
+  DaemonCounters counters_;  // the loop's own; counters() adds the stages'
   // Telemetry frames, filled in place.
   adpilot::vehicle_state_t state_msg_{};
   adpilot::actuator_command_t actuator_msg_{};

@@ -24,6 +24,10 @@
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/sim/vehicle.hpp"
 
+namespace adpilot::telemetry {
+class Telemetry;
+}
+
 namespace lcm {
 class LCM;
 }
@@ -77,19 +81,25 @@ struct SimCounters {
   std::int64_t trigger_time_ns = -1;  // when the neighbour profiles' trigger fired (sim time)
 };
 
+// The `delivered` counter of SimBridge for a daemon reading its LCM inputs through `telemetry`:
+// the neighbour, leader and depth messages its inbound side has handled (queued for the loop, or
+// refused: rate limit, validation), so that a refused message is never waited for.
+std::function<std::uint64_t()> inbound_handled(const telemetry::Telemetry& telemetry);
+
 class SimBridge final : public runtime::Bridge {
  public:
   // Simulation time starts at kStartNs (so no sample has time 0) with the car at rest in
   // lane.start_lane's centre + sim.initial_x1_m, heading sim.initial_heading_rad, at
   // X = lane.road_start_x_m, the ESC unarmed. `lcm` (optional, must outlive the bridge) carries
-  // the scripted neighbours on telemetry.inputs[neighbours]; `neighbours_delivered` (optional)
-  // returns how many neighbour messages the daemon's inbound side has received so far, and each
-  // sleep waits until it has caught up with what was published. Throws std::invalid_argument
+  // the scripted neighbours, the leader's V2V and the depth camera's readings on their
+  // telemetry.inputs channels; `delivered` (optional, e.g. inbound_handled(telemetry)) returns
+  // how many of those messages the daemon's inbound side has handled so far, and each sleep
+  // waits (bounded) until it has caught up with what was published, so a run does not depend on
+  // the machine's speed. Throws std::invalid_argument
   // when config.sim is missing or invalid (rates, steps, more than 8 neighbours, ids), and
   // std::runtime_error when the pty or the serial port cannot be set up.
   SimBridge(const runtime::DaemonConfig& config, lcm::LCM* lcm = nullptr,
-            std::function<std::uint64_t()> neighbours_delivered = {},
-            SimBridgeOptions options = {});
+            std::function<std::uint64_t()> delivered = {}, SimBridgeOptions options = {});
   ~SimBridge() override;
   SimBridge(const SimBridge&) = delete;
   SimBridge& operator=(const SimBridge&) = delete;
@@ -180,7 +190,7 @@ class SimBridge final : public runtime::Bridge {
   runtime::SimConfig sim_;
   SimBridgeOptions options_;
   lcm::LCM* lcm_;
-  std::function<std::uint64_t()> neighbours_delivered_;
+  std::function<std::uint64_t()> delivered_;
   std::string neighbour_channel_;
 
   SimClock clock_;
@@ -226,7 +236,7 @@ class SimBridge final : public runtime::Bridge {
   std::vector<NeighbourState> neighbour_states_;
   std::vector<double> trigger_base_m_;               // position at the trigger, per neighbour
   std::vector<std::int64_t> neighbour_triggers_ns_;  // per neighbour; -1 = not yet
-  std::uint64_t neighbours_published_ = 0;
+  std::uint64_t published_ = 0;                      // LCM messages: neighbours, leader, depth
   std::vector<std::uint8_t> lcm_buffer_;
 
   std::int64_t wall_start_ns_ = 0;

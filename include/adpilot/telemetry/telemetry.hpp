@@ -46,6 +46,7 @@ class Telemetry {
 
   Publisher& publisher() noexcept { return publisher_; }
   Inbound& inbound() noexcept { return inbound_; }
+  const Inbound& inbound() const noexcept { return inbound_; }
   const TelemetryConfig& config() const noexcept { return config_; }
 
   // Counts of the thread's own work, for health reporting.

@@ -1,0 +1,119 @@
+// The daemon's input stage: everything the loop reads in one tick, behind one call,
+// `InputStage::read(now_ns, Inputs&)` (ros2_control's read(), libfranka's RobotControl state).
+//
+//   serial bytes ─ Marvelmind parser (docs/marvelmind.md) ─ device-clock maps ─┐
+//   LCM inbound (commands first, then neighbours, depth, leader) ──────────────┼─▶ Inputs
+//   joystick ─────────────────────────────────────────────────────────────────┘
+//
+// The stage owns the parser, the two device-clock maps, the per-sender neighbour tracks and the
+// newest depth and leader messages; the bridge only supplies the devices. `Inputs` is what the
+// controller sees this tick (its ControllerInput, minus the shell's own faults and the learning
+// helper's result) plus the position fixes and IMU samples decoded since the last read, in
+// arrival order, on the host's monotonic clock. Nothing in the stage writes an output or knows
+// whether it runs on the car, in the simulator or in a test. RT-safe after construction: every
+// buffer is sized once.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+#include "adpilot/control/controller.hpp"
+#include "adpilot/drivers/marvelmind.hpp"
+#include "adpilot/runtime/bridge.hpp"
+#include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/runtime/device_clock.hpp"
+#include "adpilot/safety/neighbour_tracks.hpp"
+#include "adpilot/telemetry/messages.hpp"
+
+namespace adpilot::telemetry {
+class Telemetry;
+}
+
+namespace adpilot::runtime {
+
+// One decoded Marvelmind sample for the estimator: a position fix (0x0001 / 0x0011) or a gyro
+// sample (0x0003), its time already mapped onto the host's monotonic clock.
+struct InputSample {
+  enum class Kind : std::uint8_t { kFix, kImu };
+  Kind kind = Kind::kFix;
+  estimation::PositionFix fix;  // kFix
+  estimation::ImuSample imu;    // kImu
+};
+
+// At most kMaxSerialReadsPerTick reads of kSerialReadBytes each per tick, and no frame the stage
+// delivers is shorter than the 23 bytes of a 0x0001 position frame (5 header + N = 16 payload + 2
+// CRC, docs/marvelmind.md §1.2, §2.2 and §2.10): the sample buffer can never overflow.
+constexpr int kMaxSerialReadsPerTick = 16;
+constexpr std::size_t kSerialReadBytes = 512;
+constexpr std::size_t kMinDeliveredFrameBytes = 23;
+constexpr std::size_t kMaxSamplesPerTick =
+    kMaxSerialReadsPerTick * kSerialReadBytes / kMinDeliveredFrameBytes + 1;
+
+struct Inputs {
+  // Filled by read(): times, operator input, neighbours, command age, depth, leader, and
+  // (the simulator only) the supplied learning state. The shell adds its faults, dt_s and the
+  // learning helper's result.
+  control::ControllerInput controller;
+  std::int64_t wall_us = 0;  // the host's wall clock now (inbound freshness is judged on it)
+  std::array<InputSample, kMaxSamplesPerTick> samples{};
+  std::size_t sample_count = 0;
+  control::JoystickInput joystick;  // controller.op.joystick points here when one is connected
+  adpilot::depth_t depth{};         // the newest depth message (the event log prints it)
+};
+
+struct ReadStatus {
+  bool serial_down = false;  // the Marvelmind port reported disconnected / error / end of stream
+};
+
+struct InputCounters {
+  std::uint64_t serial_bytes = 0;
+  std::uint64_t serial_errors = 0;  // reads returning kDisconnected / kError / kEndOfStream
+  std::uint64_t fixes = 0, imu_samples = 0;
+  std::uint64_t neighbour_messages = 0, commands = 0, depth_messages = 0, leader_messages = 0;
+};
+
+class InputStage {
+ public:
+  // `telemetry` may be null (no LCM inputs); it and the bridge must outlive the stage.
+  InputStage(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry* telemetry);
+  InputStage(const InputStage&) = delete;
+  InputStage& operator=(const InputStage&) = delete;
+
+  // Everything that arrived since the last call, at host monotonic time `now_ns`. `in` is
+  // overwritten (its sample list starts empty). RT-safe.
+  ReadStatus read(std::int64_t now_ns, Inputs& in) noexcept;
+
+  const InputCounters& counters() const noexcept { return counters_; }
+  const drivers::marvelmind::ParserCounters& parser_counters() const noexcept {
+    return parser_.counters();
+  }
+
+ private:
+  class Collector;  // parser sink → Inputs::samples
+  void read_serial(std::int64_t now_us, Inputs& in) noexcept;
+  void drain_inbound(Inputs& in) noexcept;
+  void merge_neighbours(const adpilot::neighbours_t& m) noexcept;
+
+  Bridge& bridge_;
+  telemetry::Telemetry* telemetry_;
+  std::int32_t leader_id_;
+  drivers::marvelmind::Parser parser_;
+  DeviceClockMap position_time_, imu_time_;  // device clock → host monotonic µs
+  std::array<std::uint8_t, kSerialReadBytes> serial_buffer_{};
+  bool serial_down_ = false;
+  safety::NeighbourTracks neighbour_tracks_;  // per sender and vehicle id
+  safety::NeighbourTable neighbours_;         // built from the tracks on every read
+  std::array<adpilot::neighbours_t, 8> neighbour_batch_{};
+  std::array<adpilot::operator_command_t, 8> command_batch_{};
+  std::array<adpilot::depth_t, 8> depth_batch_{};
+  adpilot::depth_t depth_{};
+  bool depth_valid_ = false;
+  std::array<adpilot::leader_t, 8> leader_batch_{};
+  adpilot::leader_t leader_{};  // newest from platoon.leader_id
+  bool leader_valid_ = false;
+  std::int64_t last_command_us_ = 0;
+  InputCounters counters_;
+};
+
+}  // namespace adpilot::runtime
