@@ -437,6 +437,41 @@ TEST_CASE("scripted neighbours on memq: profile positions, the lateral trigger, 
   CHECK(b.neighbours().size() == 2);
 }
 
+// Reproduces a nondeterminism: the bridge waited only for its neighbour messages, so with a
+// depth camera and no neighbours a reading could still be in the daemon's LCM queue when the
+// next tick began, and the tick that saw the obstacle depended on the machine's load.
+TEST_CASE("every depth reading is delivered before the simulated sleep returns",
+          "[sim][bridge][lcm]") {
+  DaemonConfig cfg = make_config();
+  adpilot::runtime::SimObstacle wall;
+  wall.lane = 0;
+  wall.position_m = 6.0;
+  cfg.sim->obstacles = {wall};
+  REQUIRE(cfg.sim->neighbours.empty());
+  lcm::LCM lcm("memq://");
+  REQUIRE(lcm.good());
+  std::uint64_t handled = 0;
+  const std::string channel =
+      cfg.telemetry.inputs[adpilot::telemetry::index(adpilot::telemetry::Input::kDepth)];
+  lcm_subscribe(
+      lcm.getUnderlyingLCM(), channel.c_str(),
+      [](const lcm_recv_buf_t*, const char*, void* self) { ++*static_cast<std::uint64_t*>(self); },
+      &handled);
+  // The daemon's inbound side, played by the test: it handles what is queued only when asked.
+  auto delivered = [&]() -> std::uint64_t {
+    while (lcm.handleTimeout(0) > 0) {
+    }
+    return handled;
+  };
+  SimBridge b(cfg, &lcm, delivered);
+  for (int k = 0; k < 24; ++k) {
+    sleep_for(b, 83'000'000);
+    REQUIRE(handled == b.counters().depth_messages);
+  }
+  REQUIRE(b.counters().depth_messages >= 24 * 83 * cfg.sim->depth_rate_hz / 1000 - 1);
+  REQUIRE(b.counters().neighbour_delivery_timeouts == 0);
+}
+
 TEST_CASE("configuration errors are refused before anything runs", "[sim][bridge]") {
   DaemonConfig cfg = make_config();
   cfg.sim.reset();
