@@ -497,9 +497,9 @@ void Controller::store_sample(const ControllerInput& in, const TickState& t) noe
   const int target_lane = out_.manoeuvre.target_lane;
   const auto bin = static_cast<std::size_t>(out_.speed_bin);
   Eigen::Vector4d x_learn = t.lateral.x;
-  if (config_.learning_state == Config::LearningState::kSupplied && in.truth_valid &&
+  if (config_.learning_state == Config::LearningState::kSupplied && in.reference_valid &&
       config_.lane.convention == estimation::LateralConvention::kModelYLeft) {
-    x_learn = in.truth_x;
+    x_learn = in.reference_x;
     x_learn(0) -= out_.lane_centre_y_m;
   }
   const bool consecutive = pending_.valid && t.collecting && pending_.bin == out_.speed_bin &&

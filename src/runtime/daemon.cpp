@@ -291,6 +291,9 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     control::ControllerInput& in = inputs_.controller;
     const std::int64_t epoch_us = in.now_epoch_us;
     feed_estimator(inputs_);
+    if (options.state_reference != nullptr) {
+      in.reference_valid = options.state_reference->lateral_state(0.0, &in.reference_x);
+    }
     output_.step(in.now_us);
     in.dt_s = config_.control.sample_time_s;
     in.shell_faults = shell_faults(read, tick);
@@ -318,7 +321,7 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
       reason = "fault with safety.on_fault: exit";
       break;
     }
-    if (!bridge_.after_tick(counters_.ticks)) {
+    if (options.finished != nullptr && options.finished->load(std::memory_order_relaxed)) {
       reason = "simulation finished";
       break;
     }

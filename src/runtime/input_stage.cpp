@@ -113,7 +113,6 @@ ReadStatus InputStage::read(std::int64_t now_ns, Inputs& in) noexcept {
   c.leader.yaw_rate_radps = leader_.yaw_rate_radps;
   c.leader.accel_mps2 = leader_.accel_mps2;
   c.leader.curvature_1pm = leader_.curvature_1pm;
-  c.truth_valid = bridge_.true_lateral_state(0.0, &c.truth_x);
   ReadStatus status;
   status.serial_down = serial_down_;
   return status;

@@ -227,11 +227,6 @@ bool SimBridge::true_lateral_state(double centre_y_m, Eigen::Vector4d* x) const 
   return true;
 }
 
-bool SimBridge::after_tick(std::uint64_t /*tick*/) {
-  ++counters_.ticks;
-  return static_cast<double>(now_ns_ - kStartNs) < duration_ns_;
-}
-
 double SimBridge::ego_position_m() const noexcept {
   return vehicle_.state().x_m - config_.lane.road_start_x_m + 0.5 * config_.vehicle_length_m;
 }
@@ -628,6 +623,10 @@ void SimBridge::advance_to(std::int64_t deadline_ns) {
   flush_serial();
   wait_delivery();
   pace(deadline_ns);
+  // The tick that starts now is the run's last once sim.duration_s have passed.
+  if (static_cast<double>(now_ns_ - kStartNs) >= duration_ns_) {
+    finished_.store(true, std::memory_order_relaxed);
+  }
 }
 
 }  // namespace adpilot::sim

@@ -225,6 +225,8 @@ SimRunResult run_simulation(const runtime::DaemonConfig& config_in, const SimRun
   runtime::DaemonOptions daemon_options;
   daemon_options.max_ticks = options.max_ticks;
   daemon_options.stop = options.stop;
+  daemon_options.finished = &bridge.finished();
+  daemon_options.state_reference = &bridge;
   daemon_options.wait_for_learning = true;  // the simulated clock waits for the helper
   daemon_options.log = [&result, &options](const std::string& line) {
     result.log.push_back(line);

@@ -165,10 +165,6 @@ class CuttableBridge final : public runtime::Bridge {
   std::int64_t epoch_us(std::int64_t ns) const override { return sim_.epoch_us(ns); }
   hal::ByteStream& serial() override { return stream_; }
   hal::I2cBus& i2c() override { return sim_.i2c(); }
-  bool true_lateral_state(double y, Eigen::Vector4d* x) const override {
-    return sim_.true_lateral_state(y, x);
-  }
-  bool after_tick(std::uint64_t tick) override { return sim_.after_tick(tick); }
   bool cut = false;
 
  private:
@@ -227,6 +223,8 @@ TEST_CASE("outputs go neutral within the stale limit after position data stops",
     }
   });
   runtime::DaemonOptions o;
+  o.finished = &sim.finished();
+  o.state_reference = &sim;
   o.max_ticks = kCutTick + 3 * stale_ticks;
   std::vector<std::string> log;
   o.log = [&log](const std::string& line) { log.push_back(line); };
@@ -286,6 +284,8 @@ TEST_CASE("the watchdog is fed by every tick, also while a sensor outage holds n
     pings_per_tick = pings_per_tick && notifier.pings == t;  // one ping per completed tick
   });
   runtime::DaemonOptions o;
+  o.finished = &sim.finished();
+  o.state_reference = &sim;
   o.max_ticks = kTicks;
   o.log = [](const std::string&) {};
   const runtime::DaemonResult r = daemon.run(o);
@@ -496,6 +496,8 @@ TEST_CASE("an LCM operator command requests the lane change, STOP disengages",
     }
   });
   runtime::DaemonOptions o;
+  o.finished = &sim.finished();
+  o.state_reference = &sim;
   o.max_ticks = 320;
   o.log = [](const std::string&) {};
   const runtime::DaemonResult r = daemon.run(o);
@@ -846,10 +848,6 @@ class SteppedWallClock final : public runtime::Bridge {
   std::int64_t wall_us(std::int64_t ns) const override { return sim_.epoch_us(ns) + step_us; }
   hal::ByteStream& serial() override { return sim_.serial(); }
   hal::I2cBus& i2c() override { return sim_.i2c(); }
-  bool true_lateral_state(double y, Eigen::Vector4d* x) const override {
-    return sim_.true_lateral_state(y, x);
-  }
-  bool after_tick(std::uint64_t tick) override { return sim_.after_tick(tick); }
   std::int64_t step_us = 0;
 
  private:
@@ -900,6 +898,8 @@ TEST_CASE("after a +-60 s host clock step operator commands are still honoured",
     }
   });
   runtime::DaemonOptions o;
+  o.finished = &sim.finished();
+  o.state_reference = &sim;
   o.max_ticks = 320;
   o.log = [](const std::string&) {};
   const runtime::DaemonResult r = daemon.run(o);

@@ -166,13 +166,11 @@ TEST_CASE("start pose, epoch, true lateral state and the run length", "[sim][bri
   CHECK(b.epoch_us(b.clock().now_ns()) == o.epoch_us);
   CHECK(b.epoch_us(b.clock().now_ns() + 2'000'000'000) == o.epoch_us + 2'000'000);
   int ticks = 0;
-  while (true) {
+  while (!b.finished().load()) {  // a tick begins after each sleep
     sleep_for(b, 83'000'000);
-    if (!b.after_tick(static_cast<std::uint64_t>(ticks++))) {
-      break;
-    }
+    ++ticks;
   }
-  CHECK(ticks == 7);  // 0.083·6 = 0.498 < 0.5 <= 0.581
+  CHECK(ticks == 7);  // 0.083·6 = 0.498 < 0.5 <= 0.581: the 7th sleep ends the run
 }
 
 TEST_CASE("fixes and IMU through the pty match the simulated car, one fix per tick",

@@ -134,7 +134,7 @@ struct Config {
   actuation::ActuationConfig actuation;
   // Where learning samples come from: the estimator's states (as on the car), or — simulator
   // only, to check the learning path against K* — the true lateral state the caller supplies
-  // in ControllerInput::truth_x.
+  // in ControllerInput::reference_x.
   enum class LearningState { kEstimate, kSupplied } learning_state = LearningState::kEstimate;
 };
 

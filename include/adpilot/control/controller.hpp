@@ -126,11 +126,11 @@ struct ControllerInput {
   std::int64_t last_command_epoch_us = 0;
   // The newest depth-camera reading (depth_t), for the depth rules of `depth:` (Figs. 16-17).
   DepthReading depth;
-  // Config::LearningState::kSupplied only (the simulator's sim.learning_state: truth): the true
-  // lateral state about the lane centre the controller tracked on the previous tick, used for
-  // learning instead of the estimate.
-  bool truth_valid = false;
-  Eigen::Vector4d truth_x = Eigen::Vector4d::Zero();
+  // Config::LearningState::kSupplied only (the simulator's sim.learning_state: truth): an
+  // external measurement of the lateral state about the map's Y = 0 line (the shell's
+  // runtime::StateReference), used for learning instead of the estimate.
+  bool reference_valid = false;
+  Eigen::Vector4d reference_x = Eigen::Vector4d::Zero();
   // control.learn_from: window: the helper's result for a bin's window, when one arrived since
   // the last tick (null otherwise). Only valid during the tick.
   const WindowResult* window_result = nullptr;

@@ -8,7 +8,6 @@
 // PCA9685 whose latched pulses steer and drive the simulated car.
 #pragma once
 
-#include <Eigen/Core>
 #include <cstdint>
 
 #include "adpilot/hal/byte_stream.hpp"
@@ -43,21 +42,6 @@ class Bridge {
   // The joystick's current state after draining its events, or nullptr when there is none.
   // RT-safe.
   virtual const hal::JoystickState* poll_joystick() { return nullptr; }
-
-  // Simulator only: the simulated car's true lateral error state about the lane centre line at
-  // map Y = centre_y_m (same convention as the estimator's kModelYLeft), for
-  // sim.learning_state: truth. False on the car. RT-safe.
-  virtual bool true_lateral_state(double centre_y_m, Eigen::Vector4d* x) const {
-    (void)centre_y_m;
-    (void)x;
-    return false;
-  }
-  // Called by the daemon after each tick's outputs were written (the simulator records them and
-  // may stop the run). False asks the daemon to stop (end of a headless simulation). RT-safe.
-  virtual bool after_tick(std::uint64_t tick) {
-    (void)tick;
-    return true;
-  }
 };
 
 }  // namespace adpilot::runtime

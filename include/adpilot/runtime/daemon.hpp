@@ -35,6 +35,7 @@
 #include "adpilot/runtime/input_stage.hpp"
 #include "adpilot/runtime/loop_timer.hpp"
 #include "adpilot/runtime/output_stage.hpp"
+#include "adpilot/runtime/state_reference.hpp"
 #include "adpilot/telemetry/messages.hpp"
 #include "adpilot/telemetry/spsc.hpp"
 
@@ -108,6 +109,12 @@ std::string to_string(const DaemonEvent& event);
 struct DaemonOptions {
   std::uint64_t max_ticks = 0;              // 0 = until stopped
   const std::atomic<bool>* stop = nullptr;  // set by SIGTERM / SIGINT
+  // Set when the run's input ends (the simulator's sim.duration_s, SimBridge::finished()): the
+  // loop ends after the tick it is seen in, with reason "simulation finished".
+  const std::atomic<bool>* finished = nullptr;
+  // An external measurement of the lateral state for control.learning_state: supplied (the
+  // simulator's true state); null on the car. Must outlive run().
+  const StateReference* state_reference = nullptr;
   std::int64_t pwm_bring_up_timeout_us = 2'000'000;
   int neutral_ticks_on_exit = 3;  // ticks of neutral pulses written before exit
   // Receives every formatted event line (logger thread). Default: stderr.

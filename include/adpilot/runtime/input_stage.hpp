@@ -51,9 +51,9 @@ constexpr std::size_t kMaxSamplesPerTick =
     kMaxSerialReadsPerTick * kSerialReadBytes / kMinDeliveredFrameBytes + 1;
 
 struct Inputs {
-  // Filled by read(): times, operator input, neighbours, command age, depth, leader, and
-  // (the simulator only) the supplied learning state. The shell adds its faults, dt_s and the
-  // learning helper's result.
+  // Filled by read(): times, operator input, neighbours, command age, depth, leader. The shell
+  // adds its faults, dt_s, the learning helper's result and, when the run has one, the
+  // StateReference's lateral state.
   control::ControllerInput controller;
   std::int64_t wall_us = 0;  // the host's wall clock now (inbound freshness is judged on it)
   std::array<InputSample, kMaxSamplesPerTick> samples{};

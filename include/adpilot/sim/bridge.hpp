@@ -9,6 +9,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <functional>
@@ -22,6 +23,7 @@
 #include "adpilot/math/random.hpp"
 #include "adpilot/runtime/bridge.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/runtime/state_reference.hpp"
 #include "adpilot/sim/vehicle.hpp"
 
 namespace adpilot::telemetry {
@@ -66,7 +68,6 @@ struct NeighbourState {
 };
 
 struct SimCounters {
-  std::uint64_t ticks = 0;          // after_tick() calls
   std::uint64_t advances = 0;       // sleeps that advanced the world
   std::uint64_t physics_steps = 0;  // integration segments (substeps and event splits)
   std::uint64_t position_frames = 0, imu_frames = 0, fused_frames = 0;
@@ -86,7 +87,7 @@ struct SimCounters {
 // refused: rate limit, validation), so that a refused message is never waited for.
 std::function<std::uint64_t()> inbound_handled(const telemetry::Telemetry& telemetry);
 
-class SimBridge final : public runtime::Bridge {
+class SimBridge final : public runtime::Bridge, public runtime::StateReference {
  public:
   // Simulation time starts at kStartNs (so no sample has time 0) with the car at rest in
   // lane.start_lane's centre + sim.initial_x1_m, heading sim.initial_heading_rad, at
@@ -111,9 +112,17 @@ class SimBridge final : public runtime::Bridge {
   std::int64_t epoch_us(std::int64_t monotonic_ns) const override;
   hal::ByteStream& serial() override { return *serial_; }
   hal::I2cBus& i2c() override { return pca_; }
-  bool true_lateral_state(double centre_y_m, Eigen::Vector4d* x) const override;
-  // Counts the tick; false once sim.duration_s of simulation time have passed.
-  bool after_tick(std::uint64_t tick) override;
+  // --- StateReference: the simulated car's true lateral state (sim.learning_state: truth) -----
+  bool lateral_state(double centre_y_m, Eigen::Vector4d* x) const override {
+    return true_lateral_state(centre_y_m, x);
+  }
+  // The simulated car's true lateral error state about the lane centre line at map
+  // Y = centre_y_m (the estimator's kModelYLeft convention). Always true. RT-safe.
+  bool true_lateral_state(double centre_y_m, Eigen::Vector4d* x) const;
+
+  // Set by the sleep that reaches sim.duration_s of simulation time: the daemon's
+  // DaemonOptions::finished, which ends the run after the tick that follows.
+  const std::atomic<bool>& finished() const noexcept { return finished_; }
 
   // Advances the world to `deadline_ns` (what clock().sleep_until_ns does). No-op if not later
   // than now. No heap allocation except inside LCM's publish (scripted neighbours).
@@ -198,6 +207,7 @@ class SimBridge final : public runtime::Bridge {
   std::int64_t epoch0_us_ = 0;
   std::int64_t physics_step_ns_ = 0;
   double duration_ns_ = 0.0;
+  std::atomic<bool> finished_{false};
   double start_centre_y_m_ = 0.0;
   std::uint8_t hedgehog_address_ = 1;
 
