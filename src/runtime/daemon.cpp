@@ -43,20 +43,18 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
       bridge_(bridge),
       telemetry_(telemetry),
       notifier_(notifier != nullptr ? notifier : &null_notifier_),
-      gains_(active_gains_path(config), config.control.speed_bin_edges_mps, store_k0(config)),
+      store_(active_gains_path(config), config.control.speed_bin_edges_mps, store_k0(config)),
       input_(config, bridge, telemetry),
       output_(config, bridge.i2c()),
       timer_(bridge.clock(),
              static_cast<std::int64_t>(std::llround(config.control.sample_time_s * 1e9))),
-      saver_gains_(active_gains_path(config), config.control.speed_bin_edges_mps, store_k0(config)),
       window_mailbox_(control::WindowRecorder::for_window(config.control.learning_samples,
                                                           config.control.sample_time_s)),
       window_scratch_(window_mailbox_),
       windows_dir_(windows_dir(config)) {
-  gain_cleanup_ = gains_.remove_orphan_temp_files().message;  // before the saver thread starts
-  gain_load_ = gains_.load();
-  saver_gains_.load();
-  controller_ = std::make_unique<control::Controller>(control_config(config_), gains_.schedule());
+  gain_cleanup_ = store_.remove_orphan_temp_files().message;  // before the saver thread starts
+  gain_load_ = store_.load();
+  controller_ = std::make_unique<control::Controller>(control_config(config_), store_.schedule());
 }
 
 DaemonCounters Daemon::counters() const noexcept {
@@ -94,23 +92,27 @@ void Daemon::stop_threads() {
 void Daemon::saver_main() {
   for (;;) {
     const bool stopping = threads_stop_.load();
-    Mailbox m;
+    bool took = false;
     {
-      std::lock_guard<std::mutex> lock(mailbox_mutex_);
-      m = mailbox_;
-      mailbox_.full = false;
+      std::lock_guard<std::mutex> lock(handed_mutex_);
+      for (std::size_t bin = 0; bin < handed_.size(); ++bin) {
+        if (handed_[bin].full) {
+          store_.set_learned(bin, handed_[bin].k.data(), store_.gain_size());
+          handed_[bin].full = false;
+          took = true;
+        }
+      }
     }
-    if (m.full) {
-      saver_gains_.set_learned(m.bin, m.k.data(), saver_gains_.gain_size());
-      const std::string error = saver_gains_.save();
+    if (took) {
+      const std::string error = store_.save();
       if (error.empty()) {
         ++counters_.gains_saved;
-        emit("gains saved to " + saver_gains_.path());
+        emit("gains saved to " + store_.path());
       } else {
         ++counters_.gain_save_failures;
         emit("gain save FAILED (the previous file is intact): " + error);
       }
-      continue;  // look at the mailbox again before sleeping
+      continue;  // look at the hand-over again before sleeping
     }
     if (write_pending_window()) {
       continue;
@@ -135,12 +137,12 @@ void Daemon::log_gain_load() {
     emit(gain_cleanup_);
   }
   if (gain_load_.status == GainLoadResult::Status::kLoaded) {
-    emit("gains loaded from " + gains_.path() + " (" + std::to_string(gain_load_.learned_bins) +
+    emit("gains loaded from " + store_.path() + " (" + std::to_string(gain_load_.learned_bins) +
          " learned bins)");
   } else if (gain_load_.status == GainLoadResult::Status::kRejected) {
     emit("gain file IGNORED, using K0: " + gain_load_.message);
   } else {
-    emit("no gain file yet (" + gains_.path() +
+    emit("no gain file yet (" + store_.path() +
          "): " + (controller_->output_feedback() ? "K~0" : "K0") + " in every speed bin");
   }
 }
@@ -199,25 +201,32 @@ void Daemon::after_write(const control::ControllerOutput& o, const WriteStatus& 
     controller_->set_applied_steering(written.applied_steering_rad);
   }
   if (o.gain_accepted) {
-    const auto bin = static_cast<std::size_t>(o.learned_bin);
-    unsent_[bin].full = true;
-    unsent_[bin].bin = bin;
-    for (int i = 0; i < controller_->gain_size(); ++i) {
-      unsent_[bin].k[static_cast<std::size_t>(i)] = controller_->bin_status(o.learned_bin).k(0, i);
-    }
+    unsent_bins_ |= 1u << static_cast<unsigned>(o.learned_bin);
   }
   if (o.window_ready) {
     hand_over_window(o);
   }
-  for (Mailbox& m : unsent_) {
-    if (m.full && mailbox_mutex_.try_lock()) {
-      if (!mailbox_.full) {
-        mailbox_ = m;
-        m.full = false;
-      }
-      mailbox_mutex_.unlock();
+  if (unsent_bins_ != 0) {
+    hand_over_gains();
+  }
+}
+
+// Copies every accepted, not yet handed-over bin's gain from the controller's schedule for the
+// saver thread. Never blocks: when the saver holds the lock, the bins wait for a later tick.
+void Daemon::hand_over_gains() noexcept {
+  if (!handed_mutex_.try_lock()) {
+    return;
+  }
+  for (std::size_t bin = 0; bin < handed_.size(); ++bin) {
+    if ((unsent_bins_ & (1u << bin)) != 0) {
+      const std::vector<double>& k = controller_->gains().gain_for_bin(bin);
+      std::copy(k.begin(), k.end(), handed_[bin].k.begin());
+      handed_[bin].full = true;
     }
   }
+  unsent_bins_ = 0;
+  handed_mutex_.unlock();
+  wake_.notify_one();
 }
 
 // Neutral first, whatever the reason; then the helper threads stop and the gains accepted in
@@ -241,16 +250,18 @@ void Daemon::shut_down(const DaemonOptions& options, int exit_code, const char* 
   e.text = reason;
   log_event(e);
   stop_threads();
-  bool unsaved = false;
-  for (const Mailbox& m : unsent_) {
-    if (m.full) {
-      saver_gains_.set_learned(m.bin, m.k.data(), saver_gains_.gain_size());
-      unsaved = true;
+  // The saver has saved everything it was handed; what the loop could not hand over yet is
+  // saved here, from the controller's schedule.
+  if (unsent_bins_ != 0) {
+    for (std::size_t bin = 0; bin < handed_.size(); ++bin) {
+      if ((unsent_bins_ & (1u << bin)) != 0) {
+        const std::vector<double>& k = controller_->gains().gain_for_bin(bin);
+        store_.set_learned(bin, k.data(), k.size());
+      }
     }
-  }
-  if (unsaved) {
-    const std::string error = saver_gains_.save();
-    emit(error.empty() ? "gains saved to " + saver_gains_.path()
+    unsent_bins_ = 0;
+    const std::string error = store_.save();
+    emit(error.empty() ? "gains saved to " + store_.path()
                        : "gain save FAILED (the previous file is intact): " + error);
     error.empty() ? ++counters_.gains_saved : ++counters_.gain_save_failures;
   }

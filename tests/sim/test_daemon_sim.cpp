@@ -386,6 +386,34 @@ TEST_CASE("learned gains survive a restart, and the next run starts with them",
   REQUIRE(log_has(b, "request change_left: accepted"));
 }
 
+TEST_CASE("a gain accepted on the last tick before a stop is in the file after the run",
+          "[daemon][sim][gains]") {
+  test::TempDir dir;
+  const std::string gains = dir.path() + "/gains.txt";
+  const DaemonConfig c = sim_config(gains, "learn_and_change.yaml");
+  std::atomic<bool> stop{false};
+  SimRunOptions o;
+  o.stop = &stop;
+  std::uint64_t accepted_tick = 0;
+  o.on_tick = [&](const runtime::Daemon& d, sim::SimBridge&) {
+    if (d.controller().output().gain_accepted) {
+      accepted_tick = d.counters().ticks;
+      stop.store(true);  // the loop ends before the next tick: the saver may not have run yet
+    }
+  };
+  const SimRunResult r = sim::run_simulation(c, o);
+  REQUIRE(accepted_tick > 0);
+  REQUIRE(r.daemon.ticks == accepted_tick);
+  REQUIRE(r.bins[0].learned);
+  runtime::GainStore file(gains, c.control.speed_bin_edges_mps,
+                          std::vector<double>(c.control.k0.data(), c.control.k0.data() + 4));
+  REQUIRE(file.load().status == runtime::GainLoadResult::Status::kLoaded);
+  REQUIRE(file.is_learned(0));
+  for (int i = 0; i < 4; ++i) {
+    REQUIRE(file.gain_for_bin(0)[static_cast<std::size_t>(i)] == r.bins[0].k(0, i));
+  }
+}
+
 TEST_CASE("a corrupt gain file is reported and ignored, then replaced by a valid one",
           "[daemon][sim][gains]") {
   test::TempDir dir;

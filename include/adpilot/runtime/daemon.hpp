@@ -205,7 +205,9 @@ class Daemon {
   telemetry::Telemetry* telemetry_;
   ServiceNotifier* notifier_;
   ServiceNotifier null_notifier_;
-  GainStore gains_;
+  // The gain file: loaded here before the threads start, then only the saver thread's. The
+  // controller's schedule (a copy of what was loaded) is the one source of the gains in use.
+  GainStore store_;
   GainLoadResult gain_load_;
   std::string gain_cleanup_;  // orphan temp files removed at start (log line; empty: none)
   std::unique_ptr<control::Controller> controller_;
@@ -241,16 +243,19 @@ class Daemon {
   // callback is the caller's and need not be thread-safe).
   std::mutex log_mutex_;
   void emit(const std::string& line);
-  // Gain saver thread: the loop hands over accepted gains through `mailbox_` (try_lock only).
-  struct Mailbox {
+  // Gain saver thread: the loop copies an accepted bin's gain from the controller's schedule into
+  // handed_[bin] (try_lock only; a bin whose copy could not be made yet stays in unsent_bins_
+  // and is copied, then current, on a later tick); the saver takes every full entry, sets it in
+  // store_ and saves once.
+  struct HandedGain {
     bool full = false;
-    std::size_t bin = 0;
     std::array<double, control::kMaxGainSize> k{};
   };
-  std::mutex mailbox_mutex_;
-  Mailbox mailbox_;
-  std::array<Mailbox, control::Controller::kMaxBins> unsent_{};  // accepted, not yet handed over
-  GainStore saver_gains_;
+  void hand_over_gains() noexcept;
+  std::mutex handed_mutex_;
+  std::array<HandedGain, control::Controller::kMaxBins> handed_{};  // guarded by handed_mutex_
+  std::uint32_t unsent_bins_ = 0;  // bit b: bin b accepted, not yet handed over (loop only)
+  static_assert(control::Controller::kMaxBins <= 32, "unsent_bins_ has one bit per bin");
   // Raw learning windows (daemon_windows.cpp): the loop copies a completed window into
   // window_mailbox_ (try_lock only, fixed capacity), the saver thread writes it to windows_dir_.
   struct WindowInfo {
