@@ -70,6 +70,10 @@ DaemonCounters Daemon::counters() const noexcept {
   c.leader_messages = in.leader_messages;
   c.pwm_writes = output_.counters().pwm_writes;
   c.pwm_write_failures = output_.counters().pwm_write_failures;
+  c.gains_saved = saver_counters_.gains_saved.load(std::memory_order_relaxed);
+  c.gain_save_failures = saver_counters_.gain_save_failures.load(std::memory_order_relaxed);
+  c.windows_written = saver_counters_.windows_written.load(std::memory_order_relaxed);
+  c.window_write_failures = saver_counters_.window_write_failures.load(std::memory_order_relaxed);
   return c;
 }
 
@@ -106,10 +110,10 @@ void Daemon::saver_main() {
     if (took) {
       const std::string error = store_.save();
       if (error.empty()) {
-        ++counters_.gains_saved;
+        ++saver_counters_.gains_saved;
         emit("gains saved to " + store_.path());
       } else {
-        ++counters_.gain_save_failures;
+        ++saver_counters_.gain_save_failures;
         emit("gain save FAILED (the previous file is intact): " + error);
       }
       continue;  // look at the hand-over again before sleeping
@@ -263,7 +267,7 @@ void Daemon::shut_down(const DaemonOptions& options, int exit_code, const char* 
     const std::string error = store_.save();
     emit(error.empty() ? "gains saved to " + store_.path()
                        : "gain save FAILED (the previous file is intact): " + error);
-    error.empty() ? ++counters_.gains_saved : ++counters_.gain_save_failures;
+    error.empty() ? ++saver_counters_.gains_saved : ++saver_counters_.gain_save_failures;
   }
 }
 

@@ -99,7 +99,7 @@ bool Daemon::write_pending_window() {
   std::replace(one_line.begin(), one_line.end(), '\n', ' ');
   window.metadata.emplace_back("learning", one_line);
   if (::mkdir(windows_dir_.c_str(), 0750) != 0 && errno != EEXIST) {
-    ++counters_.window_write_failures;
+    ++saver_counters_.window_write_failures;
     emit("learning window NOT written: cannot create " + windows_dir_ + ": " +
          std::strerror(errno));
     return true;
@@ -118,11 +118,11 @@ bool Daemon::write_pending_window() {
   PosixFileOps ops;
   const std::string error = write_file_atomically(path, ident::format_raw_window(window), ops);
   if (!error.empty()) {
-    ++counters_.window_write_failures;
+    ++saver_counters_.window_write_failures;
     emit("learning window NOT written: " + error);
     return true;
   }
-  ++counters_.windows_written;
+  ++saver_counters_.windows_written;
   emit("learning window written to " + path + " (" + std::to_string(window.u.size()) + " ticks, " +
        std::to_string(window.y.size()) + " fixes, " + std::to_string(window.r.size()) +
        " gyro samples" +

@@ -218,7 +218,12 @@ class Daemon {
   bool last_platooning_ = false;
   int last_platoon_fault_ = 0;
   bool last_emergency_ = false;
-  DaemonCounters counters_;  // the loop's own; counters() adds the stages'
+  DaemonCounters counters_;  // the loop's own; counters() adds the stages' and the saver's
+  struct SaverCounters {     // counted on the saver thread, read on the loop thread
+    std::atomic<std::uint64_t> gains_saved{0}, gain_save_failures{0};
+    std::atomic<std::uint64_t> windows_written{0}, window_write_failures{0};
+  };
+  SaverCounters saver_counters_;
   // Telemetry frames, filled in place.
   adpilot::vehicle_state_t state_msg_{};
   adpilot::actuator_command_t actuator_msg_{};
