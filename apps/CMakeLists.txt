@@ -5,8 +5,10 @@ file(GLOB ADPILOT_CLI_COMMANDS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/adp
 add_executable(adpilot adpilot/main.cpp adpilot/command.cpp adpilot/args.cpp adpilot/stop_signal.cpp
                        ${ADPILOT_CLI_COMMANDS})
 target_include_directories(adpilot PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-# adpilot_alloc: the allocation counter of bench-daemon (a replaced global operator new).
-target_link_libraries(adpilot PRIVATE adpilot::core adpilot_alloc)
+# adpilot_alloc: the allocation counter of bench-daemon (a replaced global operator new);
+# adpilot_experiments: the offline studies of `adpilot sim` and `adpilot follow` (adpilotd
+# links neither).
+target_link_libraries(adpilot PRIVATE adpilot::core adpilot_experiments adpilot_alloc)
 adpilot_set_warnings(adpilot)
 
 # adpilotd: the daemon (car and --sim).

@@ -14,7 +14,8 @@
 #     LAYERS <layers...>          layers it may include (their libraries are linked PUBLIC)
 #     LIBS <targets...>           external libraries its public headers need (linked PUBLIC)
 #     PRIVATE_LIBS <targets...>   external libraries only its sources need
-#     [NOT_IN_CORE])              not linked into adpilot::core (the allocation counter))
+#     [NOT_IN_CORE])              not linked into adpilot::core (the allocation counter, the
+#                                 offline experiments: the adpilot CLI links them by name)
 function(adpilot_add_layer layer)
   cmake_parse_arguments(L "NOT_IN_CORE" "" "SOURCES;LAYERS;LIBS;PRIVATE_LIBS" ${ARGN})
   set(root "${PROJECT_BINARY_DIR}/layers/${layer}")

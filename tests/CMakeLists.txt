@@ -49,6 +49,6 @@ endfunction()
 # tests/<layer> mirrors src/<layer>; apps holds the end-to-end tests of the two executables,
 # fuzz the fuzz harnesses' replay tests, architecture the layer-rule check.
 foreach(dir alloc math model adp ident follow safety estimation actuation control hal drivers telemetry runtime
-            sim apps fuzz architecture)
+            sim experiments apps fuzz architecture)
   add_subdirectory(${dir})
 endforeach()

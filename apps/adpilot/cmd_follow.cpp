@@ -9,23 +9,23 @@
 
 #include "adpilot/args.hpp"
 #include "adpilot/command.hpp"
-#include "adpilot/follow/simulation.hpp"
+#include "adpilot/experiments/follow_simulation.hpp"
 #include "adpilot/json.hpp"
 
 namespace adpilot::cli {
 namespace {
 
+using experiments::Trace;
 using follow::FollowerController;
 using follow::PolicyIterationOptions;
 using follow::PolicyIterationResult;
-using follow::Trace;
 
 constexpr double kReportJInitial = 622.6262;
 constexpr double kReportJLearned = 43.6067;
 constexpr int kReportIterations = 20;
 
 struct Learned {
-  follow::TrainingData data;
+  experiments::TrainingData data;
   PolicyIterationResult pi;
 };
 
@@ -35,7 +35,7 @@ struct Settings {
   double step_s = 0.0005;
   double value_svd_threshold = 1e-10;  // friction re-learning, PolicyIterationOptions
   double policy_svd_threshold = 1e-6;
-  // Friction re-learning: overrides of follow::relearning_options (for the measurements in its
+  // Friction re-learning: overrides of experiments::relearning_options (for the measurements in its
   // comment); <= 0 / empty: as relearning_options.
   double relearn_max_frequency_radps = -1.0;
   double relearn_amplitude_scale = -1.0;  // phase-two ψ = this × the training's m_j
@@ -46,7 +46,7 @@ struct Settings {
   double relearn_fl_gain_per_s = -1.0;  // k of the collection's feedback linearisation
 };
 
-PolicyIterationResult relearn(const Settings& settings, const follow::TrainingData& d,
+PolicyIterationResult relearn(const Settings& settings, const experiments::TrainingData& d,
                               double q_scale) {
   PolicyIterationOptions o;
   o.q = q_scale * follow::Matrix6d::Identity();
@@ -59,10 +59,10 @@ PolicyIterationResult relearn(const Settings& settings, const follow::TrainingDa
   return r;
 }
 
-Learned train(const Settings& settings, const follow::TrainingOptions& t, double q_scale,
+Learned train(const Settings& settings, const experiments::TrainingOptions& t, double q_scale,
               Trace* trace) {
   Learned l;
-  l.data = follow::collect_training_data(t, trace);
+  l.data = experiments::collect_training_data(t, trace);
   if (!l.data.ok) {
     throw std::runtime_error("training data collection failed: " + l.data.message);
   }
@@ -70,26 +70,28 @@ Learned train(const Settings& settings, const follow::TrainingOptions& t, double
   return l;
 }
 
-FollowerController initial_controller(const follow::TrainingData& d,
+FollowerController initial_controller(const experiments::TrainingData& d,
                                       const follow::SpacingPolicy& s) {
   return FollowerController(d.feedforward.model, s, d.initial);
 }
 
-FollowerController learned_controller(const follow::TrainingData& d, const follow::SpacingPolicy& s,
+FollowerController learned_controller(const experiments::TrainingData& d,
+                                      const follow::SpacingPolicy& s,
                                       const PolicyIterationResult& r) {
   return FollowerController(d.feedforward.model, s, r.mu);
 }
 
-follow::RunResult run_or_throw(const follow::LeaderTrack& leader, const FollowerController& c,
-                               const follow::RunOptions& o, Trace* trace, const char* what) {
-  follow::RunResult r = follow::run_platoon(leader, c, o, trace);
+experiments::RunResult run_or_throw(const experiments::LeaderTrack& leader,
+                                    const FollowerController& c, const experiments::RunOptions& o,
+                                    Trace* trace, const char* what) {
+  experiments::RunResult r = experiments::run_platoon(leader, c, o, trace);
   if (!r.ok) {
     throw std::runtime_error(std::string(what) + ": " + r.message);
   }
   return r;
 }
 
-std::string metrics_json(const follow::FollowerMetrics& m) {
+std::string metrics_json(const experiments::FollowerMetrics& m) {
   json::Object o;
   o.num("J", m.cost).num("z_norm_eq80", m.z_norm_report).num("z_norm_l2", m.z_norm_l2);
   o.num("input_energy", m.input_energy).num("max_abs_z", m.max_abs_z);
@@ -150,7 +152,7 @@ Trace merge(const Trace& a, const Trace& b, const std::string& prefix) {
 
 struct Common {
   Settings settings;
-  follow::TrainingOptions training;
+  experiments::TrainingOptions training;
   bool json = false;
   std::string csv;
 };
@@ -159,11 +161,11 @@ struct Common {
 int road_test(const Common& c, bool mixed) {
   const Learned l = train(c.settings, c.training, 10.0, nullptr);
   const auto& sp = c.training.spacing;
-  const follow::LeaderTrack leader =
-      mixed
-          ? follow::LeaderTrack(follow::mixed_road_path(), follow::SpeedProfile{20.0})
-          : follow::LeaderTrack(follow::circle_path(50.0, 50.0, 51.6), follow::SpeedProfile{20.0});
-  follow::RunOptions o;
+  const experiments::LeaderTrack leader =
+      mixed ? experiments::LeaderTrack(follow::mixed_road_path(), experiments::SpeedProfile{20.0})
+            : experiments::LeaderTrack(follow::circle_path(50.0, 50.0, 51.6),
+                                       experiments::SpeedProfile{20.0});
+  experiments::RunOptions o;
   o.step_s = c.settings.step_s;
   o.duration_s = mixed ? 60.0 : 10.0;
   o.plant = c.training.plant;
@@ -216,12 +218,12 @@ int road_test(const Common& c, bool mixed) {
 }
 
 int platoon(const Common& c) {
-  follow::TrainingData data = follow::collect_training_data(c.training, nullptr);
+  experiments::TrainingData data = experiments::collect_training_data(c.training, nullptr);
   if (!data.ok)
     throw std::runtime_error("training data collection failed: " + data.message);
-  const follow::LeaderTrack leader(follow::circle_path(50.0, 50.0, 51.6),
-                                   follow::SpeedProfile{20.0});
-  follow::RunOptions o;
+  const experiments::LeaderTrack leader(follow::circle_path(50.0, 50.0, 51.6),
+                                        experiments::SpeedProfile{20.0});
+  experiments::RunOptions o;
   o.step_s = c.settings.step_s;
   o.duration_s = 20.0;
   o.followers = 7;
@@ -279,12 +281,12 @@ int platoon(const Common& c) {
 }
 
 int oscillating(const Common& c) {
-  follow::TrainingData data = follow::collect_training_data(c.training, nullptr);
+  experiments::TrainingData data = experiments::collect_training_data(c.training, nullptr);
   if (!data.ok)
     throw std::runtime_error("training data collection failed: " + data.message);
-  const follow::LeaderTrack leader(follow::circle_path(50.0, 50.0, 101.6),
-                                   follow::SpeedProfile{10.0, 10.0, 2.0});
-  follow::RunOptions o;
+  const experiments::LeaderTrack leader(follow::circle_path(50.0, 50.0, 101.6),
+                                        experiments::SpeedProfile{10.0, 10.0, 2.0});
+  experiments::RunOptions o;
   o.step_s = c.settings.step_s;
   o.duration_s = 20.0;
   o.lane_offset_m = 0.0;
@@ -317,9 +319,9 @@ int oscillating(const Common& c) {
 
 int friction(const Common& c) {
   const Learned l = train(c.settings, c.training, 10.0, nullptr);
-  const follow::LeaderTrack leader(follow::circle_path(50.0, 50.0, 100.0),
-                                   follow::SpeedProfile{20.0});
-  follow::RunOptions o;
+  const experiments::LeaderTrack leader(follow::circle_path(50.0, 50.0, 100.0),
+                                        experiments::SpeedProfile{20.0});
+  experiments::RunOptions o;
   o.step_s = c.settings.step_s;
   o.duration_s = 90.0;
   o.plant = c.training.plant;
@@ -333,7 +335,7 @@ int friction(const Common& c) {
       c.settings.value_svd_threshold > 0.0 ? c.settings.policy_svd_threshold : 0.0;
   pi.max_iterations = c.settings.relearn_max_iterations;
   Trace t;
-  follow::TrainingOptions on_the_fly = follow::relearning_options(c.training);
+  experiments::TrainingOptions on_the_fly = experiments::relearning_options(c.training);
   if (c.settings.relearn_max_frequency_radps > 0.0)
     on_the_fly.max_frequency_radps = c.settings.relearn_max_frequency_radps;
   if (c.settings.relearn_amplitude_scale > 0.0)
@@ -341,7 +343,7 @@ int friction(const Common& c) {
         c.training.phase_two_amplitude * c.settings.relearn_amplitude_scale;
   if (c.settings.relearn_phase_two_s > 0.0)
     on_the_fly.phase_two_s = c.settings.relearn_phase_two_s;
-  using Behaviour = follow::TrainingOptions::Behaviour;
+  using Behaviour = experiments::TrainingOptions::Behaviour;
   if (c.settings.relearn_collection == "running")
     on_the_fly.on_the_fly_behaviour = Behaviour::running;
   else if (c.settings.relearn_collection == "line12")
@@ -352,8 +354,8 @@ int friction(const Common& c) {
     on_the_fly.on_the_fly_warm_start = true;
   if (c.settings.relearn_fl_gain_per_s > 0.0)
     on_the_fly.initial_gain_per_s = c.settings.relearn_fl_gain_per_s;
-  const auto r = follow::run_friction(leader, learned_controller(l.data, c.training.spacing, l.pi),
-                                      on_the_fly, pi, o, &t);
+  const auto r = experiments::run_friction(
+      leader, learned_controller(l.data, c.training.spacing, l.pi), on_the_fly, pi, o, &t);
   if (!r.ok)
     throw std::runtime_error("friction scenario: " + r.message);
   if (!c.csv.empty())

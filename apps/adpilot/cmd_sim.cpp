@@ -6,15 +6,15 @@
 
 #include "adpilot/args.hpp"
 #include "adpilot/command.hpp"
+#include "adpilot/experiments/lane_change_config.hpp"
 #include "adpilot/format.hpp"
 #include "adpilot/json.hpp"
 #include "adpilot/runtime/config_error.hpp"
-#include "adpilot/sim/lane_change_config.hpp"
 
 namespace adpilot::cli {
 namespace {
 
-void write_trajectory(std::ostream& out, const char* phase, const sim::Trajectory& t) {
+void write_trajectory(std::ostream& out, const char* phase, const experiments::Trajectory& t) {
   for (std::size_t k = 0; k < t.x.size(); ++k) {
     out << phase << "," << k;
     for (int i = 0; i < 4; ++i) {
@@ -36,7 +36,8 @@ void open_or_throw(std::ofstream& f, const std::string& path) {
   f << std::setprecision(17);
 }
 
-void write_output_trajectory(std::ostream& out, const char* phase, const sim::OutputTrajectory& t) {
+void write_output_trajectory(std::ostream& out, const char* phase,
+                             const experiments::OutputTrajectory& t) {
   for (std::size_t k = 0; k < t.x.size(); ++k) {
     out << phase << "," << k;
     for (int i = 0; i < 4; ++i) {
@@ -53,8 +54,8 @@ void write_output_trajectory(std::ostream& out, const char* phase, const sim::Ou
 }
 
 // The output-feedback experiment; `config` is the loaded simulator configuration.
-int run_output_feedback(const ArgParser& p, const sim::LaneChangeConfig& config) {
-  sim::OutputFeedbackLaneChangeConfig c;
+int run_output_feedback(const ArgParser& p, const experiments::LaneChangeConfig& config) {
+  experiments::OutputFeedbackLaneChangeConfig c;
   c.base = config;
   if (const auto v = p.value("--n-obs")) {
     if (parse_long("--n-obs", *v) != 2) {
@@ -71,7 +72,7 @@ int run_output_feedback(const ArgParser& p, const sim::LaneChangeConfig& config)
           "y2(k-2)), got " +
           std::to_string(k.size()));
     }
-    c.k0 = sim::OutputGain(Eigen::Map<const sim::OutputGain>(k.data()));
+    c.k0 = experiments::OutputGain(Eigen::Map<const experiments::OutputGain>(k.data()));
   }
   if (const auto v = p.value("--q")) {
     const auto q = parse_double_list("--q", *v);
@@ -84,13 +85,13 @@ int run_output_feedback(const ArgParser& p, const sim::LaneChangeConfig& config)
   if (const auto v = p.value("--eps")) {
     c.learner.epsilon = parse_double("--eps", *v);
   }
-  const std::string error = sim::validate(c);
+  const std::string error = experiments::validate(c);
   if (!error.empty()) {
     throw UsageError(error);
   }
-  sim::OutputFeedbackLaneChangeResult r;
+  experiments::OutputFeedbackLaneChangeResult r;
   try {
-    r = sim::run_output_feedback_lane_change(c);
+    r = experiments::run_output_feedback_lane_change(c);
   } catch (const std::invalid_argument& e) {
     std::cerr << "adpilot sim lane-change: error: " << e.what() << "\n";
     return 1;
@@ -195,9 +196,9 @@ int run_lane_change(const std::vector<std::string>& args) {
     }
   }
   const std::string config_path = p.value("--config").value_or("config/sim.yaml");
-  sim::LaneChangeConfig config;
+  experiments::LaneChangeConfig config;
   try {
-    config = sim::load_lane_change_config(config_path);
+    config = experiments::load_lane_change_config(config_path);
   } catch (const runtime::ConfigError& e) {
     std::cerr << "adpilot sim lane-change: error: " << e.what() << "\n";
     return 1;
@@ -205,7 +206,7 @@ int run_lane_change(const std::vector<std::string>& args) {
   if (output_feedback) {
     return run_output_feedback(p, config);
   }
-  const sim::LaneChangeResult r = sim::run_lane_change(config);
+  const experiments::LaneChangeResult r = experiments::run_lane_change(config);
 
   if (const auto path = p.value("--csv")) {
     std::ofstream f;

@@ -1,10 +1,10 @@
 # End-to-end tests of the adpilot CLI and adpilotd: they run the real binaries, and take known
 # answers from the layers they link.
-adpilot_add_test(test_cli LAYERS sim SOURCES test_cli.cpp)
+adpilot_add_test(test_cli LAYERS experiments SOURCES test_cli.cpp)
 add_dependencies(test_cli adpilot)
 target_compile_definitions(test_cli PRIVATE ADPILOT_CLI="$<TARGET_FILE:adpilot>"
                                             ADPILOT_EXPECTED_VERSION="${PROJECT_VERSION}")
-adpilot_add_test(test_cli_output_feedback LAYERS sim SOURCES test_cli_output_feedback.cpp)
+adpilot_add_test(test_cli_output_feedback LAYERS experiments SOURCES test_cli_output_feedback.cpp)
 add_dependencies(test_cli_output_feedback adpilot)
 target_compile_definitions(test_cli_output_feedback PRIVATE ADPILOT_CLI="$<TARGET_FILE:adpilot>")
 adpilot_add_test(test_cli_daemon LAYERS runtime SOURCES test_cli_daemon.cpp)

@@ -8,9 +8,9 @@
 #include <sstream>
 #include <string>
 
+#include "adpilot/experiments/lane_change_config.hpp"
 #include "adpilot/math/lqr.hpp"
 #include "adpilot/model/lateral.hpp"
-#include "adpilot/sim/lane_change_config.hpp"
 #include "support/run_command.hpp"
 #include "support/temp_dir.hpp"
 
@@ -55,7 +55,7 @@ TEST_CASE("adpilot learn --json on a CSV recorded from the simulated plant recov
   const auto k = json_numbers_after(learn.out, "K");
   REQUIRE(k.size() == 4);
   // K* from the model (Algorithm 1 on the ZOH model of the shipped car).
-  const auto c = adpilot::sim::load_lane_change_config(kConfig);
+  const auto c = adpilot::experiments::load_lane_change_config(kConfig);
   const auto plant = adpilot::model::zoh_lateral_model(c.car);
   const auto truth =
       adpilot::math::policy_iteration(plant.a, plant.b, Eigen::Matrix4d::Identity(),

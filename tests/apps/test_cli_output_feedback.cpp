@@ -15,10 +15,10 @@
 #include <vector>
 
 #include "adpilot/adp/exploration.hpp"
+#include "adpilot/experiments/lane_change_config.hpp"
 #include "adpilot/math/lqr.hpp"
 #include "adpilot/math/state_reconstruction.hpp"
 #include "adpilot/model/lateral.hpp"
-#include "adpilot/sim/lane_change_config.hpp"
 #include "support/run_command.hpp"
 #include "support/temp_dir.hpp"
 
@@ -65,7 +65,7 @@ struct CarTruth {
 // Model-based answer for the shipped car: Algorithm 3 with Q = I2 on y = (x1, x3), R = 1,
 // mapped to z by Θ of eq. (25); K̃0 = K0Θ from the config's full-state K0.
 CarTruth car_truth() {
-  const auto c = adpilot::sim::load_lane_change_config(kConfig);
+  const auto c = adpilot::experiments::load_lane_change_config(kConfig);
   const auto plant = adpilot::model::zoh_lateral_model(c.car);
   Eigen::MatrixXd cm = Eigen::MatrixXd::Zero(2, 4);
   cm(0, 0) = 1.0;

@@ -24,6 +24,9 @@ set(os_header_regex
 file(READ "${ROOT}/docs/architecture.md" doc)
 string(REGEX MATCH "\n## Layers[^\n]*\n.*" doc "${doc}")
 string(REGEX REPLACE "\n## [^L].*" "" doc "${doc}")  # up to the next section
+# A ';' in the text would split a row into two list elements (the second half would then read as
+# a row of its own): the text's semicolons become ',' first, they never matter to the rules.
+string(REPLACE ";" "," doc "${doc}")
 string(REPLACE "\n" ";" rows "${doc}")
 set(layers)
 foreach(row IN LISTS rows)

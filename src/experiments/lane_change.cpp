@@ -1,6 +1,6 @@
 // The simulated lane-change experiments: full state (Algorithm 2) and output feedback
 // (Algorithm 4).
-#include "adpilot/sim/lane_change.hpp"
+#include "adpilot/experiments/lane_change.hpp"
 
 #include <Eigen/QR>
 #include <limits>
@@ -11,7 +11,7 @@
 #include "adpilot/math/random.hpp"
 #include "adpilot/math/state_reconstruction.hpp"
 
-namespace adpilot::sim {
+namespace adpilot::experiments {
 
 std::string validate(const LaneChangeConfig& c) {
   std::string error = model::validate(c.car);
@@ -303,4 +303,4 @@ OutputFeedbackLaneChangeResult run_output_feedback_lane_change(
   return out;
 }
 
-}  // namespace adpilot::sim
+}  // namespace adpilot::experiments

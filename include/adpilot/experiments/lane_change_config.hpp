@@ -3,11 +3,11 @@
 
 #include <string>
 
-#include "adpilot/sim/lane_change.hpp"
+#include "adpilot/experiments/lane_change.hpp"
 
-namespace adpilot::sim {
+namespace adpilot::experiments {
 
 // Reads and validates the whole file; throws ConfigError naming file, line, key and range.
-sim::LaneChangeConfig load_lane_change_config(const std::string& path);
+LaneChangeConfig load_lane_change_config(const std::string& path);
 
-}  // namespace adpilot::sim
+}  // namespace adpilot::experiments

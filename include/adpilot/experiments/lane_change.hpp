@@ -16,7 +16,7 @@
 #include "adpilot/adp/state_feedback_learner.hpp"
 #include "adpilot/model/lateral.hpp"
 
-namespace adpilot::sim {
+namespace adpilot::experiments {
 
 using LaneGain = Eigen::Matrix<double, 1, 4>;
 
@@ -118,4 +118,4 @@ std::string validate(const OutputFeedbackLaneChangeConfig& config);
 OutputFeedbackLaneChangeResult run_output_feedback_lane_change(
     const OutputFeedbackLaneChangeConfig& config);
 
-}  // namespace adpilot::sim
+}  // namespace adpilot::experiments

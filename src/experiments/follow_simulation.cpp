@@ -1,6 +1,6 @@
 // Closed-loop car-following simulator: Algorithm 6 data collection, platoon runs, friction
 // changes with re-learning (report §2.5).
-#include "adpilot/follow/simulation.hpp"
+#include "adpilot/experiments/follow_simulation.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -8,29 +8,30 @@
 
 #include "adpilot/math/random.hpp"
 
-namespace adpilot::follow {
+namespace adpilot::experiments {
 
 namespace {
 
-model::SingleTrackState to_st(const VehicleState& s, double steering_rad) {
+model::SingleTrackState to_st(const follow::VehicleState& s, double steering_rad) {
   model::SingleTrackState x;
   x << s.x_m, s.y_m, steering_rad, s.speed_mps, s.yaw_rad, s.yaw_rate_radps, s.slip_rad;
   return x;
 }
 
-bool finite(const VehicleState& s) {
+bool finite(const follow::VehicleState& s) {
   return std::isfinite(s.x_m) && std::isfinite(s.y_m) && std::isfinite(s.yaw_rad) &&
          std::isfinite(s.speed_mps) && std::isfinite(s.yaw_rate_radps) && std::isfinite(s.slip_rad);
 }
 
 // The follower one lane to the left of its equilibrium point behind `leader` (e = 0).
-VehicleState place_behind(const LeaderState& leader, const FollowerController& c,
-                          double lane_offset_m) {
+follow::VehicleState place_behind(const follow::LeaderState& leader,
+                                  const follow::FollowerController& c, double lane_offset_m) {
   double steer = 0.0, slip = 0.0;
   if (!c.feedforward_model().feedforward(leader.speed_mps, leader.yaw_rate_radps, &steer, &slip)) {
     slip = 0.0;
   }
-  VehicleState f = follower_from_errors(leader, ErrorState::Zero(), slip, c.spacing());
+  follow::VehicleState f =
+      follower_from_errors(leader, follow::ErrorState::Zero(), slip, c.spacing());
   const double course = f.yaw_rad + f.slip_rad;
   f.x_m -= lane_offset_m * std::sin(course);
   f.y_m += lane_offset_m * std::cos(course);
@@ -39,8 +40,8 @@ VehicleState place_behind(const LeaderState& leader, const FollowerController& c
 
 class MetricsAccumulator {
  public:
-  MetricsAccumulator(const Matrix6d& q, const Eigen::Matrix2d& r) : q_(q), r_(r) {}
-  void add(double dt, const ErrorState& e, const FollowInput& u_e) {
+  MetricsAccumulator(const follow::Matrix6d& q, const Eigen::Matrix2d& r) : q_(q), r_(r) {}
+  void add(double dt, const follow::ErrorState& e, const follow::FollowInput& u_e) {
     const double z2 = e(0) * e(0) + e(1) * e(1);
     m_.cost += dt * (e.dot(q_ * e) + u_e.dot(r_ * u_e));
     m_.z_norm_report += dt * std::sqrt(z2);
@@ -54,7 +55,7 @@ class MetricsAccumulator {
   const FollowerMetrics& metrics() const { return m_; }
 
  private:
-  Matrix6d q_;
+  follow::Matrix6d q_;
   Eigen::Matrix2d r_;
   FollowerMetrics m_;
   double l2_ = 0.0;
@@ -69,7 +70,7 @@ void push_row(Trace* trace, std::vector<double> row) {
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
-FollowerPlant::FollowerPlant(const PlantOptions& options, const VehicleState& initial)
+FollowerPlant::FollowerPlant(const PlantOptions& options, const follow::VehicleState& initial)
     : options_(options), params_(options.params) {
   if (*model::validate(options.params) != '\0') {
     throw std::invalid_argument(std::string("plant parameters: ") +
@@ -99,8 +100,8 @@ void FollowerPlant::set_friction_scale(double scale) {
   params_.friction = options_.params.friction * scale;
 }
 
-FollowInput FollowerPlant::applied(const FollowInput& u) const {
-  FollowInput a = u;
+follow::FollowInput FollowerPlant::applied(const follow::FollowInput& u) const {
+  follow::FollowInput a = u;
   if (options_.input_limits) {
     a(0) = model::constrain_acceleration(params_, x_(3), a(0));
     a(1) = std::clamp(a(1), params_.steering_min_rad, params_.steering_max_rad);
@@ -108,8 +109,8 @@ FollowInput FollowerPlant::applied(const FollowInput& u) const {
   return a;
 }
 
-void FollowerPlant::step(const FollowInput& u_in, double dt_s) {
-  const FollowInput u = applied(u_in);
+void FollowerPlant::step(const follow::FollowInput& u_in, double dt_s) {
+  const follow::FollowInput u = applied(u_in);
   x_(2) = u(1);  // the steering angle is the input (x3 := δ, ẋ3 unused)
   const model::SingleTrackInput st_u(0.0, u(0));
   const auto c = model::reduced_coefficients(params_);
@@ -127,8 +128,8 @@ void FollowerPlant::step(const FollowInput& u_in, double dt_s) {
   }
 }
 
-VehicleState FollowerPlant::state() const {
-  VehicleState s;
+follow::VehicleState FollowerPlant::state() const {
+  follow::VehicleState s;
   s.x_m = x_(0);
   s.y_m = x_(1);
   s.speed_mps = x_(3);
@@ -153,7 +154,7 @@ double SpeedProfile::distance(double t) const {
          amplitude_mps / angular_frequency_radps * (1.0 - std::cos(angular_frequency_radps * t));
 }
 
-LeaderTrack::LeaderTrack(Path path, SpeedProfile speed, double start_s_m)
+LeaderTrack::LeaderTrack(follow::Path path, SpeedProfile speed, double start_s_m)
     : path_(std::move(path)), speed_(speed), start_s_m_(start_s_m) {
   if (!std::isfinite(speed.mean_mps) || !std::isfinite(speed.amplitude_mps) ||
       !std::isfinite(speed.angular_frequency_radps) || !std::isfinite(start_s_m)) {
@@ -161,9 +162,9 @@ LeaderTrack::LeaderTrack(Path path, SpeedProfile speed, double start_s_m)
   }
 }
 
-LeaderState LeaderTrack::at(double t) const {
-  const PathPose p = path_.pose_at(start_s_m_ + speed_.distance(t));
-  LeaderState l;
+follow::LeaderState LeaderTrack::at(double t) const {
+  const follow::PathPose p = path_.pose_at(start_s_m_ + speed_.distance(t));
+  follow::LeaderState l;
   l.x_m = p.x_m;
   l.y_m = p.y_m;
   l.yaw_rad = p.heading_rad;
@@ -192,8 +193,8 @@ SumOfSines::SumOfSines(const Eigen::Vector2d& amplitude, int terms, double max_f
   }
 }
 
-FollowInput SumOfSines::operator()(double t) const {
-  FollowInput u;
+follow::FollowInput SumOfSines::operator()(double t) const {
+  follow::FollowInput u;
   for (int j = 0; j < 2; ++j) {
     double s = 0.0;
     for (double w : w_[j]) {
@@ -238,7 +239,7 @@ namespace {
 // Phase one and phase two on (leader, plant) from *t. `behaviour` null: phase one with the
 // exploration alone and phase two with the new û_d + α_1 (Algorithm 6 from scratch).
 TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, FollowerPlant& plant,
-                     double* t, const FollowerController* behaviour, Trace* trace) {
+                     double* t, const follow::FollowerController* behaviour, Trace* trace) {
   TrainingData data;
   const std::string bad = validate(o);
   if (!bad.empty()) {
@@ -253,8 +254,8 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
   if (trace && trace->columns.empty()) {
     trace->columns = {"t", "phase", "xL", "yL", "xF", "yF", "vF", "u1", "u2"};
   }
-  auto record = [&](int step, int phase, const LeaderState& l, const VehicleState& f,
-                    const FollowInput& u) {
+  auto record = [&](int step, int phase, const follow::LeaderState& l,
+                    const follow::VehicleState& f, const follow::FollowInput& u) {
     if (trace && step % trace->every_steps == 0) {
       push_row(trace, {*t, double(phase), l.x_m, l.y_m, f.x_m, f.y_m, f.speed_mps, u(0), u(1)});
     }
@@ -262,17 +263,17 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
 
   // Phase one: (52)–(58) on intervals of steps_per_interval steps.
   const int k1 = static_cast<int>(std::lround(o.phase_one_s / o.interval_s));
-  FeedforwardLearner ff(k1);
+  follow::FeedforwardLearner ff(k1);
   int step = 0;
   for (int k = 0; k < k1; ++k) {
-    VehicleState s0 = plant.state();
+    follow::VehicleState s0 = plant.state();
     const Eigen::Vector2d start(s0.yaw_rate_radps, s0.slip_rad);
-    FeedforwardRow integral = FeedforwardRow::Zero();
+    follow::FeedforwardRow integral = follow::FeedforwardRow::Zero();
     for (int j = 0; j < steps_per_interval; ++j, ++step) {
-      const LeaderState l = leader.at(*t);
-      FollowInput u = explore1(*t);
+      const follow::LeaderState l = leader.at(*t);
+      follow::FollowInput u = explore1(*t);
       if (behaviour) {
-        const ControlOutput c = behaviour->compute(l, s0);
+        const follow::ControlOutput c = behaviour->compute(l, s0);
         if (!c.ok) {
           data.message = "behaviour controller failed during phase one";
           return data;
@@ -283,15 +284,16 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
       record(step, 1, l, s0, u);
       plant.step(u, dt);
       *t += dt;
-      const VehicleState s1 = plant.state();
+      const follow::VehicleState s1 = plant.state();
       if (!finite(s1)) {
         data.message = "follower state became non-finite during phase one";
         return data;
       }
       // δ is held over the step, the states vary: trapezoid with the held δ at both ends.
-      integral += 0.5 * dt *
-                  (feedforward_regressor(s0.speed_mps, s0.yaw_rate_radps, s0.slip_rad, u(1)) +
-                   feedforward_regressor(s1.speed_mps, s1.yaw_rate_radps, s1.slip_rad, u(1)));
+      integral +=
+          0.5 * dt *
+          (follow::feedforward_regressor(s0.speed_mps, s0.yaw_rate_radps, s0.slip_rad, u(1)) +
+           follow::feedforward_regressor(s1.speed_mps, s1.yaw_rate_radps, s1.slip_rad, u(1)));
       s0 = s1;
     }
     ff.add_interval(Eigen::Vector2d(s0.yaw_rate_radps, s0.slip_rad) - start, integral);
@@ -301,17 +303,17 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
     data.message = data.feedforward.message;
     return data;
   }
-  data.initial = FeedbackLinearisation{data.feedforward.model, o.initial_gain_per_s};
+  data.initial = follow::FeedbackLinearisation{data.feedforward.model, o.initial_gain_per_s};
   // With on_the_fly_warm_start, re-learning starts policy iteration from the running (learned,
   // admissible) policy with the new feedforward; otherwise (and from scratch) α_1 is the
   // feedback linearisation with the new estimates. Phase two is driven by `driver`
   // (TrainingOptions::on_the_fly_behaviour): off-policy, only the excitation depends on it.
-  const FollowerController initial =
+  const follow::FollowerController initial =
       behaviour && behaviour->learned() && o.on_the_fly_warm_start
-          ? FollowerController(data.feedforward.model, o.spacing, behaviour->weights())
-          : FollowerController(data.feedforward.model, o.spacing, data.initial);
-  const FollowerController linearising(data.feedforward.model, o.spacing, data.initial);
-  const FollowerController* driver = behaviour;
+          ? follow::FollowerController(data.feedforward.model, o.spacing, behaviour->weights())
+          : follow::FollowerController(data.feedforward.model, o.spacing, data.initial);
+  const follow::FollowerController linearising(data.feedforward.model, o.spacing, data.initial);
+  const follow::FollowerController* driver = behaviour;
   if (behaviour && o.on_the_fly_behaviour == TrainingOptions::Behaviour::line12) {
     driver = &initial;
   } else if (behaviour &&
@@ -321,21 +323,21 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
 
   // Phase two: the integrals of (72) for every interval.
   const int p_count = static_cast<int>(std::lround(o.phase_two_s / o.interval_s));
-  data.policy_data = PolicyIterationData(p_count);
-  PolicyIntervalAccumulator acc;
-  LeaderState l0 = leader.at(*t);
-  VehicleState s0 = plant.state();
-  ControlOutput c0 = initial.compute(l0, s0);
+  data.policy_data = follow::PolicyIterationData(p_count);
+  follow::PolicyIntervalAccumulator acc;
+  follow::LeaderState l0 = leader.at(*t);
+  follow::VehicleState s0 = plant.state();
+  follow::ControlOutput c0 = initial.compute(l0, s0);
   for (int p = 0; p < p_count; ++p) {
     if (!c0.ok) {
       data.message = "initial controller failed during phase two";
       return data;
     }
-    acc.begin(phi_value(c0.e, l0.speed_mps));
+    acc.begin(follow::phi_value(c0.e, l0.speed_mps));
     for (int j = 0; j < steps_per_interval; ++j, ++step) {
-      FollowInput u = explore2(*t);
+      follow::FollowInput u = explore2(*t);
       if (driver) {
-        const ControlOutput b = driver->compute(l0, s0);
+        const follow::ControlOutput b = driver->compute(l0, s0);
         if (!b.ok) {
           data.message = "behaviour controller failed during phase two";
           return data;
@@ -348,20 +350,21 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
       record(step, 2, l0, s0, u);
       plant.step(u, dt);
       *t += dt;
-      const LeaderState l1 = leader.at(*t);
-      const VehicleState s1 = plant.state();
-      const ControlOutput c1 = initial.compute(l1, s1);
+      const follow::LeaderState l1 = leader.at(*t);
+      const follow::VehicleState s1 = plant.state();
+      const follow::ControlOutput c1 = initial.compute(l1, s1);
       if (!finite(s1) || !c1.ok) {
         data.message = "follower state became non-finite during phase two";
         return data;
       }
-      acc.add_substep(dt, phi_alpha(c0.e, l0.speed_mps), phi_alpha(c1.e, l1.speed_mps), c0.e, c1.e,
-                      u - c0.u_d, c0.u_e, c1.u_e);
+      acc.add_substep(dt, follow::phi_alpha(c0.e, l0.speed_mps),
+                      follow::phi_alpha(c1.e, l1.speed_mps), c0.e, c1.e, u - c0.u_d, c0.u_e,
+                      c1.u_e);
       l0 = l1;
       s0 = s1;
       c0 = c1;
     }
-    data.policy_data.add_interval(acc, phi_value(c0.e, l0.speed_mps));
+    data.policy_data.add_interval(acc, follow::phi_value(c0.e, l0.speed_mps));
   }
   data.end_time_s = *t;
   data.ok = true;
@@ -377,10 +380,11 @@ TrainingData collect_training_data(const TrainingOptions& o, Trace* trace) {
     d.message = bad;
     return d;
   }
-  const LeaderTrack leader(circle_path(50.0, 50.0, o.radius_m), SpeedProfile{o.leader_speed_mps});
-  const LeaderState l0 = leader.at(0.0);
+  const LeaderTrack leader(follow::circle_path(50.0, 50.0, o.radius_m),
+                           SpeedProfile{o.leader_speed_mps});
+  const follow::LeaderState l0 = leader.at(0.0);
   // Start on the equilibrium point of the model-free geometry (β_d = 0), one lane inside.
-  VehicleState f = follower_from_errors(l0, ErrorState::Zero(), 0.0, o.spacing);
+  follow::VehicleState f = follower_from_errors(l0, follow::ErrorState::Zero(), 0.0, o.spacing);
   const double course = f.yaw_rad + f.slip_rad;
   f.x_m -= o.lane_offset_m * std::sin(course);
   f.y_m += o.lane_offset_m * std::cos(course);
@@ -404,12 +408,12 @@ TrainingOptions relearning_options(const TrainingOptions& training) {
 
 TrainingData collect_on_the_fly(const TrainingOptions& o, const LeaderTrack& leader,
                                 FollowerPlant& plant, double* t_s,
-                                const FollowerController& behaviour, Trace* trace) {
+                                const follow::FollowerController& behaviour, Trace* trace) {
   return collect(o, leader, plant, t_s, &behaviour, trace);
 }
 
 // ---------------------------------------------------------------------------------------------
-RunResult run_platoon(const LeaderTrack& leader, const FollowerController& controller,
+RunResult run_platoon(const LeaderTrack& leader, const follow::FollowerController& controller,
                       const RunOptions& o, Trace* trace) {
   RunResult result;
   if (o.followers < 1 || o.followers > 64) {
@@ -425,13 +429,13 @@ RunResult run_platoon(const LeaderTrack& leader, const FollowerController& contr
   std::vector<FollowerPlant> plants;
   std::vector<MetricsAccumulator> metrics(static_cast<std::size_t>(n),
                                           MetricsAccumulator(o.q, o.r));
-  std::vector<FollowInput> last_u(static_cast<std::size_t>(n), FollowInput::Zero());
-  LeaderState pred = leader.at(0.0);
+  std::vector<follow::FollowInput> last_u(static_cast<std::size_t>(n), follow::FollowInput::Zero());
+  follow::LeaderState pred = leader.at(0.0);
   for (int i = 0; i < n; ++i) {
-    const VehicleState f = place_behind(pred, controller, i == 0 ? o.lane_offset_m : 0.0);
+    const follow::VehicleState f = place_behind(pred, controller, i == 0 ? o.lane_offset_m : 0.0);
     plants.emplace_back(o.plant, f);
-    LeaderState next;
-    static_cast<VehicleState&>(next) = f;
+    follow::LeaderState next;
+    static_cast<follow::VehicleState&>(next) = f;
     next.curvature_1pm = pred.curvature_1pm;
     pred = next;
   }
@@ -445,7 +449,7 @@ RunResult run_platoon(const LeaderTrack& leader, const FollowerController& contr
   }
   const int steps = static_cast<int>(std::lround(o.duration_s / o.step_s));
   std::size_t next_change = 0;
-  std::vector<ControlOutput> outs(static_cast<std::size_t>(n));
+  std::vector<follow::ControlOutput> outs(static_cast<std::size_t>(n));
   for (int k = 0; k < steps; ++k) {
     const double t = k * o.step_s;
     while (next_change < o.friction_schedule.size() &&
@@ -454,10 +458,10 @@ RunResult run_platoon(const LeaderTrack& leader, const FollowerController& contr
         p.set_friction_scale(o.friction_schedule[next_change].second);
       ++next_change;
     }
-    const LeaderState lead = leader.at(t);
-    LeaderState l = lead;
+    const follow::LeaderState lead = leader.at(t);
+    follow::LeaderState l = lead;
     for (int i = 0; i < n; ++i) {
-      const VehicleState s = plants[i].state();
+      const follow::VehicleState s = plants[i].state();
       outs[i] = controller.compute(l, s);
       if (!outs[i].ok) {
         result.message = "controller failed (non-finite state or singular ĝ) for follower " +
@@ -466,8 +470,8 @@ RunResult run_platoon(const LeaderTrack& leader, const FollowerController& contr
       }
       metrics[i].add(o.step_s, outs[i].e, outs[i].u_e);
       // The next car hears this one (V2V): its state, last acceleration and the curvature.
-      LeaderState next;
-      static_cast<VehicleState&>(next) = s;
+      follow::LeaderState next;
+      static_cast<follow::VehicleState&>(next) = s;
       next.accel_mps2 = last_u[i](0);
       next.curvature_1pm = l.curvature_1pm;
       l = next;
@@ -475,7 +479,7 @@ RunResult run_platoon(const LeaderTrack& leader, const FollowerController& contr
     if (trace && k % trace->every_steps == 0) {
       std::vector<double> row = {t, lead.x_m, lead.y_m};
       for (int i = 0; i < n; ++i) {
-        const VehicleState s = plants[i].state();
+        const follow::VehicleState s = plants[i].state();
         row.push_back(s.x_m);
         row.push_back(s.y_m);
         for (int j = 0; j < 6; ++j)
@@ -502,9 +506,10 @@ RunResult run_platoon(const LeaderTrack& leader, const FollowerController& contr
 }
 
 // ---------------------------------------------------------------------------------------------
-FrictionResult run_friction(const LeaderTrack& leader, const FollowerController& initial,
-                            const TrainingOptions& training, const PolicyIterationOptions& pi,
-                            const RunOptions& o, Trace* trace) {
+FrictionResult run_friction(const LeaderTrack& leader, const follow::FollowerController& initial,
+                            const TrainingOptions& training,
+                            const follow::PolicyIterationOptions& pi, const RunOptions& o,
+                            Trace* trace) {
   FrictionResult result;
   if (o.friction_schedule.empty()) {
     result.message = "friction schedule is empty";
@@ -512,10 +517,10 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
   }
   const double learn_span = training.phase_one_s + training.phase_two_s;
   // Two cars on the same road: `adaptive` re-learns, `fixed` keeps the initial controller.
-  const LeaderState l0 = leader.at(0.0);
+  const follow::LeaderState l0 = leader.at(0.0);
   FollowerPlant adaptive(o.plant, place_behind(l0, initial, 0.0));
   FollowerPlant fixed(o.plant, place_behind(l0, initial, 0.0));
-  FollowerController current = initial;
+  follow::FollowerController current = initial;
   if (trace) {
     trace->columns = {"t", "mu_scale", "z1", "z2", "e3", "e4", "e5", "e6", "fixed_z1", "fixed_z2"};
   }
@@ -531,12 +536,12 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
     MetricsAccumulator after(o.q, o.r), same(o.q, o.r), same_start(o.q, o.r);
     bool updated = false;
     bool on_trial = false;  // a replaced controller is watched until the segment ends
-    FollowerController previous = current;
+    follow::FollowerController previous = current;
     FollowerPlant probe = adaptive;  // re-copied when the collection ends
     // The fixed car drives the collection window too, without exploration.
     auto drive_fixed = [&](double from, double to, MetricsAccumulator* m) {
       for (double tt = from; tt < to - 0.5 * o.step_s; tt += o.step_s) {
-        const ControlOutput c = initial.compute(leader.at(tt), fixed.state());
+        const follow::ControlOutput c = initial.compute(leader.at(tt), fixed.state());
         if (!c.ok)
           return false;
         if (m)
@@ -551,11 +556,11 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
         result.message = "re-learning at t = " + std::to_string(s.start_s) + " s: " + d.message;
         return result;
       }
-      PolicyIterationOptions pi_now = pi;
+      follow::PolicyIterationOptions pi_now = pi;
       if (current.learned()) {
         pi_now.policy_prior = current.weights();  // directions the new data do not excite
       }
-      const PolicyIterationResult r = learn_policy(d.policy_data, pi_now);
+      const follow::PolicyIterationResult r = learn_policy(d.policy_data, pi_now);
       s.relearned_at_s = t;
       s.iterations = r.iterations;
       s.converged = r.converged;
@@ -568,7 +573,7 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
       updated = true;
       if (r.ok && r.converged) {
         previous = current;
-        current = FollowerController(d.feedforward.model, initial.spacing(), r.mu);
+        current = follow::FollowerController(d.feedforward.model, initial.spacing(), r.mu);
         on_trial = true;
       } else {
         s.relearn_message = r.message.empty() ? "not converged" : r.message;
@@ -585,7 +590,7 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
     int k = 0;
     double limit_z_m = o.revert_z_m, limit_e3_rad = o.revert_e3_rad;
     if (on_trial) {
-      const ControlOutput c0 = current.compute(leader.at(t), adaptive.state());
+      const follow::ControlOutput c0 = current.compute(leader.at(t), adaptive.state());
       if (c0.ok) {
         limit_z_m += c0.e.head<2>().norm();
         limit_e3_rad += std::abs(c0.e(2));
@@ -594,8 +599,8 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
       s.trial_limit_e3_rad = limit_e3_rad;
     }
     for (; t < s.end_s - 0.5 * o.step_s; t += o.step_s, ++k) {
-      const LeaderState l = leader.at(t);
-      ControlOutput c = current.compute(l, adaptive.state());
+      const follow::LeaderState l = leader.at(t);
+      follow::ControlOutput c = current.compute(l, adaptive.state());
       if (on_trial &&
           (!c.ok || !(c.e.head<2>().norm() <= limit_z_m) || !(std::abs(c.e(2)) <= limit_e3_rad))) {
         // The trial failed: back to the controller that ran before (failure policy: a learned
@@ -607,8 +612,8 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
             "reverted at t = " + std::to_string(t) + " s (|z| or |e3| over the limit)";
         c = current.compute(l, adaptive.state());
       }
-      const ControlOutput cf = initial.compute(l, fixed.state());
-      const ControlOutput cp = updated ? initial.compute(l, probe.state()) : cf;
+      const follow::ControlOutput cf = initial.compute(l, fixed.state());
+      const follow::ControlOutput cp = updated ? initial.compute(l, probe.state()) : cf;
       if (!c.ok || !cf.ok || !cp.ok) {
         result.message = "controller failed at t = " + std::to_string(t) + " s";
         return result;
@@ -639,4 +644,4 @@ FrictionResult run_friction(const LeaderTrack& leader, const FollowerController&
   return result;
 }
 
-}  // namespace adpilot::follow
+}  // namespace adpilot::experiments

@@ -3,8 +3,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "adpilot/experiments/lane_change_config.hpp"
 #include "adpilot/runtime/config_error.hpp"
-#include "adpilot/sim/lane_change_config.hpp"
 #include "support/temp_dir.hpp"
 
 using namespace adpilot;
@@ -34,7 +34,7 @@ std::string error_of(const std::string& text) {
   test::TempDir dir;
   const auto path = dir.write("sim.yaml", text);
   try {
-    sim::load_lane_change_config(path);
+    experiments::load_lane_change_config(path);
   } catch (const runtime::ConfigError& e) {
     return e.what();
   }
@@ -43,7 +43,8 @@ std::string error_of(const std::string& text) {
 }  // namespace
 
 TEST_CASE("The shipped_text simulator configuration loads with the documented defaults") {
-  const auto c = sim::load_lane_change_config(std::string(ADPILOT_SOURCE_DIR) + "/config/sim.yaml");
+  const auto c =
+      experiments::load_lane_change_config(std::string(ADPILOT_SOURCE_DIR) + "/config/sim.yaml");
   CHECK(c.car.sample_time_s == 0.083);
   CHECK(c.learning_steps == 100);
   CHECK(c.k0(2) == 2.0002);
@@ -89,6 +90,6 @@ TEST_CASE("Configuration errors name file, line, key and range") {
 }
 
 TEST_CASE("A missing configuration file is reported") {
-  CHECK_THROWS_WITH(sim::load_lane_change_config("/nonexistent/sim.yaml"),
+  CHECK_THROWS_WITH(experiments::load_lane_change_config("/nonexistent/sim.yaml"),
                     Contains("/nonexistent/sim.yaml") && Contains("cannot open"));
 }

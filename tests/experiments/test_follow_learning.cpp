@@ -4,11 +4,12 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 
-#include "adpilot/follow/simulation.hpp"
+#include "adpilot/experiments/follow_simulation.hpp"
 #include "adpilot/math/random.hpp"
 
 using namespace adpilot;
 using namespace adpilot::follow;
+using namespace adpilot::experiments;
 
 namespace {
 

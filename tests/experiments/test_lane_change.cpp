@@ -1,20 +1,20 @@
 // The simulated lane-change experiment: learns K* and the learned K lowers the cost.
 #include <catch2/catch.hpp>
 
+#include "adpilot/experiments/lane_change.hpp"
+#include "adpilot/experiments/lane_change_config.hpp"
 #include "adpilot/math/lqr.hpp"
-#include "adpilot/sim/lane_change.hpp"
-#include "adpilot/sim/lane_change_config.hpp"
 
 using namespace adpilot;
 
 namespace {
-sim::LaneChangeConfig shipped() {
-  return sim::load_lane_change_config(std::string(ADPILOT_SOURCE_DIR) + "/config/sim.yaml");
+experiments::LaneChangeConfig shipped() {
+  return experiments::load_lane_change_config(std::string(ADPILOT_SOURCE_DIR) + "/config/sim.yaml");
 }
 }  // namespace
 
 TEST_CASE("The shipped experiment learns the simulated car's K* and lowers the cost") {
-  const auto r = sim::run_lane_change(shipped());
+  const auto r = experiments::run_lane_change(shipped());
   REQUIRE(r.status == adp::LearnStatus::kOk);
   CHECK(r.converged);
   CHECK(r.relative_error < 1e-8);
@@ -32,18 +32,18 @@ TEST_CASE("The shipped experiment learns the simulated car's K* and lowers the c
 TEST_CASE("The Euler form is available, and a K0 that does not stabilise is refused") {
   auto c = shipped();
   c.discretisation = model::Discretisation::kEuler;
-  const auto r = sim::run_lane_change(c);
+  const auto r = experiments::run_lane_change(c);
   CHECK(r.status == adp::LearnStatus::kOk);
   CHECK(r.relative_error < 1e-8);
   c = shipped();
   c.k0 = -c.k0;
-  CHECK_THROWS_AS(sim::run_lane_change(c), std::invalid_argument);
+  CHECK_THROWS_AS(experiments::run_lane_change(c), std::invalid_argument);
 }
 
 TEST_CASE("Without exploration the experiment reports the rank failure and keeps K0") {
   auto c = shipped();
   c.exploration.amplitude = 0.0;
-  const auto r = sim::run_lane_change(c);
+  const auto r = experiments::run_lane_change(c);
   CHECK(r.status == adp::LearnStatus::kInsufficientExcitation);
   CHECK(r.k_learned == r.k0);
 }

@@ -9,10 +9,11 @@
 #include <cmath>
 #include <cstdint>
 
-#include "adpilot/follow/simulation.hpp"
+#include "adpilot/experiments/follow_simulation.hpp"
 
 using namespace adpilot;
 using namespace adpilot::follow;
+using namespace adpilot::experiments;
 
 namespace {
 

@@ -1,18 +1,18 @@
-// config/sim.yaml → sim::LaneChangeConfig.
-#include "adpilot/sim/lane_change_config.hpp"
+// config/sim.yaml → experiments::LaneChangeConfig.
+#include "adpilot/experiments/lane_change_config.hpp"
 
 #include "adpilot/math/constants.hpp"
 #include "adpilot/runtime/config_keys.hpp"
 #include "adpilot/runtime/yaml_reader.hpp"
 
-namespace adpilot::sim {
+namespace adpilot::experiments {
 
-sim::LaneChangeConfig load_lane_change_config(const std::string& path) {
+LaneChangeConfig load_lane_change_config(const std::string& path) {
   const runtime::YamlReader y(path);
   // The file may also be a daemon configuration (config/sim.yaml is both): the daemon's sections
   // and keys are accepted here and checked by load_daemon_config().
   y.check_sections(runtime::config_keys::kSections);
-  sim::LaneChangeConfig c;
+  LaneChangeConfig c;
 
   const auto v = y.section("vehicle", runtime::config_keys::kVehicle);
   c.car.mass_kg = y.number(v, "vehicle", "mass_kg", 0.05, 5000.0);
@@ -55,11 +55,11 @@ sim::LaneChangeConfig load_lane_change_config(const std::string& path) {
   c.measurement_noise_std = y.number(s, "sim", "measurement_noise_std", 0.0, 1.0);
   c.noise_seed = y.unsigned_integer(s, "sim", "seed");
 
-  const std::string error = sim::validate(c);
+  const std::string error = validate(c);
   if (!error.empty()) {
     throw runtime::ConfigError(path + ": " + error);
   }
   return c;
 }
 
-}  // namespace adpilot::sim
+}  // namespace adpilot::experiments

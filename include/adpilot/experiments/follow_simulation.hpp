@@ -16,7 +16,7 @@
 #include "adpilot/follow/path.hpp"
 #include "adpilot/model/single_track.hpp"
 
-namespace adpilot::follow {
+namespace adpilot::experiments {
 
 struct PlantOptions {
   model::SingleTrackParams params = model::vehicle_parameters_1();
@@ -37,13 +37,13 @@ struct PlantOptions {
 // u1 = a; the full ST right-hand side, i.e. with load transfer and the low-speed switch.
 class FollowerPlant {
  public:
-  FollowerPlant(const PlantOptions& options, const VehicleState& initial);
+  FollowerPlant(const PlantOptions& options, const follow::VehicleState& initial);
   void set_friction_scale(double scale);
   // Holds u over dt; RK4 with enough substeps for the stiffness (|λ1| + |θ2|)/|v| at low speed.
-  void step(const FollowInput& u, double dt_s);
-  VehicleState state() const;
+  void step(const follow::FollowInput& u, double dt_s);
+  follow::VehicleState state() const;
   // u after the optional limits (what the car actually got).
-  FollowInput applied(const FollowInput& u) const;
+  follow::FollowInput applied(const follow::FollowInput& u) const;
 
  private:
   PlantOptions options_;
@@ -63,13 +63,13 @@ struct SpeedProfile {
 
 class LeaderTrack {
  public:
-  LeaderTrack(Path path, SpeedProfile speed, double start_s_m = 0.0);
+  LeaderTrack(follow::Path path, SpeedProfile speed, double start_s_m = 0.0);
   // Kinematic leader on the path: φ = tangent, ω = v κ, β = 0.
-  LeaderState at(double t_s) const;
-  const Path& path() const { return path_; }
+  follow::LeaderState at(double t_s) const;
+  const follow::Path& path() const { return path_; }
 
  private:
-  Path path_;
+  follow::Path path_;
   SpeedProfile speed_;
   double start_s_m_;
 };
@@ -80,7 +80,7 @@ class SumOfSines {
  public:
   SumOfSines(const Eigen::Vector2d& amplitude, int terms, double max_frequency_radps,
              std::uint64_t seed);
-  FollowInput operator()(double t_s) const;
+  follow::FollowInput operator()(double t_s) const;
 
  private:
   Eigen::Vector2d amplitude_;
@@ -112,7 +112,7 @@ struct TrainingOptions {
   std::uint64_t seed = 2024;
   double initial_gain_per_s = 0.5;         // k of the feedback-linearising α_1
   double phase_one_svd_threshold = 1e-10;  // FeedforwardLearner::solve()
-  SpacingPolicy spacing;
+  follow::SpacingPolicy spacing;
   PlantOptions plant;
   // Re-learning on a running car (collect_on_the_fly) only. What drives the car in phase two
   // (the learning is off-policy, (66), so this only changes the excitation):
@@ -154,9 +154,9 @@ std::string validate(const TrainingOptions& o);
 struct TrainingData {
   bool ok = false;
   std::string message;
-  FeedforwardFit feedforward;
-  FeedbackLinearisation initial;
-  PolicyIterationData policy_data{1};
+  follow::FeedforwardFit feedforward;
+  follow::FeedbackLinearisation initial;
+  follow::PolicyIterationData policy_data{1};
   double end_time_s = 0.0;
 };
 
@@ -171,7 +171,8 @@ TrainingData collect_training_data(const TrainingOptions& o, Trace* trace = null
 // the new estimates).
 TrainingData collect_on_the_fly(const TrainingOptions& o, const LeaderTrack& leader,
                                 FollowerPlant& plant, double* t_s,
-                                const FollowerController& behaviour, Trace* trace = nullptr);
+                                const follow::FollowerController& behaviour,
+                                Trace* trace = nullptr);
 
 // Per-follower figures of one closed-loop run.
 struct FollowerMetrics {
@@ -180,8 +181,8 @@ struct FollowerMetrics {
   double z_norm_l2 = 0.0;      // the ℓ2 norm √(∫ zᵀz dt)
   double input_energy = 0.0;   // ∫ u_eᵀ u_e dt
   double max_abs_z = 0.0;      // max_t |z|
-  ErrorState final_error = ErrorState::Zero();
-  ErrorState max_abs_error = ErrorState::Zero();
+  follow::ErrorState final_error = follow::ErrorState::Zero();
+  follow::ErrorState max_abs_error = follow::ErrorState::Zero();
 };
 
 struct RunOptions {
@@ -190,7 +191,7 @@ struct RunOptions {
   int followers = 1;
   double lane_offset_m = 3.2;  // the platoon starts one lane further in (left of the heading)
   PlantOptions plant;
-  Matrix6d q = 10.0 * Matrix6d::Identity();
+  follow::Matrix6d q = 10.0 * follow::Matrix6d::Identity();
   Eigen::Matrix2d r = Eigen::Matrix2d::Identity();
   // Friction changes (time, scale) applied during the run (sorted by time).
   std::vector<std::pair<double, double>> friction_schedule;
@@ -215,7 +216,7 @@ struct RunResult {
 // equilibrium point, every other one at the equilibrium behind its predecessor (so only the
 // first one starts with an error: the disturbance whose propagation (79) measures).
 // The predecessor's curvature is the one it was given (the leader's path curvature).
-RunResult run_platoon(const LeaderTrack& leader, const FollowerController& controller,
+RunResult run_platoon(const LeaderTrack& leader, const follow::FollowerController& controller,
                       const RunOptions& o, Trace* trace = nullptr);
 
 struct FrictionSegment {
@@ -263,8 +264,9 @@ struct FrictionResult {
 // A second car keeps the initial controller throughout; a third one, copied from the first when
 // its collection ends, drives the rest of the segment with the initial controller too
 // (same_start_fixed).
-FrictionResult run_friction(const LeaderTrack& leader, const FollowerController& initial,
-                            const TrainingOptions& training, const PolicyIterationOptions& pi,
-                            const RunOptions& o, Trace* trace = nullptr);
+FrictionResult run_friction(const LeaderTrack& leader, const follow::FollowerController& initial,
+                            const TrainingOptions& training,
+                            const follow::PolicyIterationOptions& pi, const RunOptions& o,
+                            Trace* trace = nullptr);
 
-}  // namespace adpilot::follow
+}  // namespace adpilot::experiments
