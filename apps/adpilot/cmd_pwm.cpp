@@ -119,7 +119,7 @@ std::unique_ptr<hal::linux_::DeviceLock> take_lock(const ArgParser& p, const std
   }
 }
 
-int run_pwm_locked(const std::vector<std::string>& args) {
+ArgParser pwm_parser() {
   ArgParser p(
       "adpilot pwm",
       "[--mock] [--config FILE] [--bus N] [--addr A] [--freq HZ] [--osc HZ] [--set CH=US ...] "
@@ -166,46 +166,41 @@ int run_pwm_locked(const std::vector<std::string>& args) {
   p.add_option("--lock-wait-ms", "MS",
                "--neutral: how long to wait for the lock before writing anyway (default 1000)");
   p.add_flag("--json", "print one JSON object");
-  if (!p.parse(args)) {
-    return 0;
-  }
-  std::vector<ChannelSet> sets;
-  for (const std::string& v : p.values("--set")) {
-    sets.push_back(parse_set(v));
-  }
-  if (!p.positionals().empty()) {
-    throw UsageError("unexpected argument '" + p.positionals()[0] + "'");
-  }
-  const bool mock = p.has("--mock");
-  const bool json_out = p.has("--json");
-  const bool off = p.has("--off");
-  if (off && (!sets.empty() || p.has("--sweep") || p.has("--neutral"))) {
-    throw UsageError("--off cannot be combined with --set, --sweep or --neutral");
-  }
+  return p;
+}
 
-  // --config: the daemon's devices, chip and neutral pulses. The stop path (--neutral, the unit's
-  // ExecStopPost=) reads only those keys and tolerates everything else; the
-  // other modes need the whole file to be valid, as adpilotd does.
-  std::optional<runtime::StopPathConfig> daemon;
-  if (auto v = p.value("--config")) {
-    for (const char* o : {"--bus", "--addr", "--freq", "--osc", "--channels", "--neutral-us"}) {
-      if (p.has(o)) {
-        throw UsageError(std::string("--config already gives what ") + o + " sets");
-      }
-    }
-    if (p.has("--neutral")) {
-      std::vector<std::string> warnings;
-      daemon = runtime::load_stop_path_config(*v, warnings);
-      for (const std::string& w : warnings) {
-        std::cerr << "adpilot pwm: warning: " << w << "\n";
-      }
-    } else {
-      std::vector<std::string> unused;
-      const runtime::DaemonConfig strict = runtime::load_daemon_config(*v);  // throws
-      daemon = runtime::load_stop_path_config(*v, unused);
-      daemon->chip = strict.pwm.chip;  // all of it (oscillator_wait_us, ...), not just two keys
+// --config: the daemon's devices, chip and neutral pulses. The stop path (--neutral, the unit's
+// ExecStopPost=) reads only those keys and tolerates everything else; the other modes need the
+// whole file to be valid, as adpilotd does.
+std::optional<runtime::StopPathConfig> read_daemon_config(const ArgParser& p) {
+  const auto v = p.value("--config");
+  if (!v) {
+    return std::nullopt;
+  }
+  for (const char* o : {"--bus", "--addr", "--freq", "--osc", "--channels", "--neutral-us"}) {
+    if (p.has(o)) {
+      throw UsageError(std::string("--config already gives what ") + o + " sets");
     }
   }
+  std::optional<runtime::StopPathConfig> daemon;
+  if (p.has("--neutral")) {
+    std::vector<std::string> warnings;
+    daemon = runtime::load_stop_path_config(*v, warnings);
+    for (const std::string& w : warnings) {
+      std::cerr << "adpilot pwm: warning: " << w << "\n";
+    }
+  } else {
+    std::vector<std::string> unused;
+    const runtime::DaemonConfig strict = runtime::load_daemon_config(*v);  // throws
+    daemon = runtime::load_stop_path_config(*v, unused);
+    daemon->chip = strict.pwm.chip;  // all of it (oscillator_wait_us, ...), not just two keys
+  }
+  return daemon;
+}
+
+// The bus and address: the configuration's, then --bus and --addr.
+hal::linux_::LinuxI2cBusConfig read_bus(const ArgParser& p,
+                                        const std::optional<runtime::StopPathConfig>& daemon) {
   hal::linux_::LinuxI2cBusConfig bus_config;
   if (daemon) {
     bus_config.device_path = daemon->i2c_device;
@@ -226,10 +221,12 @@ int run_pwm_locked(const std::vector<std::string>& args) {
     }
     bus_config.address = static_cast<std::uint8_t>(a);
   }
-  // The node this run drives: the configuration's device, else /dev/i2c-<--bus>.
-  const std::string device = bus_config.device_path.empty()
-                                 ? "/dev/i2c-" + std::to_string(bus_config.bus)
-                                 : bus_config.device_path;
+  return bus_config;
+}
+
+// The chip: the configuration's, then --freq and --osc; validated.
+drivers::Pca9685Config read_chip(const ArgParser& p,
+                                 const std::optional<runtime::StopPathConfig>& daemon) {
   drivers::Pca9685Config config;
   if (daemon) {
     config = daemon->chip;
@@ -245,6 +242,13 @@ int run_pwm_locked(const std::vector<std::string>& args) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
+  return config;
+}
+
+// The pulses to set, in order: neutral (the car's own, or --neutral-us on --channels), then --set.
+std::vector<ChannelSet> read_plan(const ArgParser& p,
+                                  const std::optional<runtime::StopPathConfig>& daemon,
+                                  const std::vector<ChannelSet>& sets) {
   std::vector<ChannelSet> plan;
   if (p.has("--neutral") && daemon) {
     // The car's own neutral: servo centre (trim) and ESC neutral from the calibration.
@@ -261,106 +265,112 @@ int run_pwm_locked(const std::vector<std::string>& args) {
     }
   }
   plan.insert(plan.end(), sets.begin(), sets.end());
-  int sweep_channel = -1;
-  double sweep_from = 1000, sweep_to = 2000, sweep_step = 10, sweep_dwell_ms = 40;
+  return plan;
+}
+
+struct Sweep {
+  int channel = -1;  // -1: no sweep
+  double from = 1000, to = 2000, step = 10, dwell_ms = 40;
+  int steps = 0;  // steps written
+};
+
+Sweep read_sweep(const ArgParser& p) {
+  Sweep s;
   if (auto v = p.value("--sweep")) {
-    sweep_channel = parse_channel("--sweep", *v);
-    sweep_from = parse_pulse("--sweep-from", p.value("--sweep-from").value_or("1000"));
-    sweep_to = parse_pulse("--sweep-to", p.value("--sweep-to").value_or("2000"));
-    sweep_step = parse_double("--sweep-step", p.value("--sweep-step").value_or("10"));
-    sweep_dwell_ms = parse_double("--sweep-dwell-ms", p.value("--sweep-dwell-ms").value_or("40"));
-    if (!(sweep_step > 0.0) || !(sweep_dwell_ms >= 0.0) || !(sweep_to > sweep_from)) {
+    s.channel = parse_channel("--sweep", *v);
+    s.from = parse_pulse("--sweep-from", p.value("--sweep-from").value_or("1000"));
+    s.to = parse_pulse("--sweep-to", p.value("--sweep-to").value_or("2000"));
+    s.step = parse_double("--sweep-step", p.value("--sweep-step").value_or("10"));
+    s.dwell_ms = parse_double("--sweep-dwell-ms", p.value("--sweep-dwell-ms").value_or("40"));
+    if (!(s.step > 0.0) || !(s.dwell_ms >= 0.0) || !(s.to > s.from)) {
       throw UsageError("--sweep needs --sweep-from < --sweep-to and a positive step");
     }
   }
+  return s;
+}
 
-  // The bus: the register model or the real adapter (which throws with advice on failure).
-  std::unique_ptr<hal::mock::MockPca9685> chip;
-  std::unique_ptr<hal::linux_::DeviceLock> lock;  // outlives the bus (declared first)
-  std::unique_ptr<hal::linux_::LinuxI2cBus> linux_bus;
-  hal::I2cBus* bus = nullptr;
-  if (mock) {
-    const double true_osc = parse_double(
-        "--mock-osc", p.value("--mock-osc").value_or(std::to_string(config.oscillator_hz)));
-    chip = std::make_unique<hal::mock::MockPca9685>(true_osc);
-    bus = chip.get();
-  } else {
-    lock = take_lock(p, device, bus_config.address);
-    linux_bus = std::make_unique<hal::linux_::LinuxI2cBus>(bus_config);
-    bus = linux_bus.get();
+// The bus the tool drives and its clock: the register model with a simulated clock (no real
+// waiting), or the real adapter (which throws with advice on failure) under the PCA9685 lock
+// with steady_clock.
+class BenchBus {
+ public:
+  BenchBus(const ArgParser& p, const std::string& device,
+           const hal::linux_::LinuxI2cBusConfig& bus_config, double oscillator_hz)
+      : start_(std::chrono::steady_clock::now()) {
+    if (p.has("--mock")) {
+      const double true_osc =
+          parse_double("--mock-osc", p.value("--mock-osc").value_or(std::to_string(oscillator_hz)));
+      chip_ = std::make_unique<hal::mock::MockPca9685>(true_osc);
+      bus_ = chip_.get();
+    } else {
+      lock_ = take_lock(p, device, bus_config.address);
+      linux_bus_ = std::make_unique<hal::linux_::LinuxI2cBus>(bus_config);
+      bus_ = linux_bus_.get();
+    }
   }
-
-  // Clock: simulated for the mock (no real waiting), steady_clock on hardware.
-  std::int64_t fake_now_us = 0;
-  const auto start = std::chrono::steady_clock::now();
-  auto now_us = [&]() -> std::int64_t {
-    if (mock) {
-      return fake_now_us;
+  hal::I2cBus& bus() { return *bus_; }
+  // The register model (--mock), or null.
+  const hal::mock::MockPca9685* model() const { return chip_.get(); }
+  std::int64_t now_us() const {
+    if (chip_) {
+      return fake_now_us_;
     }
     return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() -
-                                                                 start)
+                                                                 start_)
         .count();
-  };
-  auto sleep_us = [&](std::int64_t us) {
-    if (mock) {
-      fake_now_us += us;
-      chip->set_time_us(fake_now_us);
+  }
+  void sleep_us(std::int64_t us) {
+    if (chip_) {
+      fake_now_us_ += us;
+      chip_->set_time_us(fake_now_us_);
     } else {
       std::this_thread::sleep_for(std::chrono::microseconds(us));
     }
+  }
+
+ private:
+  std::unique_ptr<hal::mock::MockPca9685> chip_;
+  std::unique_ptr<hal::linux_::DeviceLock> lock_;  // outlives the bus (declared first)
+  std::unique_ptr<hal::linux_::LinuxI2cBus> linux_bus_;
+  hal::I2cBus* bus_ = nullptr;
+  std::int64_t fake_now_us_ = 0;
+  std::chrono::steady_clock::time_point start_;
+};
+
+void check(const drivers::Pca9685Result& r, const std::string& what) {
+  if (!r.ok()) {
+    throw std::runtime_error(what + " failed" +
+                             (r.error == drivers::Pca9685Error::kBus
+                                  ? ": " + hal::describe_i2c_error(r.error_number)
+                                  : std::string()));
+  }
+}
+
+// Sweeps the channel up and back, then leaves it at the centre (added to the plan).
+void run_sweep(drivers::Pca9685& driver, BenchBus& bus, Sweep& sweep, bool quiet,
+               std::vector<ChannelSet>& plan) {
+  auto step_to = [&](double us) {
+    check(driver.set_pulse_us(sweep.channel, us), "sweep");
+    ++sweep.steps;
+    if (!quiet) {
+      std::cout << "sweep ch " << sweep.channel << ": " << us << " us\n";
+    }
+    bus.sleep_us(static_cast<std::int64_t>(sweep.dwell_ms * 1000.0));
+    (void)driver.step(bus.now_us());  // keep the health check going during long sweeps
   };
-
-  drivers::Pca9685 driver(*bus, config);
-  if (off) {
-    const auto r = driver.all_off();
-    if (!r.ok()) {
-      throw std::runtime_error("ALL_LED_OFF_H write failed: " +
-                               hal::describe_i2c_error(r.error_number));
-    }
-    if (json_out) {
-      std::cout << json::Object().boolean("mock", mock).boolean("off", true).done() << "\n";
-    } else {
-      std::cout << "all outputs off (ALL_LED_OFF_H full-off)\n";
-    }
-    return 0;
+  for (double us = sweep.from; us <= sweep.to + 1e-9; us += sweep.step) {
+    step_to(us);
   }
-
-  drivers::bring_up_blocking(driver, now_us, sleep_us);
-
-  auto check = [](const drivers::Pca9685Result& r, const std::string& what) {
-    if (!r.ok()) {
-      throw std::runtime_error(what + " failed" +
-                               (r.error == drivers::Pca9685Error::kBus
-                                    ? ": " + hal::describe_i2c_error(r.error_number)
-                                    : std::string()));
-    }
-  };
-  for (const ChannelSet& s : plan) {
-    check(driver.set_pulse_us(s.channel, s.pulse_us), "channel " + std::to_string(s.channel));
+  for (double us = sweep.to - sweep.step; us >= sweep.from - 1e-9; us -= sweep.step) {
+    step_to(us);
   }
-  int sweep_steps = 0;
-  if (sweep_channel >= 0) {
-    auto step_to = [&](double us) {
-      check(driver.set_pulse_us(sweep_channel, us), "sweep");
-      ++sweep_steps;
-      if (!json_out) {
-        std::cout << "sweep ch " << sweep_channel << ": " << us << " us\n";
-      }
-      sleep_us(static_cast<std::int64_t>(sweep_dwell_ms * 1000.0));
-      (void)driver.step(now_us());  // keep the health check going during long sweeps
-    };
-    for (double us = sweep_from; us <= sweep_to + 1e-9; us += sweep_step) {
-      step_to(us);
-    }
-    for (double us = sweep_to - sweep_step; us >= sweep_from - 1e-9; us -= sweep_step) {
-      step_to(us);
-    }
-    const double centre = (sweep_from + sweep_to) / 2;
-    check(driver.set_pulse_us(sweep_channel, centre), "sweep");
-    plan.push_back({sweep_channel, centre});
-  }
+  const double centre = (sweep.from + sweep.to) / 2;
+  check(driver.set_pulse_us(sweep.channel, centre), "sweep");
+  plan.push_back({sweep.channel, centre});
+}
 
-  // Report what the chip holds, read back over the bus.
+// Each channel once, with the last pulse the plan set on it.
+std::vector<ChannelSet> last_pulses(const std::vector<ChannelSet>& plan) {
   std::vector<ChannelSet> report;
   for (const ChannelSet& s : plan) {
     bool seen = false;
@@ -374,73 +384,95 @@ int run_pwm_locked(const std::vector<std::string>& args) {
       report.push_back(s);
     }
   }
-  const double tick_us =
-      drivers::pca9685::count_duration_us(driver.prescale(), config.oscillator_hz);
-  if (json_out) {
-    std::string channels = "[";
-    for (const ChannelSet& s : report) {
-      drivers::Pca9685ChannelReading rb;
-      check(driver.read_channel(s.channel, rb),
-            "read-back of channel " + std::to_string(s.channel));
-      json::Object o;
-      o.num("channel", s.channel)
-          .num("pulse_us", rb.pulse_us)
-          .num("requested_pulse_us", s.pulse_us)
-          .num("on", rb.on_count)
-          .num("off", rb.off_count);
-      if (mock) {
-        o.num("emitted_pulse_us", chip->pulse_us(s.channel));
-      }
-      channels += (channels.size() > 1 ? "," : "") + o.done();
-    }
-    channels += "]";
-    json::Object out;
-    out.boolean("mock", mock)
-        .str("device", device)
-        .num("address", bus_config.address)
-        .num("requested_frequency_hz", config.frequency_hz)
-        .num("oscillator_hz", config.oscillator_hz)
-        .num("prescale", driver.prescale())
-        .num("frequency_hz", driver.achieved_frequency_hz())
-        .num("count_us", tick_us)
-        .raw("channels", channels);
-    if (sweep_channel >= 0) {
-      out.raw("sweep",
-              json::Object().num("channel", sweep_channel).num("steps", sweep_steps).done());
-    }
-    if (mock) {
-      std::string writes = "[";
-      for (const auto& t : chip->log()) {
-        if (t.read) {
-          continue;
-        }
-        std::string data = "[";
-        for (std::size_t i = 0; i < t.size; ++i) {
-          data += (i ? "," : "") + std::to_string(t.data[i]);
-        }
-        writes += (writes.size() > 1 ? "," : "") + json::Object()
-                                                       .num("register", t.start_register)
-                                                       .str("name", register_name(t.start_register))
-                                                       .raw("data", data + "]")
-                                                       .num("errno", t.error_number)
-                                                       .done();
-      }
-      out.raw("writes", writes + "]");
-    }
-    std::cout << out.done() << "\n";
-    return 0;
-  }
+  return report;
+}
 
+// What one run did, for the printers.
+struct PwmRun {
+  std::string device;
+  std::uint8_t address = 0;
+  drivers::Pca9685Config config;
+  std::vector<ChannelSet> report;
+  Sweep sweep;
+};
+
+std::string register_writes_json(const hal::mock::MockPca9685& chip) {
+  std::string writes = "[";
+  for (const auto& t : chip.log()) {
+    if (t.read) {
+      continue;
+    }
+    std::string data = "[";
+    for (std::size_t i = 0; i < t.size; ++i) {
+      data += (i ? "," : "") + std::to_string(t.data[i]);
+    }
+    writes += (writes.size() > 1 ? "," : "") + json::Object()
+                                                   .num("register", t.start_register)
+                                                   .str("name", register_name(t.start_register))
+                                                   .raw("data", data + "]")
+                                                   .num("errno", t.error_number)
+                                                   .done();
+  }
+  return writes + "]";
+}
+
+// What the chip holds, read back over the bus, as one JSON object.
+void print_json(drivers::Pca9685& driver, const BenchBus& bus, const PwmRun& run) {
+  const hal::mock::MockPca9685* chip = bus.model();
+  std::string channels = "[";
+  for (const ChannelSet& s : run.report) {
+    drivers::Pca9685ChannelReading rb;
+    check(driver.read_channel(s.channel, rb), "read-back of channel " + std::to_string(s.channel));
+    json::Object o;
+    o.num("channel", s.channel)
+        .num("pulse_us", rb.pulse_us)
+        .num("requested_pulse_us", s.pulse_us)
+        .num("on", rb.on_count)
+        .num("off", rb.off_count);
+    if (chip != nullptr) {
+      o.num("emitted_pulse_us", chip->pulse_us(s.channel));
+    }
+    channels += (channels.size() > 1 ? "," : "") + o.done();
+  }
+  channels += "]";
+  json::Object out;
+  out.boolean("mock", chip != nullptr)
+      .str("device", run.device)
+      .num("address", run.address)
+      .num("requested_frequency_hz", run.config.frequency_hz)
+      .num("oscillator_hz", run.config.oscillator_hz)
+      .num("prescale", driver.prescale())
+      .num("frequency_hz", driver.achieved_frequency_hz())
+      .num("count_us",
+           drivers::pca9685::count_duration_us(driver.prescale(), run.config.oscillator_hz))
+      .raw("channels", channels);
+  if (run.sweep.channel >= 0) {
+    out.raw("sweep",
+            json::Object().num("channel", run.sweep.channel).num("steps", run.sweep.steps).done());
+  }
+  if (chip != nullptr) {
+    out.raw("writes", register_writes_json(*chip));
+  }
+  std::cout << out.done() << "\n";
+}
+
+// What the chip holds, read back over the bus, as text (with the register writes for --mock).
+void print_text(drivers::Pca9685& driver, const BenchBus& bus, const PwmRun& run) {
+  const hal::mock::MockPca9685* chip = bus.model();
+  const double tick_us =
+      drivers::pca9685::count_duration_us(driver.prescale(), run.config.oscillator_hz);
   char line[256];
   std::snprintf(
       line, sizeof line,
       "PCA9685%s on %s at %s: prescale %u, %.3f Hz (requested %.3f Hz), oscillator "
       "%.6f MHz, %.3f us per count\n",
-      mock ? " (mock)" : "", mock ? ("the register model of " + device).c_str() : device.c_str(),
-      hex(bus_config.address).c_str(), static_cast<unsigned>(driver.prescale()),
-      driver.achieved_frequency_hz(), config.frequency_hz, config.oscillator_hz / 1e6, tick_us);
+      chip != nullptr ? " (mock)" : "",
+      chip != nullptr ? ("the register model of " + run.device).c_str() : run.device.c_str(),
+      hex(run.address).c_str(), static_cast<unsigned>(driver.prescale()),
+      driver.achieved_frequency_hz(), run.config.frequency_hz, run.config.oscillator_hz / 1e6,
+      tick_us);
   std::cout << line;
-  if (mock) {
+  if (chip != nullptr) {
     std::cout << "register writes:\n";
     for (const auto& t : chip->log()) {
       if (t.read) {
@@ -457,21 +489,82 @@ int run_pwm_locked(const std::vector<std::string>& args) {
       std::cout << line;
     }
   }
-  for (const ChannelSet& s : report) {
+  for (const ChannelSet& s : run.report) {
     drivers::Pca9685ChannelReading rb;
     check(driver.read_channel(s.channel, rb), "read-back of channel " + std::to_string(s.channel));
     std::snprintf(line, sizeof line, "channel %2d: requested %.1f us -> ON %u OFF %u -> %.2f us",
                   s.channel, s.pulse_us, static_cast<unsigned>(rb.on_count),
                   static_cast<unsigned>(rb.off_count), rb.pulse_us);
     std::cout << line;
-    if (mock) {
+    if (chip != nullptr) {
       std::snprintf(line, sizeof line, " (model emits %.2f us)", chip->pulse_us(s.channel));
       std::cout << line;
     }
     std::cout << "\n";
   }
-  if (report.empty()) {
+  if (run.report.empty()) {
     std::cout << "all channels off (no --set, --sweep or --neutral given)\n";
+  }
+}
+
+int run_pwm_locked(const std::vector<std::string>& args) {
+  ArgParser p = pwm_parser();
+  if (!p.parse(args)) {
+    return 0;
+  }
+  std::vector<ChannelSet> sets;
+  for (const std::string& v : p.values("--set")) {
+    sets.push_back(parse_set(v));
+  }
+  if (!p.positionals().empty()) {
+    throw UsageError("unexpected argument '" + p.positionals()[0] + "'");
+  }
+  const bool json_out = p.has("--json");
+  const bool off = p.has("--off");
+  if (off && (!sets.empty() || p.has("--sweep") || p.has("--neutral"))) {
+    throw UsageError("--off cannot be combined with --set, --sweep or --neutral");
+  }
+  const std::optional<runtime::StopPathConfig> daemon = read_daemon_config(p);
+  const hal::linux_::LinuxI2cBusConfig bus_config = read_bus(p, daemon);
+  PwmRun run;
+  // The node this run drives: the configuration's device, else /dev/i2c-<--bus>.
+  run.device = bus_config.device_path.empty() ? "/dev/i2c-" + std::to_string(bus_config.bus)
+                                              : bus_config.device_path;
+  run.address = bus_config.address;
+  run.config = read_chip(p, daemon);
+  std::vector<ChannelSet> plan = read_plan(p, daemon, sets);
+  run.sweep = read_sweep(p);
+
+  BenchBus bus(p, run.device, bus_config, run.config.oscillator_hz);
+  drivers::Pca9685 driver(bus.bus(), run.config);
+  if (off) {
+    const auto r = driver.all_off();
+    if (!r.ok()) {
+      throw std::runtime_error("ALL_LED_OFF_H write failed: " +
+                               hal::describe_i2c_error(r.error_number));
+    }
+    if (json_out) {
+      std::cout
+          << json::Object().boolean("mock", bus.model() != nullptr).boolean("off", true).done()
+          << "\n";
+    } else {
+      std::cout << "all outputs off (ALL_LED_OFF_H full-off)\n";
+    }
+    return 0;
+  }
+  drivers::bring_up_blocking(
+      driver, [&bus] { return bus.now_us(); }, [&bus](std::int64_t us) { bus.sleep_us(us); });
+  for (const ChannelSet& s : plan) {
+    check(driver.set_pulse_us(s.channel, s.pulse_us), "channel " + std::to_string(s.channel));
+  }
+  if (run.sweep.channel >= 0) {
+    run_sweep(driver, bus, run.sweep, json_out, plan);
+  }
+  run.report = last_pulses(plan);
+  if (json_out) {
+    print_json(driver, bus, run);
+  } else {
+    print_text(driver, bus, run);
   }
   return 0;
 }
