@@ -57,7 +57,26 @@ std::int8_t result_code(const control::BinStatus& st) noexcept {
 void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   const control::ControllerOutput& o = controller_->output();
   const auto tick_no = static_cast<std::int64_t>(counters_.ticks);
+  fill_state(o, epoch_us, tick_no);
+  fill_actuator(o, epoch_us, tick_no);
+  fill_adp(o, epoch_us);
+  fill_gap(o, epoch_us);
+  record_period(tick);
+  if (telemetry_ != nullptr) {
+    telemetry::Publisher& p = telemetry_->publisher();
+    p.offer(state_msg_);
+    p.offer(actuator_msg_);
+    p.offer(adp_msg_);
+    p.offer(gap_msg_);
+  }
+  const auto window_ns = static_cast<std::int64_t>(1e9 / config_.runtime.health_rate_hz);
+  if (tick.wake_ns - health_window_start_ns_ >= window_ns) {
+    fill_health(o, epoch_us, tick_no, tick);
+  }
+}
 
+void Daemon::fill_state(const control::ControllerOutput& o, std::int64_t epoch_us,
+                        std::int64_t tick_no) noexcept {
   adpilot::vehicle_state_t& s = state_msg_;
   s.utime = epoch_us;
   s.tick = tick_no;
@@ -75,11 +94,14 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   s.driving_type =
       static_cast<std::int8_t>(o.actuator.neutral ? 0 : static_cast<int>(o.command.type));
   s.manoeuvre = manoeuvre_code(o.manoeuvre.phase, o.engaged || o.manual);
+}
 
+void Daemon::fill_actuator(const control::ControllerOutput& o, std::int64_t epoch_us,
+                           std::int64_t tick_no) noexcept {
   adpilot::actuator_command_t& a = actuator_msg_;
   a.utime = epoch_us;
   a.tick = tick_no;
-  a.driving_type = s.driving_type;
+  a.driving_type = state_msg_.driving_type;
   a.steering_request_deg = actuation::steering_deg_from_servo_deg(o.command.steering_servo_deg);
   a.steering_deg = actuation::steering_deg_from_servo_deg(o.actuator.steering_servo_deg);
   a.speed_request_mps = o.command.speed_mps;
@@ -89,7 +111,9 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   a.steering_limited = o.actuator.steering_limited || o.actuator.rate_limited;
   a.speed_limited = o.actuator.speed_limited;
   a.outputs_enabled = !o.actuator.neutral && output_.ready();
+}
 
+void Daemon::fill_adp(const control::ControllerOutput& o, std::int64_t epoch_us) noexcept {
   adpilot::adp_status_t& d = adp_msg_;
   const control::BinStatus& b = controller_->bin_status(o.speed_bin);
   d.utime = epoch_us;
@@ -115,7 +139,9 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   d.speed_bin = static_cast<std::int8_t>(o.speed_bin);
   d.speed_bin_mps = o.speed_bin_mps;
   d.result = result_code(b);
+}
 
+void Daemon::fill_gap(const control::ControllerOutput& o, std::int64_t epoch_us) noexcept {
   adpilot::gap_status_t& g = gap_msg_;
   const safety::GapStatus& gs = o.manoeuvre.gaps;
   g.utime = epoch_us;
@@ -141,8 +167,10 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   g.platoon_spacing_m = o.platooning ? o.platoon.spacing_m : 0.0;
   g.platoon_fault = static_cast<std::int8_t>(o.platooning ? static_cast<int>(o.platoon.fault) : 0);
   g.abort_reason = static_cast<std::int8_t>(o.manoeuvre.abort_reason);
+}
 
-  // Health: the window's period, jitter and compute statistics.
+// The health window's period statistics.
+void Daemon::record_period(const Tick& tick) noexcept {
   if (last_wake_ns_ != 0) {
     const double period_us = static_cast<double>(tick.wake_ns - last_wake_ns_) / 1e3;
     period_sum_us_ += period_us;
@@ -152,19 +180,11 @@ void Daemon::fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept {
   }
   last_wake_ns_ = tick.wake_ns;
   ++window_ticks_;
+}
 
-  if (telemetry_ != nullptr) {
-    telemetry::Publisher& p = telemetry_->publisher();
-    p.offer(s);
-    p.offer(a);
-    p.offer(d);
-    p.offer(g);
-  }
-
-  const auto window_ns = static_cast<std::int64_t>(1e9 / config_.runtime.health_rate_hz);
-  if (tick.wake_ns - health_window_start_ns_ < window_ns) {
-    return;
-  }
+// Health at the end of each health window (runtime.health_rate_hz), and the status line.
+void Daemon::fill_health(const control::ControllerOutput& o, std::int64_t epoch_us,
+                         std::int64_t tick_no, const Tick& tick) noexcept {
   const LoopHealth lh = timer_.health();
   adpilot::health_t& h = health_msg_;
   h.utime = epoch_us;

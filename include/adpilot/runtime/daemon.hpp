@@ -194,6 +194,15 @@ class Daemon {
   void after_write(const control::ControllerOutput& o, const WriteStatus& written) noexcept;
   void shut_down(const DaemonOptions& options, int exit_code, const char* reason);
   void fill_telemetry(std::int64_t epoch_us, const Tick& tick) noexcept;
+  void fill_state(const control::ControllerOutput& o, std::int64_t epoch_us,
+                  std::int64_t tick_no) noexcept;
+  void fill_actuator(const control::ControllerOutput& o, std::int64_t epoch_us,
+                     std::int64_t tick_no) noexcept;
+  void fill_adp(const control::ControllerOutput& o, std::int64_t epoch_us) noexcept;
+  void fill_gap(const control::ControllerOutput& o, std::int64_t epoch_us) noexcept;
+  void record_period(const Tick& tick) noexcept;
+  void fill_health(const control::ControllerOutput& o, std::int64_t epoch_us, std::int64_t tick_no,
+                   const Tick& tick) noexcept;
   void log_event(const DaemonEvent& e) noexcept;
   void log_events_of_tick(std::int64_t epoch_us) noexcept;
   void logger_main();
