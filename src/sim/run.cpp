@@ -103,6 +103,170 @@ double model_output_cost_from_lane_offset(const runtime::DaemonConfig& config, d
   return z0.dot(p * z0);
 }
 
+namespace {
+
+// The trajectory CSV of SimRunOptions::csv_path, its header written.
+std::unique_ptr<std::ofstream> open_trajectory_csv(const std::string& path,
+                                                   const runtime::DaemonConfig& config) {
+  auto csv = std::make_unique<std::ofstream>(path);
+  if (!*csv) {
+    throw std::runtime_error(path + ": cannot write the trajectory CSV");
+  }
+  *csv << "t_s,tick,phase,engaged,target_lane,X_m,Y_m,psi_rad,v_mps,x1,x2,x3,x4,"
+          "x1_true,x2_true,x3_true,x4_true,u_rad,steering_rad,speed_bin,k_learned,ego_s_m,"
+          "platooning,leader_distance_m,spacing_m,speed_command_mps";
+  for (const runtime::ScriptedNeighbour& n : config.sim->neighbours) {
+    *csv << ",n" << n.vehicle_id << "_lane,n" << n.vehicle_id << "_s_m";
+  }
+  *csv << "\n";
+  *csv << std::setprecision(9);
+  return csv;
+}
+
+// The daemon's tick observer of a simulation run: the manoeuvre's cost J over the change on the
+// true state, the platoon's distances, the learning speeds, the trajectory CSV.
+class RunRecorder {
+ public:
+  RunRecorder(const runtime::DaemonConfig& config, const SimBridge& bridge, SimRunResult& result,
+              std::ofstream* csv, int bins)
+      : config_(config),
+        bridge_(bridge),
+        result_(result),
+        csv_(csv),
+        q_(q_matrix(config)),
+        learn_speed_(static_cast<std::size_t>(bins), std::numeric_limits<double>::quiet_NaN()) {}
+
+  void on_tick(const runtime::Daemon& d) {
+    const control::ControllerOutput& o = d.controller().output();
+    if (o.learning_event && o.learned_bin >= 0) {
+      learn_speed_[static_cast<std::size_t>(o.learned_bin)] = bridge_.true_speed_mps();
+    }
+    Eigen::Vector4d truth = Eigen::Vector4d::Zero();
+    bridge_.true_lateral_state(o.lane_centre_y_m, &truth);
+    record_manoeuvre(o, truth);
+    const double leader_distance_m =
+        o.platooning ? record_platoon(o, truth) : std::numeric_limits<double>::quiet_NaN();
+    if (csv_ != nullptr) {
+      write_row(d, o, truth, leader_distance_m);
+    }
+  }
+
+  // The speed the simulated car had when bin `b` learned (NaN: it did not).
+  double learn_speed(int b) const { return learn_speed_[static_cast<std::size_t>(b)]; }
+
+ private:
+  void record_manoeuvre(const control::ControllerOutput& o, const Eigen::Vector4d& truth) {
+    if (o.manoeuvre.phase == safety::Phase::kChangeLane) {
+      ++result_.change_ticks;
+      result_.j_change +=
+          truth.dot(q_ * truth) + config_.control.r * o.u_request_rad * o.u_request_rad;
+    }
+    if (o.manoeuvre.phase == safety::Phase::kAbort) {
+      result_.aborted = true;
+    }
+    result_.emergency_stopped = result_.emergency_stopped || o.emergency_stop;
+    result_.depth_requests += o.depth_request ? 1 : 0;
+    if (o.manoeuvre.phase == safety::Phase::kFollowLane) {
+      result_.change_completed = true;
+    }
+  }
+
+  // Returns the true distance to the leader.
+  double record_platoon(const control::ControllerOutput& o, const Eigen::Vector4d& truth) {
+    double leader_distance_m = std::numeric_limits<double>::quiet_NaN();
+    for (const NeighbourState& n : bridge_.neighbours()) {
+      if (n.vehicle_id == config_.platoon.leader_id) {  // front bumpers: same as centres
+        leader_distance_m = n.position_m - bridge_.ego_position_m();
+      }
+    }
+    result_.platoon_min_distance_m =
+        result_.platoon_ticks == 0 ? leader_distance_m
+                                   : std::min(result_.platoon_min_distance_m, leader_distance_m);
+    ++result_.platoon_ticks;
+    result_.platoon_fault_ticks += o.platoon.ok ? 0 : 1;
+    result_.platoon_final_distance_m = leader_distance_m;
+    result_.platoon_final_spacing_m = o.platoon.spacing_m;
+    result_.platoon_final_lateral_m = truth(0);
+    result_.platoon_final_speed_mps = bridge_.true_speed_mps();
+    return leader_distance_m;
+  }
+
+  void write_row(const runtime::Daemon& d, const control::ControllerOutput& o,
+                 const Eigen::Vector4d& truth, double leader_distance_m) {
+    std::ofstream& csv = *csv_;
+    const sim::VehicleState& v = bridge_.vehicle_state();
+    csv << bridge_.sim_time_s() << ',' << d.counters().ticks << ','
+        << static_cast<int>(o.manoeuvre.phase) << ',' << (o.engaged ? 1 : 0) << ','
+        << o.manoeuvre.target_lane << ',' << v.x_m << ',' << v.y_m << ',' << v.heading_rad << ','
+        << v.speed_mps;
+    for (int i = 0; i < 4; ++i) {
+      csv << ',' << o.x(i);
+    }
+    for (int i = 0; i < 4; ++i) {
+      csv << ',' << truth(i);
+    }
+    csv << ',' << o.u_request_rad << ',' << bridge_.steering_rad() << ',' << o.speed_bin << ','
+        << (o.k_learned ? 1 : 0) << ',' << bridge_.ego_position_m() << ',' << (o.platooning ? 1 : 0)
+        << ',' << leader_distance_m << ',' << (o.platooning ? o.platoon.spacing_m : 0.0) << ','
+        << o.command.speed_mps;
+    for (const NeighbourState& n : bridge_.neighbours()) {
+      csv << ',' << n.lane << ',' << n.position_m;
+    }
+    csv << '\n';
+  }
+
+  const runtime::DaemonConfig& config_;
+  const SimBridge& bridge_;
+  SimRunResult& result_;
+  std::ofstream* csv_;
+  Eigen::Matrix4d q_;
+  std::vector<double> learn_speed_;
+};
+
+// Bin b's gain beside the model-based optimum at the speed it learned at (or the bin's centre).
+SimBinReport bin_report(const runtime::DaemonConfig& config, const control::Controller& c, int b,
+                        double learn_speed_mps) {
+  const std::vector<double>& edges = config.control.speed_bin_edges_mps;
+  SimBinReport r;
+  r.bin = b;
+  const control::BinStatus& st = c.bin_status(b);
+  r.learned = c.gains().is_learned(static_cast<std::size_t>(b));
+  r.attempts = st.attempts;
+  r.outcome = st.has_result ? st.message : "no data";
+  const double centre =
+      0.5 * (edges[static_cast<std::size_t>(b)] + edges[static_cast<std::size_t>(b) + 1]);
+  r.speed_mps = std::isfinite(learn_speed_mps) ? learn_speed_mps : centre;
+  bool own = false;
+  r.k = c.gain_for_bin(b, &own);
+  if (!(r.speed_mps > 0.0)) {
+    return r;
+  }
+  try {
+    if (c.output_feedback()) {
+      const Eigen::Matrix<double, 1, 6> k = r.k, k0 = output_feedback_k0(config, b);
+      const Eigen::Matrix<double, 1, 6> ks = model_optimal_output_gain(config, r.speed_mps);
+      r.k0 = k0;
+      r.k_star = ks;
+      r.j_k0 = model_output_cost_from_lane_offset(config, r.speed_mps, k0);
+      r.j_k = model_output_cost_from_lane_offset(config, r.speed_mps, k);
+      r.j_star = model_output_cost_from_lane_offset(config, r.speed_mps, ks);
+    } else {
+      const Gain k = r.k;
+      r.k0 = config.control.k0;
+      r.k_star = model_optimal_gain(config, r.speed_mps);
+      r.j_k0 = model_cost_from_lane_offset(config, r.speed_mps, config.control.k0);
+      r.j_k = model_cost_from_lane_offset(config, r.speed_mps, k);
+      r.j_star = model_cost_from_lane_offset(config, r.speed_mps, r.k_star);
+    }
+    r.relative_error = (r.k - r.k_star).norm() / r.k_star.norm();
+  } catch (const std::exception& e) {
+    r.outcome += std::string("; no model comparison: ") + e.what();
+  }
+  return r;
+}
+
+}  // namespace
+
 SimRunResult run_simulation(const runtime::DaemonConfig& config_in, const SimRunOptions& options) {
   if (!config_in.sim) {
     throw std::invalid_argument(config_in.source_path +
@@ -133,91 +297,16 @@ SimRunResult run_simulation(const runtime::DaemonConfig& config_in, const SimRun
   SimBridgeOptions bridge_options;
   bridge_options.realtime_factor = options.realtime_factor;
   SimBridge bridge(config, &lcm, inbound_handled(telemetry), bridge_options);
-
   runtime::Daemon daemon(config, bridge, &telemetry, nullptr);
-
-  std::unique_ptr<std::ofstream> csv;
-  if (!options.csv_path.empty()) {
-    csv = std::make_unique<std::ofstream>(options.csv_path);
-    if (!*csv) {
-      throw std::runtime_error(options.csv_path + ": cannot write the trajectory CSV");
-    }
-    *csv << "t_s,tick,phase,engaged,target_lane,X_m,Y_m,psi_rad,v_mps,x1,x2,x3,x4,"
-            "x1_true,x2_true,x3_true,x4_true,u_rad,steering_rad,speed_bin,k_learned,ego_s_m,"
-            "platooning,leader_distance_m,spacing_m,speed_command_mps";
-    for (const runtime::ScriptedNeighbour& n : config.sim->neighbours) {
-      *csv << ",n" << n.vehicle_id << "_lane,n" << n.vehicle_id << "_s_m";
-    }
-    *csv << "\n";
-    *csv << std::setprecision(9);
-  }
-
-  const Eigen::Matrix4d q = q_matrix(config);
-  std::vector<double> learn_speed(static_cast<std::size_t>(daemon.controller().bin_count()),
-                                  std::numeric_limits<double>::quiet_NaN());
+  const std::unique_ptr<std::ofstream> csv =
+      options.csv_path.empty() ? nullptr : open_trajectory_csv(options.csv_path, config);
+  RunRecorder recorder(config, bridge, result, csv.get(), daemon.controller().bin_count());
   daemon.set_tick_observer([&](const runtime::Daemon& d) {
-    const control::ControllerOutput& o = d.controller().output();
-    if (o.learning_event && o.learned_bin >= 0) {
-      learn_speed[static_cast<std::size_t>(o.learned_bin)] = bridge.true_speed_mps();
-    }
-    Eigen::Vector4d truth = Eigen::Vector4d::Zero();
-    bridge.true_lateral_state(o.lane_centre_y_m, &truth);
-    if (o.manoeuvre.phase == safety::Phase::kChangeLane) {
-      ++result.change_ticks;
-      result.j_change +=
-          truth.dot(q * truth) + config.control.r * o.u_request_rad * o.u_request_rad;
-    }
-    if (o.manoeuvre.phase == safety::Phase::kAbort) {
-      result.aborted = true;
-    }
-    result.emergency_stopped = result.emergency_stopped || o.emergency_stop;
-    result.depth_requests += o.depth_request ? 1 : 0;
-    if (o.manoeuvre.phase == safety::Phase::kFollowLane) {
-      result.change_completed = true;
-    }
-    double leader_distance_m = std::numeric_limits<double>::quiet_NaN();
-    if (o.platooning) {
-      for (const NeighbourState& n : bridge.neighbours()) {
-        if (n.vehicle_id == config.platoon.leader_id) {  // front bumpers: same as centres
-          leader_distance_m = n.position_m - bridge.ego_position_m();
-        }
-      }
-      result.platoon_min_distance_m =
-          result.platoon_ticks == 0 ? leader_distance_m
-                                    : std::min(result.platoon_min_distance_m, leader_distance_m);
-      ++result.platoon_ticks;
-      result.platoon_fault_ticks += o.platoon.ok ? 0 : 1;
-      result.platoon_final_distance_m = leader_distance_m;
-      result.platoon_final_spacing_m = o.platoon.spacing_m;
-      result.platoon_final_lateral_m = truth(0);
-      result.platoon_final_speed_mps = bridge.true_speed_mps();
-    }
-    if (csv) {
-      const sim::VehicleState& v = bridge.vehicle_state();
-      *csv << bridge.sim_time_s() << ',' << d.counters().ticks << ','
-           << static_cast<int>(o.manoeuvre.phase) << ',' << (o.engaged ? 1 : 0) << ','
-           << o.manoeuvre.target_lane << ',' << v.x_m << ',' << v.y_m << ',' << v.heading_rad << ','
-           << v.speed_mps;
-      for (int i = 0; i < 4; ++i) {
-        *csv << ',' << o.x(i);
-      }
-      for (int i = 0; i < 4; ++i) {
-        *csv << ',' << truth(i);
-      }
-      *csv << ',' << o.u_request_rad << ',' << bridge.steering_rad() << ',' << o.speed_bin << ','
-           << (o.k_learned ? 1 : 0) << ',' << bridge.ego_position_m() << ','
-           << (o.platooning ? 1 : 0) << ',' << leader_distance_m << ','
-           << (o.platooning ? o.platoon.spacing_m : 0.0) << ',' << o.command.speed_mps;
-      for (const NeighbourState& n : bridge.neighbours()) {
-        *csv << ',' << n.lane << ',' << n.position_m;
-      }
-      *csv << '\n';
-    }
+    recorder.on_tick(d);
     if (options.on_tick) {
       options.on_tick(d, bridge);
     }
   });
-
   if (options.on_tick_begin) {
     daemon.set_tick_begin_observer(
         [&options, &bridge](const runtime::Daemon& d) { options.on_tick_begin(d, bridge); });
@@ -246,46 +335,8 @@ SimRunResult run_simulation(const runtime::DaemonConfig& config_in, const SimRun
   result.health = daemon.last_health();
   result.final_steering_pulse_us = bridge.pca().pulse_us(config.devices.steering_channel);
   result.final_throttle_pulse_us = bridge.pca().pulse_us(config.devices.throttle_channel);
-  const std::vector<double>& edges = config.control.speed_bin_edges_mps;
   for (int b = 0; b < c.bin_count(); ++b) {
-    SimBinReport r;
-    r.bin = b;
-    const control::BinStatus& st = c.bin_status(b);
-    r.learned = c.gains().is_learned(static_cast<std::size_t>(b));
-    r.attempts = st.attempts;
-    r.outcome = st.has_result ? st.message : "no data";
-    const double centre =
-        0.5 * (edges[static_cast<std::size_t>(b)] + edges[static_cast<std::size_t>(b) + 1]);
-    r.speed_mps = std::isfinite(learn_speed[static_cast<std::size_t>(b)])
-                      ? learn_speed[static_cast<std::size_t>(b)]
-                      : centre;
-    const bool output = c.output_feedback();
-    bool own = false;
-    r.k = c.gain_for_bin(b, &own);
-    if (r.speed_mps > 0.0) {
-      try {
-        if (output) {
-          const Eigen::Matrix<double, 1, 6> k = r.k, k0 = output_feedback_k0(config, b);
-          const Eigen::Matrix<double, 1, 6> ks = model_optimal_output_gain(config, r.speed_mps);
-          r.k0 = k0;
-          r.k_star = ks;
-          r.j_k0 = model_output_cost_from_lane_offset(config, r.speed_mps, k0);
-          r.j_k = model_output_cost_from_lane_offset(config, r.speed_mps, k);
-          r.j_star = model_output_cost_from_lane_offset(config, r.speed_mps, ks);
-        } else {
-          const Gain k = r.k;
-          r.k0 = config.control.k0;
-          r.k_star = model_optimal_gain(config, r.speed_mps);
-          r.j_k0 = model_cost_from_lane_offset(config, r.speed_mps, config.control.k0);
-          r.j_k = model_cost_from_lane_offset(config, r.speed_mps, k);
-          r.j_star = model_cost_from_lane_offset(config, r.speed_mps, r.k_star);
-        }
-        r.relative_error = (r.k - r.k_star).norm() / r.k_star.norm();
-      } catch (const std::exception& e) {
-        r.outcome += std::string("; no model comparison: ") + e.what();
-      }
-    }
-    result.bins.push_back(r);
+    result.bins.push_back(bin_report(config, c, b, recorder.learn_speed(b)));
   }
   return result;
 }
