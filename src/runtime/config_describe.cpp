@@ -31,12 +31,9 @@ void describe_requests(std::ostringstream& o, const std::vector<ScheduledRequest
       << (s.after_learning ? "the first learned gain" : "the start") << "\n";
   }
 }
-}  // namespace
 
-std::string describe(const DaemonConfig& c) {
-  std::ostringstream o;
-  o << std::setprecision(6);
-  o << "configuration " << c.source_path << (c.sim ? " (simulator)" : " (car)") << "\n";
+// devices: the serial port, the PCA9685, the joystick.
+void describe_devices(std::ostringstream& o, const DaemonConfig& c) {
   const auto& d = c.devices;
   o << "devices:\n"
     << "  Marvelmind " << d.serial_device << " @ " << d.serial_baud << " Bd, hedgehog "
@@ -47,6 +44,10 @@ std::string describe(const DaemonConfig& c) {
     << ", " << c.pwm.chip.frequency_hz << " Hz\n"
     << "  joystick " << (d.joystick_device.empty() ? std::string("none") : d.joystick_device)
     << "\n";
+}
+
+// The loop, the lanes, the control law and its exploration.
+void describe_control(std::ostringstream& o, const DaemonConfig& c) {
   const auto& k = c.control;
   o << "loop: t_s = " << k.sample_time_s << " s (" << 1.0 / k.sample_time_s << " Hz), health "
     << c.runtime.health_rate_hz << " Hz, realtime "
@@ -69,6 +70,11 @@ std::string describe(const DaemonConfig& c) {
   o << "  exploration: amplitude " << k.exploration.amplitude << " rad, " << k.exploration.count
     << " sinusoids in [" << k.exploration.omega_min_rad_s << ", " << k.exploration.omega_max_rad_s
     << "] rad/s (Nyquist " << kPi / k.sample_time_s << " rad/s)\n";
+}
+
+// Each speed bin's closed loop with K0 on the nominal model.
+void describe_bins(std::ostringstream& o, const DaemonConfig& c) {
+  const auto& k = c.control;
   o << "  speed bins (closed-loop spectral radius of K0 on the nominal ZOH model at the bin "
        "centre; < 1 is stable):\n";
   for (std::size_t i = 0; i + 1 < k.speed_bin_edges_mps.size(); ++i) {
@@ -82,6 +88,11 @@ std::string describe(const DaemonConfig& c) {
       << " m/s: rho(A - B K0) = " << std::setprecision(10) << rho << std::setprecision(6)
       << (rho < 1.0 ? " (stable)" : " (NOT stable)") << "\n";
   }
+}
+
+// The feedback mode; with output feedback each bin's K~0 and its z closed loop (eq. (25)).
+void describe_feedback(std::ostringstream& o, const DaemonConfig& c) {
+  const auto& k = c.control;
   if (k.feedback == ControlConfig::Feedback::kOutput) {
     o << "  feedback: OUTPUT (Algorithm 4): y = (x1, x3), z = [u_k-1, u_k-2, y_k-1, y_k-2], "
          "Q_y = diag("
@@ -108,6 +119,10 @@ std::string describe(const DaemonConfig& c) {
     o << "  schedule:\n";
     describe_requests(o, c.schedule);
   }
+}
+
+// The gap rule of inequalities (4), the faults, the plausibility limits.
+void describe_safety(std::ostringstream& o, const DaemonConfig& c) {
   const auto& m = c.safety.manoeuvre;
   o << "safety: S = L + h v with L = " << m.gap.standstill_m << " m, h = " << m.gap.headway_s
     << " s; neighbour data stale after " << m.gap.max_age_us << " us; start margin "
@@ -125,6 +140,10 @@ std::string describe(const DaemonConfig& c) {
     << pc.map_y_min_m << ", " << pc.map_y_max_m << "] m, within " << pc.max_jump_m << " m + "
     << pc.max_speed_mps << " m/s x dt of the previous fix; off road beyond " << pc.off_road_m
     << " m outside the outer lane edges; fault held " << pc.hold_us << " us\n";
+}
+
+// The platoon mode, the telemetry channels, the storage paths.
+void describe_io(std::ostringstream& o, const DaemonConfig& c) {
   const follow::PlatoonConfig& pl = c.platoon;
   if (pl.enabled) {
     o << "platoon: after a completed change follow leader " << pl.leader_id
@@ -148,6 +167,11 @@ std::string describe(const DaemonConfig& c) {
   }
   o << "storage: gains in " << c.storage.gains_path << ", output-feedback gains in "
     << c.storage.output_gains_path << ", raw learning windows in " << windows_dir(c) << "\n";
+}
+
+// The simulator's section and its scenario.
+void describe_sim(std::ostringstream& o, const DaemonConfig& c) {
+  const auto& k = c.control;
   if (c.sim) {
     const SimConfig& s = *c.sim;
     o << "sim: plant " << model::to_string(s.plant) << ", physics step " << s.physics_step_s
@@ -175,6 +199,21 @@ std::string describe(const DaemonConfig& c) {
       describe_requests(o, s.requests);
     }
   }
+}
+
+}  // namespace
+
+std::string describe(const DaemonConfig& c) {
+  std::ostringstream o;
+  o << std::setprecision(6);
+  o << "configuration " << c.source_path << (c.sim ? " (simulator)" : " (car)") << "\n";
+  describe_devices(o, c);
+  describe_control(o, c);
+  describe_bins(o, c);
+  describe_feedback(o, c);
+  describe_safety(o, c);
+  describe_io(o, c);
+  describe_sim(o, c);
   return o.str();
 }
 
