@@ -180,9 +180,8 @@ int run_sim(const runtime::DaemonConfig& config, const cli::ArgParser& args) {
   return r.daemon.exit_code;
 }
 
-}  // namespace
-
-int main(int argc, char* argv[]) {
+// The command line of adpilotd.
+cli::ArgParser daemon_parser() {
   cli::ArgParser args(
       "adpilotd", "[--config FILE] [--check-config FILE] [--sim [FILE]] [options]",
       "The adpilot controller daemon: Marvelmind position + IMU -> Kalman filter -> gap checker\n"
@@ -220,6 +219,72 @@ int main(int argc, char* argv[]) {
                   "feedback)");
   args.add_option("--summary", "FILE", "--sim: also write the summary to FILE");
   args.add_flag("--quiet", "--sim: do not print the decision log while running");
+  return args;
+}
+
+// The configuration this run uses: the file (positional, --config, or the default for the car
+// or the simulator), with the command line's overrides and their checks applied.
+runtime::DaemonConfig run_config(const cli::ArgParser& args) {
+  const bool sim = args.has("--sim");
+  std::string path = sim ? "config/sim.yaml" : "/etc/adpilot/adpilot.yaml";
+  if (auto v = args.value("--config")) {
+    path = *v;
+  }
+  if (!args.positionals().empty()) {
+    if (args.positionals().size() > 1 || args.has("--config")) {
+      throw cli::UsageError("one configuration file only");
+    }
+    path = args.positionals().front();
+  }
+  runtime::DaemonConfig config = runtime::load_daemon_config(path);
+  if (auto v = args.value("--feedback")) {
+    if (*v == "state") {
+      config.control.feedback = runtime::ControlConfig::Feedback::kState;
+    } else if (*v == "output") {
+      config.control.feedback = runtime::ControlConfig::Feedback::kOutput;
+    } else {
+      throw cli::UsageError("--feedback: state or output, not '" + *v + "'");
+    }
+  }
+  if (auto v = args.value("--gains")) {
+    (config.control.feedback == runtime::ControlConfig::Feedback::kOutput
+         ? config.storage.output_gains_path
+         : config.storage.gains_path) = *v;
+  }
+  const bool sim_only = args.has("--scenario") || args.has("--learning-state") ||
+                        args.has("--ticks") || args.has("--realtime-factor") ||
+                        args.has("--lcm-url") || args.has("--csv") || args.has("--summary") ||
+                        args.has("--quiet");
+  if (!sim && sim_only) {
+    throw cli::UsageError(
+        "--scenario, --learning-state, --ticks, --realtime-factor, --lcm-url, "
+        "--csv, --summary and --quiet need --sim");
+  }
+  if (sim && args.has("--lock-dir")) {
+    throw cli::UsageError("--lock-dir is for the car: --sim drives no PCA9685");
+  }
+  if (sim && !config.sim) {
+    throw cli::UsageError(path + " has no `sim:` section: it is a car configuration");
+  }
+  if (auto v = args.value("--scenario")) {
+    runtime::load_scenario(*v, config);
+  }
+  if (auto v = args.value("--learning-state")) {
+    if (*v == "truth") {
+      config.sim->learning_state = runtime::SimConfig::LearningState::kTruth;
+    } else if (*v == "estimate") {
+      config.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
+    } else {
+      throw cli::UsageError("--learning-state: estimate or truth, not '" + *v + "'");
+    }
+  }
+  return config;
+}
+
+}  // namespace
+
+int main(int argc, char* argv[]) {
+  cli::ArgParser args = daemon_parser();
   try {
     const std::vector<std::string> list(argv + 1, argv + argc);
     if (!args.parse(list)) {
@@ -234,60 +299,9 @@ int main(int argc, char* argv[]) {
       std::cout << *file << ": OK\n" << text;
       return 0;
     }
-    const bool sim = args.has("--sim");
-    std::string path = sim ? "config/sim.yaml" : "/etc/adpilot/adpilot.yaml";
-    if (auto v = args.value("--config")) {
-      path = *v;
-    }
-    if (!args.positionals().empty()) {
-      if (args.positionals().size() > 1 || args.has("--config")) {
-        throw cli::UsageError("one configuration file only");
-      }
-      path = args.positionals().front();
-    }
-    runtime::DaemonConfig config = runtime::load_daemon_config(path);
-    if (auto v = args.value("--feedback")) {
-      if (*v == "state") {
-        config.control.feedback = runtime::ControlConfig::Feedback::kState;
-      } else if (*v == "output") {
-        config.control.feedback = runtime::ControlConfig::Feedback::kOutput;
-      } else {
-        throw cli::UsageError("--feedback: state or output, not '" + *v + "'");
-      }
-    }
-    if (auto v = args.value("--gains")) {
-      (config.control.feedback == runtime::ControlConfig::Feedback::kOutput
-           ? config.storage.output_gains_path
-           : config.storage.gains_path) = *v;
-    }
-    const bool sim_only = args.has("--scenario") || args.has("--learning-state") ||
-                          args.has("--ticks") || args.has("--realtime-factor") ||
-                          args.has("--lcm-url") || args.has("--csv") || args.has("--summary") ||
-                          args.has("--quiet");
-    if (!sim && sim_only) {
-      throw cli::UsageError(
-          "--scenario, --learning-state, --ticks, --realtime-factor, --lcm-url, "
-          "--csv, --summary and --quiet need --sim");
-    }
-    if (sim && args.has("--lock-dir")) {
-      throw cli::UsageError("--lock-dir is for the car: --sim drives no PCA9685");
-    }
-    if (sim && !config.sim) {
-      throw cli::UsageError(path + " has no `sim:` section: it is a car configuration");
-    }
-    if (auto v = args.value("--scenario")) {
-      runtime::load_scenario(*v, config);
-    }
-    if (auto v = args.value("--learning-state")) {
-      if (*v == "truth") {
-        config.sim->learning_state = runtime::SimConfig::LearningState::kTruth;
-      } else if (*v == "estimate") {
-        config.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
-      } else {
-        throw cli::UsageError("--learning-state: estimate or truth, not '" + *v + "'");
-      }
-    }
-    return sim ? run_sim(config, args)
+    const runtime::DaemonConfig config = run_config(args);
+    return args.has("--sim")
+               ? run_sim(config, args)
                : run_car(config,
                          args.value("--lock-dir").value_or(hal::linux_::default_lock_dir()));
   } catch (const cli::UsageError& e) {
