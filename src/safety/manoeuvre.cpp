@@ -213,23 +213,15 @@ RequestOutcome Manoeuvre::refusal_from_gaps() const noexcept {
   return out_.gaps.any_stale ? RequestOutcome::kRefusedStale : RequestOutcome::kRefusedUnsafe;
 }
 
-const ManoeuvreOutput& Manoeuvre::step(const ManoeuvreInput& in) noexcept {
-  out_.previous_phase = phase_;
-  out_.request_outcome = RequestOutcome::kNone;
-  out_.converged_for_s = 0.0;
-  const Request req = in.request;
-  const bool change_req = req == Request::kChangeLeft || req == Request::kChangeRight;
-  const bool idle = phase_ == Phase::kKeepLane || phase_ == Phase::kFollowLane;
-
-  // Which lane LT / FT come from this tick.
+// Ineq. (4) for this tick: LT / FT from the requested lane when idle (or the lane a change would
+// go to), from the pending or target lane otherwise. Returns the requested lane (-1: none).
+int Manoeuvre::update_gaps(const ManoeuvreInput& in, bool change_req, bool idle) noexcept {
   int req_lane = -1;
   int other_lane = pending_lane_;
   if (idle) {
-    req_lane = change_req ? requested_lane(req) : -1;
+    req_lane = change_req ? requested_lane(in.request) : -1;
     other_lane = req_lane >= 0 ? req_lane : preview_lane();
   }
-
-  // Ineq. (4), every tick, in every phase.
   GapInput gi;
   gi.now_us = in.now_us;
   gi.ego_position_m = in.ego_position_m;
@@ -240,88 +232,113 @@ const ManoeuvreOutput& Manoeuvre::step(const ManoeuvreInput& in) noexcept {
   check_gaps(config_.gap, gi, out_.gaps);
   out_.gaps.current_lane = origin_lane_;
   out_.gaps.target_lane = other_lane;
-  const GapStatus& g = out_.gaps;
+  return req_lane;
+}
+
+// Keeping or following a lane: a change request starts the change when the gaps are clear,
+// waits for a gap (manoeuvre.request_wait_s), or is refused.
+RequestOutcome Manoeuvre::step_idle(const ManoeuvreInput& in, bool change_req,
+                                    int req_lane) noexcept {
+  if (!change_req) {
+    return RequestOutcome::kNone;
+  }
+  if (req_lane < 0) {
+    return RequestOutcome::kRefusedNoLane;
+  }
+  if (!out_.gaps.ego_valid) {
+    return RequestOutcome::kRefusedFault;
+  }
+  if (clear_to_start()) {
+    pending_lane_ = req_lane;
+    target_lane_ = req_lane;
+    enter(Phase::kChangeLane, in.now_us);
+    return RequestOutcome::kAccepted;
+  }
+  if (config_.request_wait_s > 0.0) {
+    pending_lane_ = req_lane;
+    resume_phase_ = phase_;
+    wait_deadline_us_ = in.now_us + to_us(config_.request_wait_s);
+    enter(Phase::kWaitForGap, in.now_us);
+    return RequestOutcome::kWaiting;
+  }
+  return refusal_from_gaps();
+}
+
+// Waiting for a gap: start once it is clear, go back on a cancel or at the deadline.
+RequestOutcome Manoeuvre::step_waiting(const ManoeuvreInput& in, bool change_req) noexcept {
+  if (in.request == Request::kCancel) {
+    pending_lane_ = -1;
+    enter(resume_phase_, in.now_us);
+    return RequestOutcome::kCancelled;
+  }
+  RequestOutcome outcome = change_req ? RequestOutcome::kRefusedBusy : RequestOutcome::kNone;
+  if (out_.gaps.ego_valid && clear_to_start()) {
+    target_lane_ = pending_lane_;
+    enter(Phase::kChangeLane, in.now_us);
+    outcome = RequestOutcome::kAccepted;
+  } else if (in.now_us >= wait_deadline_us_) {
+    pending_lane_ = -1;
+    enter(resume_phase_, in.now_us);
+    outcome = RequestOutcome::kTimedOut;
+  }
+  return outcome;
+}
+
+// Changing lanes: abort to the original lane on a cancel or any violated inequality (4), follow
+// the new lane once converged for the dwell time.
+RequestOutcome Manoeuvre::step_changing(const ManoeuvreInput& in, bool change_req) noexcept {
+  RequestOutcome outcome = change_req ? RequestOutcome::kRefusedBusy : RequestOutcome::kNone;
+  AbortReason reason = AbortReason::kNone;
+  if (in.request == Request::kCancel) {
+    reason = AbortReason::kOperator;
+    outcome = RequestOutcome::kCancelled;
+  } else if (!out_.gaps.safe) {
+    reason = abort_reason_from_gaps();
+  }
+  if (reason != AbortReason::kNone) {
+    abort_reason_ = reason;
+    target_lane_ = origin_lane_;  // back to the original lane
+    enter(Phase::kAbort, in.now_us);
+  } else if (converged_for_dwell(in)) {
+    origin_lane_ = target_lane_;
+    pending_lane_ = -1;
+    enter(Phase::kFollowLane, in.now_us);
+  }
+  return outcome;
+}
+
+// Aborting: back in the original lane once converged for the dwell time.
+RequestOutcome Manoeuvre::step_aborting(const ManoeuvreInput& in, bool change_req) noexcept {
+  if (converged_for_dwell(in)) {
+    pending_lane_ = -1;
+    abort_reason_ = AbortReason::kNone;
+    enter(config_.follow_after_abort ? Phase::kFollowLane : Phase::kKeepLane, in.now_us);
+  }
+  return change_req ? RequestOutcome::kRefusedBusy : RequestOutcome::kNone;
+}
+
+const ManoeuvreOutput& Manoeuvre::step(const ManoeuvreInput& in) noexcept {
+  out_.previous_phase = phase_;
+  out_.request_outcome = RequestOutcome::kNone;
+  out_.converged_for_s = 0.0;
+  const bool change_req = in.request == Request::kChangeLeft || in.request == Request::kChangeRight;
+  const bool idle = phase_ == Phase::kKeepLane || phase_ == Phase::kFollowLane;
+  const int req_lane = update_gaps(in, change_req, idle);  // ineq. (4), every tick, every phase
 
   RequestOutcome outcome = RequestOutcome::kNone;
   switch (phase_) {
     case Phase::kKeepLane:
     case Phase::kFollowLane:
-      if (!change_req) {
-        break;
-      }
-      if (req_lane < 0) {
-        outcome = RequestOutcome::kRefusedNoLane;
-      } else if (!g.ego_valid) {
-        outcome = RequestOutcome::kRefusedFault;
-      } else if (clear_to_start()) {
-        pending_lane_ = req_lane;
-        target_lane_ = req_lane;
-        enter(Phase::kChangeLane, in.now_us);
-        outcome = RequestOutcome::kAccepted;
-      } else if (config_.request_wait_s > 0.0) {
-        pending_lane_ = req_lane;
-        resume_phase_ = phase_;
-        wait_deadline_us_ = in.now_us + to_us(config_.request_wait_s);
-        enter(Phase::kWaitForGap, in.now_us);
-        outcome = RequestOutcome::kWaiting;
-      } else {
-        outcome = refusal_from_gaps();
-      }
+      outcome = step_idle(in, change_req, req_lane);
       break;
-
     case Phase::kWaitForGap:
-      if (req == Request::kCancel) {
-        pending_lane_ = -1;
-        enter(resume_phase_, in.now_us);
-        outcome = RequestOutcome::kCancelled;
-        break;
-      }
-      if (change_req) {
-        outcome = RequestOutcome::kRefusedBusy;
-      }
-      if (g.ego_valid && clear_to_start()) {
-        target_lane_ = pending_lane_;
-        enter(Phase::kChangeLane, in.now_us);
-        outcome = RequestOutcome::kAccepted;
-      } else if (in.now_us >= wait_deadline_us_) {
-        pending_lane_ = -1;
-        enter(resume_phase_, in.now_us);
-        outcome = RequestOutcome::kTimedOut;
-      }
+      outcome = step_waiting(in, change_req);
       break;
-
-    case Phase::kChangeLane: {
-      if (change_req) {
-        outcome = RequestOutcome::kRefusedBusy;
-      }
-      AbortReason reason = AbortReason::kNone;
-      if (req == Request::kCancel) {
-        reason = AbortReason::kOperator;
-        outcome = RequestOutcome::kCancelled;
-      } else if (!g.safe) {
-        reason = abort_reason_from_gaps();
-      }
-      if (reason != AbortReason::kNone) {
-        abort_reason_ = reason;
-        target_lane_ = origin_lane_;  // back to the original lane
-        enter(Phase::kAbort, in.now_us);
-      } else if (converged_for_dwell(in)) {
-        origin_lane_ = target_lane_;
-        pending_lane_ = -1;
-        enter(Phase::kFollowLane, in.now_us);
-      }
+    case Phase::kChangeLane:
+      outcome = step_changing(in, change_req);
       break;
-    }
-
     case Phase::kAbort:
-      if (change_req) {
-        outcome = RequestOutcome::kRefusedBusy;
-      }
-      if (converged_for_dwell(in)) {
-        pending_lane_ = -1;
-        abort_reason_ = AbortReason::kNone;
-        enter(config_.follow_after_abort ? Phase::kFollowLane : Phase::kKeepLane, in.now_us);
-      }
+      outcome = step_aborting(in, change_req);
       break;
   }
 
@@ -334,7 +351,7 @@ const ManoeuvreOutput& Manoeuvre::step(const ManoeuvreInput& in) noexcept {
   out_.abort_reason = phase_ == Phase::kAbort ? abort_reason_ : AbortReason::kNone;
   out_.request_outcome = outcome;
   // The abort's target point: a safe distance behind the leader of the original lane.
-  const SlotStatus& lc = g.slot(Slot::kLC);
+  const SlotStatus& lc = out_.gaps.slot(Slot::kLC);
   out_.target_point_valid =
       phase_ == Phase::kAbort && (lc.state == SlotState::kSafe || lc.state == SlotState::kUnsafe);
   out_.target_point_m = out_.target_point_valid ? lc.position_m - lc.safe_distance_m : 0.0;

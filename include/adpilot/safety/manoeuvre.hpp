@@ -158,6 +158,12 @@ class Manoeuvre {
   int requested_lane(Request request) const noexcept;
   int preview_lane() const noexcept;
   void enter(Phase phase, std::int64_t now_us) noexcept;
+  // The steps of step(): the gaps, then the current phase's rules.
+  int update_gaps(const ManoeuvreInput& input, bool change_req, bool idle) noexcept;
+  RequestOutcome step_idle(const ManoeuvreInput& input, bool change_req, int req_lane) noexcept;
+  RequestOutcome step_waiting(const ManoeuvreInput& input, bool change_req) noexcept;
+  RequestOutcome step_changing(const ManoeuvreInput& input, bool change_req) noexcept;
+  RequestOutcome step_aborting(const ManoeuvreInput& input, bool change_req) noexcept;
   bool converged_for_dwell(const ManoeuvreInput& input) noexcept;
   bool clear_to_start() const noexcept;
   AbortReason abort_reason_from_gaps() const noexcept;
