@@ -8,6 +8,106 @@ using adpilot::math::kPi;
 
 namespace adpilot::runtime::config {
 
+namespace {
+
+// control.output_feedback: K~0 (eq. (25) gives it from K0 otherwise) and Algorithm 4's settings.
+void read_output_feedback(const Reader& r, const YAML::Node& ctl, ControlConfig& k) {
+  const std::string p = "control";
+  const std::string op = "control.output_feedback";
+  const YAML::Node of = r.map(ctl, p, "output_feedback",
+                              {"k0", "epsilon", "max_iterations", "rank_tolerance"}, false);
+  OutputFeedbackConfig& o = k.output_feedback;
+  if (has(of, "k0")) {
+    const auto v = r.reals(of, op, "k0", OutputFeedbackConfig::kGainSize, -1e6, 1e6);
+    for (int i = 0; i < OutputFeedbackConfig::kGainSize; ++i) {
+      o.k0(0, i) = v[static_cast<std::size_t>(i)];
+    }
+    o.has_k0 = true;
+  }
+  o.learner.epsilon = r.real_or(of, op, "epsilon", 1e-15, 1e3, o.learner.epsilon);
+  o.learner.max_iterations = static_cast<int>(
+      r.integer_or(of, op, "max_iterations", 1, OutputFeedbackConfig::Learner::kMaxIterations,
+                   o.learner.max_iterations));
+  o.learner.rank_tolerance =
+      r.real_or(of, op, "rank_tolerance", 1e-16, 1e-2, o.learner.rank_tolerance);
+}
+
+// control.speed_bin_edges_mps: strictly increasing, covering the cruise and follow speeds.
+void read_speed_bins(const Reader& r, const YAML::Node& ctl, ControlConfig& k) {
+  const std::string p = "control";
+  if (has(ctl, "speed_bin_edges_mps")) {
+    k.speed_bin_edges_mps = r.reals(ctl, p, "speed_bin_edges_mps", -1, 0.0, 100.0);
+  }
+  const auto& edges = k.speed_bin_edges_mps;
+  const std::string rule = "allowed: 2.." + std::to_string(kMaxSpeedBins + 1) +
+                           " strictly increasing edges >= 0 whose range covers cruise_speed_mps "
+                           "and follow_speed_mps";
+  if (edges.size() < 2 || edges.size() > kMaxSpeedBins + 1) {
+    r.fail_key(ctl, p, "speed_bin_edges_mps",
+               "has " + std::to_string(edges.size()) + " edges; " + rule);
+  }
+  for (std::size_t i = 1; i < edges.size(); ++i) {
+    if (!(edges[i] > edges[i - 1])) {
+      std::ostringstream s;
+      s << "edge " << i << " (" << edges[i] << ") is not above edge " << i - 1 << " ("
+        << edges[i - 1] << "); " << rule;
+      r.fail_key(ctl, p, "speed_bin_edges_mps", s.str());
+    }
+  }
+  for (const auto& [name, speed] :
+       {std::pair<const char*, double>{"cruise_speed_mps", k.cruise_speed_mps},
+        {"follow_speed_mps", k.follow_speed_mps}}) {
+    if (speed < edges.front() || speed > edges.back()) {
+      std::ostringstream s;
+      s << "the bins [" << edges.front() << ", " << edges.back() << "] do not cover " << name
+        << " = " << speed << "; " << rule;
+      r.fail_key(ctl, p, "speed_bin_edges_mps", s.str());
+    }
+  }
+}
+
+// The car's model (eqs. (1)–(2)) at the loop's t_s, validated with the control section.
+void check_vehicle(const Reader& r, const YAML::Node& ctl, const YAML::Node& vehicle_node,
+                   DaemonConfig& c) {
+  const std::string p = "control";
+  const ControlConfig& k = c.control;
+  // The car's model: t_s is the loop's; the nominal speed defaults to the cruise speed.
+  c.vehicle.sample_time_s = k.sample_time_s;
+  if (!has(vehicle_node, "speed_mps")) {
+    c.vehicle.speed_mps = k.cruise_speed_mps;
+  }
+  std::vector<Field> vf =
+      fields_of(vehicle_node, "vehicle",
+                {"mass_kg", "yaw_inertia_kgm2", "cornering_front_n_per_rad",
+                 "cornering_rear_n_per_rad", "cg_to_front_m", "cg_to_rear_m", "speed_mps"});
+  vf.push_back({"sample_time_s", ctl, p, "sample_time_s"});
+  check_message(r, model::validate(c.vehicle), vf, vehicle_node, "vehicle");
+}
+
+// exploration: the sum of sinusoids added to u while a bin learns (Algorithm 2, step 1).
+void read_exploration(const Reader& r, const YAML::Node& ctl, ControlConfig& k) {
+  const YAML::Node& root = r.yaml().root();
+  const std::string p = "control";
+  const std::string ep = "exploration";
+  const YAML::Node ex = r.map(root, "", ep, config_keys::kExploration, true);
+  adp::ExplorationConfig& x = k.exploration;
+  x.amplitude = r.real(ex, ep, "amplitude_rad", 0.0, 1.0);
+  x.omega_min_rad_s = r.any_real_or(ex, ep, "omega_min_rad_s", x.omega_min_rad_s);
+  x.omega_max_rad_s = r.any_real_or(ex, ep, "omega_max_rad_s", x.omega_max_rad_s);
+  r.value(ex, ep, "omega_min_rad_s");
+  r.value(ex, ep, "omega_max_rad_s");
+  x.count = static_cast<int>(r.integer(ex, ep, "count", 1, adp::SumOfSinusoids::kMaxSinusoids));
+  x.seed = r.yaml().unsigned_integer(ex, ep, "seed");
+  std::vector<Field> xf = {{"amplitude", ex, ep, "amplitude_rad"},
+                           {"omega_min_rad_s", ex, ep, "omega_min_rad_s"},
+                           {"omega_max_rad_s", ex, ep, "omega_max_rad_s"},
+                           {"count", ex, ep, "count"},
+                           {"sample time", ctl, p, "sample_time_s"}};
+  check_message(r, adp::validate(x, k.sample_time_s), xf, ex, ep);
+}
+
+}  // namespace
+
 void read_control(const Reader& r, DaemonConfig& c, const YAML::Node& vehicle_node) {
   const YAML::Node& root = r.yaml().root();
   const std::string p = "control";
@@ -44,82 +144,10 @@ void read_control(const Reader& r, DaemonConfig& c, const YAML::Node& vehicle_no
   k.feedback = r.choice_or(ctl, p, "feedback", {"state", "output"}, "state") == "output"
                    ? ControlConfig::Feedback::kOutput
                    : ControlConfig::Feedback::kState;
-  const std::string op = "control.output_feedback";
-  const YAML::Node of = r.map(ctl, p, "output_feedback",
-                              {"k0", "epsilon", "max_iterations", "rank_tolerance"}, false);
-  OutputFeedbackConfig& o = k.output_feedback;
-  if (has(of, "k0")) {
-    const auto v = r.reals(of, op, "k0", OutputFeedbackConfig::kGainSize, -1e6, 1e6);
-    for (int i = 0; i < OutputFeedbackConfig::kGainSize; ++i) {
-      o.k0(0, i) = v[static_cast<std::size_t>(i)];
-    }
-    o.has_k0 = true;
-  }
-  o.learner.epsilon = r.real_or(of, op, "epsilon", 1e-15, 1e3, o.learner.epsilon);
-  o.learner.max_iterations = static_cast<int>(
-      r.integer_or(of, op, "max_iterations", 1, OutputFeedbackConfig::Learner::kMaxIterations,
-                   o.learner.max_iterations));
-  o.learner.rank_tolerance =
-      r.real_or(of, op, "rank_tolerance", 1e-16, 1e-2, o.learner.rank_tolerance);
-
-  if (has(ctl, "speed_bin_edges_mps")) {
-    k.speed_bin_edges_mps = r.reals(ctl, p, "speed_bin_edges_mps", -1, 0.0, 100.0);
-  }
-  const auto& edges = k.speed_bin_edges_mps;
-  const std::string rule = "allowed: 2.." + std::to_string(kMaxSpeedBins + 1) +
-                           " strictly increasing edges >= 0 whose range covers cruise_speed_mps "
-                           "and follow_speed_mps";
-  if (edges.size() < 2 || edges.size() > kMaxSpeedBins + 1) {
-    r.fail_key(ctl, p, "speed_bin_edges_mps",
-               "has " + std::to_string(edges.size()) + " edges; " + rule);
-  }
-  for (std::size_t i = 1; i < edges.size(); ++i) {
-    if (!(edges[i] > edges[i - 1])) {
-      std::ostringstream s;
-      s << "edge " << i << " (" << edges[i] << ") is not above edge " << i - 1 << " ("
-        << edges[i - 1] << "); " << rule;
-      r.fail_key(ctl, p, "speed_bin_edges_mps", s.str());
-    }
-  }
-  for (const auto& [name, speed] :
-       {std::pair<const char*, double>{"cruise_speed_mps", k.cruise_speed_mps},
-        {"follow_speed_mps", k.follow_speed_mps}}) {
-    if (speed < edges.front() || speed > edges.back()) {
-      std::ostringstream s;
-      s << "the bins [" << edges.front() << ", " << edges.back() << "] do not cover " << name
-        << " = " << speed << "; " << rule;
-      r.fail_key(ctl, p, "speed_bin_edges_mps", s.str());
-    }
-  }
-
-  // The car's model: t_s is the loop's; the nominal speed defaults to the cruise speed.
-  c.vehicle.sample_time_s = k.sample_time_s;
-  if (!has(vehicle_node, "speed_mps")) {
-    c.vehicle.speed_mps = k.cruise_speed_mps;
-  }
-  std::vector<Field> vf =
-      fields_of(vehicle_node, "vehicle",
-                {"mass_kg", "yaw_inertia_kgm2", "cornering_front_n_per_rad",
-                 "cornering_rear_n_per_rad", "cg_to_front_m", "cg_to_rear_m", "speed_mps"});
-  vf.push_back({"sample_time_s", ctl, p, "sample_time_s"});
-  check_message(r, model::validate(c.vehicle), vf, vehicle_node, "vehicle");
-
-  const std::string ep = "exploration";
-  const YAML::Node ex = r.map(root, "", ep, config_keys::kExploration, true);
-  adp::ExplorationConfig& x = k.exploration;
-  x.amplitude = r.real(ex, ep, "amplitude_rad", 0.0, 1.0);
-  x.omega_min_rad_s = r.any_real_or(ex, ep, "omega_min_rad_s", x.omega_min_rad_s);
-  x.omega_max_rad_s = r.any_real_or(ex, ep, "omega_max_rad_s", x.omega_max_rad_s);
-  r.value(ex, ep, "omega_min_rad_s");
-  r.value(ex, ep, "omega_max_rad_s");
-  x.count = static_cast<int>(r.integer(ex, ep, "count", 1, adp::SumOfSinusoids::kMaxSinusoids));
-  x.seed = r.yaml().unsigned_integer(ex, ep, "seed");
-  std::vector<Field> xf = {{"amplitude", ex, ep, "amplitude_rad"},
-                           {"omega_min_rad_s", ex, ep, "omega_min_rad_s"},
-                           {"omega_max_rad_s", ex, ep, "omega_max_rad_s"},
-                           {"count", ex, ep, "count"},
-                           {"sample time", ctl, p, "sample_time_s"}};
-  check_message(r, adp::validate(x, k.sample_time_s), xf, ex, ep);
+  read_output_feedback(r, ctl, k);
+  read_speed_bins(r, ctl, k);
+  check_vehicle(r, ctl, vehicle_node, c);
+  read_exploration(r, ctl, k);
 }
 
 // safety.plausibility: [min, max] pairs for the map, limits between fixes, the road margin.
