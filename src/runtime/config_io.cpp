@@ -3,15 +3,12 @@
 
 namespace adpilot::runtime::config {
 
-void read_telemetry(const Reader& r, DaemonConfig& c) {
-  const std::string p = "telemetry";
-  const YAML::Node t = r.map(r.yaml().root(), "", p,
-                             {"url", "outputs", "inputs", "limits", "handle_batch", "auth"}, false);
-  telemetry::TelemetryConfig& v = c.telemetry;
-  v.url = r.string_or(t, p, "url", false, v.url);
-  v.handle_batch = static_cast<int>(r.integer_or(t, p, "handle_batch", 1, 100000, v.handle_batch));
-  std::vector<Field> f = {{"telemetry.url", t, p, "url"}};
+namespace {
 
+// telemetry.outputs (name, rate, enabled per message) and telemetry.inputs (channel names).
+void read_channels(const Reader& r, const YAML::Node& t, telemetry::TelemetryConfig& v,
+                   std::vector<Field>& f) {
+  const std::string p = "telemetry";
   const YAML::Node outs =
       r.map(t, p, "outputs",
             {"vehicle_state", "actuator_command", "adp_status", "gap_status", "health"}, false);
@@ -33,6 +30,12 @@ void read_telemetry(const Reader& r, DaemonConfig& c) {
     v.inputs[i] = r.string_or(ins, p + ".inputs", name, true, v.inputs[i]);
     f.push_back({p + ".inputs." + name, ins, p + ".inputs", name});
   }
+}
+
+// telemetry.limits: the inbound validation's ids, ranges and ages (telemetry/validate.hpp).
+YAML::Node read_limits(const Reader& r, const YAML::Node& t, const DaemonConfig& c,
+                       telemetry::TelemetryConfig& v, std::vector<Field>& f) {
+  const std::string p = "telemetry";
   const std::string lp = p + ".limits";
   const std::initializer_list<const char*> limit_keys = {
       "own_vehicle_id",        "known_vehicle_ids",  "known_roadside_ids", "lane_count",
@@ -72,41 +75,69 @@ void read_telemetry(const Reader& r, DaemonConfig& c) {
   for (const char* k : limit_keys) {
     f.push_back({lp + "." + k, l, lp, k});
   }
-  {  // per input channel rate limits, {neighbours: .., command: .., ...}
-    const std::string rp = lp + ".max_rate_hz";
-    const YAML::Node rates =
-        r.map(l, lp, "max_rate_hz", {"neighbours", "command", "depth", "leader"}, false);
-    if (has(r.yaml().root(), "sim")) {
-      // A simulator runs faster than real time: limits in messages per wall-clock second would
-      // drop its scripted traffic. Off unless the file sets them.
-      lim.max_rate_hz.fill(0.0);
-    }
-    for (std::size_t i = 0; i < telemetry::kInputCount; ++i) {
-      const std::string name = telemetry::to_string(static_cast<telemetry::Input>(i));
-      lim.max_rate_hz[i] = r.any_real_or(rates, rp, name, lim.max_rate_hz[i]);
-      f.push_back({rp + "." + name, rates, rp, name});
-    }
+  return l;
+}
+
+// telemetry.limits.max_rate_hz: per input channel rate limits, {neighbours: .., command: .., ...}.
+void read_rate_limits(const Reader& r, const YAML::Node& l, telemetry::TelemetryConfig& v,
+                      std::vector<Field>& f) {
+  const std::string lp = "telemetry.limits";
+  telemetry::InboundLimits& lim = v.limits;
+  const std::string rp = lp + ".max_rate_hz";
+  const YAML::Node rates =
+      r.map(l, lp, "max_rate_hz", {"neighbours", "command", "depth", "leader"}, false);
+  if (has(r.yaml().root(), "sim")) {
+    // A simulator runs faster than real time: limits in messages per wall-clock second would
+    // drop its scripted traffic. Off unless the file sets them.
+    lim.max_rate_hz.fill(0.0);
   }
-  {  // docs/authentication.md
-    const std::string ap = p + ".auth";
-    const std::initializer_list<const char*> auth_keys = {
-        "enabled",        "key_file",           "sender_ids",
-        "require_leader", "require_neighbours", "accept_unauthenticated_stop"};
-    const YAML::Node a = r.map(t, p, "auth", auth_keys, false);
-    telemetry::AuthConfig& au = v.auth;
-    au.enabled = r.flag_or(a, ap, "enabled", au.enabled);
-    au.key_file = r.string_or(a, ap, "key_file", false, au.key_file);
-    std::vector<int> senders(au.sender_ids.begin(), au.sender_ids.end());
-    senders = r.integers_or(a, ap, "sender_ids", 0, max_id, senders);
-    au.sender_ids.assign(senders.begin(), senders.end());
-    au.require_leader = r.flag_or(a, ap, "require_leader", au.require_leader);
-    au.require_neighbours = r.flag_or(a, ap, "require_neighbours", au.require_neighbours);
-    au.accept_unauthenticated_stop =
-        r.flag_or(a, ap, "accept_unauthenticated_stop", au.accept_unauthenticated_stop);
-    for (const char* k : auth_keys) {
-      f.push_back({ap + "." + k, a, ap, k});
-    }
+  for (std::size_t i = 0; i < telemetry::kInputCount; ++i) {
+    const std::string name = telemetry::to_string(static_cast<telemetry::Input>(i));
+    lim.max_rate_hz[i] = r.any_real_or(rates, rp, name, lim.max_rate_hz[i]);
+    f.push_back({rp + "." + name, rates, rp, name});
   }
+}
+
+// telemetry.auth (docs/authentication.md).
+void read_auth(const Reader& r, const YAML::Node& t, telemetry::TelemetryConfig& v,
+               std::vector<Field>& f) {
+  const std::string p = "telemetry";
+  const long max_id = std::numeric_limits<std::int32_t>::max();
+  const std::string ap = p + ".auth";
+  const std::initializer_list<const char*> auth_keys = {
+      "enabled",        "key_file",           "sender_ids",
+      "require_leader", "require_neighbours", "accept_unauthenticated_stop"};
+  const YAML::Node a = r.map(t, p, "auth", auth_keys, false);
+  telemetry::AuthConfig& au = v.auth;
+  au.enabled = r.flag_or(a, ap, "enabled", au.enabled);
+  au.key_file = r.string_or(a, ap, "key_file", false, au.key_file);
+  std::vector<int> senders(au.sender_ids.begin(), au.sender_ids.end());
+  senders = r.integers_or(a, ap, "sender_ids", 0, max_id, senders);
+  au.sender_ids.assign(senders.begin(), senders.end());
+  au.require_leader = r.flag_or(a, ap, "require_leader", au.require_leader);
+  au.require_neighbours = r.flag_or(a, ap, "require_neighbours", au.require_neighbours);
+  au.accept_unauthenticated_stop =
+      r.flag_or(a, ap, "accept_unauthenticated_stop", au.accept_unauthenticated_stop);
+  for (const char* k : auth_keys) {
+    f.push_back({ap + "." + k, a, ap, k});
+  }
+}
+
+}  // namespace
+
+void read_telemetry(const Reader& r, DaemonConfig& c) {
+  const std::string p = "telemetry";
+  const YAML::Node t = r.map(r.yaml().root(), "", p,
+                             {"url", "outputs", "inputs", "limits", "handle_batch", "auth"}, false);
+  telemetry::TelemetryConfig& v = c.telemetry;
+  v.url = r.string_or(t, p, "url", false, v.url);
+  v.handle_batch = static_cast<int>(r.integer_or(t, p, "handle_batch", 1, 100000, v.handle_batch));
+  std::vector<Field> f = {{"telemetry.url", t, p, "url"}};
+
+  read_channels(r, t, v, f);
+  const YAML::Node l = read_limits(r, t, c, v, f);
+  read_rate_limits(r, l, v, f);
+  read_auth(r, t, v, f);
   f.push_back({"telemetry.handle_batch", t, p, "handle_batch"});
   check_message(r, telemetry::validate(v), f, t.IsDefined() ? t : r.yaml().root(), p);
 }
