@@ -9,6 +9,143 @@ using adpilot::math::kPi;
 
 namespace adpilot::runtime::config {
 
+namespace {
+
+// obstacles: what the simulated depth camera sees, [{lane, position_m}].
+void read_obstacles(const YamlReader& y, const Reader& r, const DaemonConfig& c, SimConfig& sim) {
+  const YAML::Node& root = y.root();
+  sim.obstacles.clear();
+  if (has(root, "obstacles") && !root["obstacles"].IsNull()) {
+    const YAML::Node obstacles = root["obstacles"];
+    if (!obstacles.IsSequence()) {
+      y.fail(key_node(root, "obstacles"), "obstacles", "must be a list of {lane, position_m}");
+    }
+    for (std::size_t i = 0; i < obstacles.size(); ++i) {
+      const YAML::Node o = obstacles[i];
+      const std::string op = "obstacles[" + std::to_string(i) + "]";
+      if (!o.IsMap()) {
+        y.fail(o, op, "must be a mapping {lane, position_m}");
+      }
+      r.check_keys(o, op, {"lane", "position_m"});
+      SimObstacle ob;
+      ob.lane = static_cast<int>(r.integer(o, op, "lane", 0, c.lane.count - 1));
+      ob.position_m = r.real(o, op, "position_m", -1.0e5, 1.0e5);
+      sim.obstacles.push_back(ob);
+    }
+  }
+}
+
+// A neighbour's speed_profile: [time_s, speed_mps] knots, times increasing.
+void read_speed_profile(const YamlReader& y, const Reader& r, const DaemonConfig& c,
+                        const YAML::Node& n, const std::string& p, ScriptedNeighbour& s) {
+  const auto& lim = c.telemetry.limits;
+  const YAML::Node prof = r.value(n, p, "speed_profile");
+  const std::string pp = p + ".speed_profile";
+  if (!prof.IsSequence() || prof.size() == 0) {
+    r.fail_key(n, p, "speed_profile",
+               "must be a non-empty list of [time_s, speed_mps] knots, times increasing");
+  }
+  for (std::size_t k = 0; k < prof.size(); ++k) {
+    const YAML::Node knot = prof[k];
+    const std::string kp = pp + "[" + std::to_string(k) + "]";
+    double t = 0.0, v = 0.0;
+    std::ostringstream allowed;
+    allowed << "allowed: [time_s >= 0 increasing, speed_mps in [0, " << lim.max_abs_speed_mps
+            << "]]";
+    if (!knot.IsSequence() || knot.size() != 2 || !knot[0].IsScalar() || !knot[1].IsScalar() ||
+        !YAML::convert<double>::decode(knot[0], t) || !YAML::convert<double>::decode(knot[1], v) ||
+        !std::isfinite(t) || !std::isfinite(v)) {
+      y.fail(knot, kp, "must be a pair [time_s, speed_mps]; " + allowed.str());
+    }
+    if (t < 0.0 || (!s.speed_profile.empty() && !(t > s.speed_profile.back().first))) {
+      std::ostringstream m;
+      m << "time " << t << " s is not after the previous knot's; " << allowed.str();
+      y.fail(knot, kp, m.str());
+    }
+    if (v < 0.0 || v > lim.max_abs_speed_mps) {
+      std::ostringstream m;
+      m << "speed " << v << " m/s is out of range; " << allowed.str();
+      y.fail(knot, kp, m.str());
+    }
+    s.speed_profile.emplace_back(t, v);
+  }
+}
+
+// One scripted neighbour, its id distinct and known to telemetry.limits.known_vehicle_ids.
+ScriptedNeighbour read_neighbour(const YamlReader& y, const Reader& r, const DaemonConfig& c,
+                                 const YAML::Node& list, std::size_t i,
+                                 std::set<std::int32_t>& ids) {
+  const auto& lim = c.telemetry.limits;
+  const YAML::Node n = list[i];
+  const std::string p = "neighbours[" + std::to_string(i) + "]";
+  if (!n.IsMap()) {
+    y.fail(n, p, "must be a mapping {id, lane, start_position_m, speed_profile, ...}");
+  }
+  r.check_keys(n, p,
+               {"id", "lane", "start_position_m", "speed_profile", "trigger_lateral_offset_m"});
+  ScriptedNeighbour s;
+  s.vehicle_id =
+      static_cast<std::int32_t>(r.integer(n, p, "id", 0, std::numeric_limits<std::int32_t>::max()));
+  bool known = false;
+  for (const std::int32_t k : lim.known_vehicle_ids) {
+    known = known || k == s.vehicle_id;
+  }
+  if (!known || !ids.insert(s.vehicle_id).second) {
+    std::string list_text;
+    for (const std::int32_t k : lim.known_vehicle_ids) {
+      list_text += (list_text.empty() ? "" : ", ") + std::to_string(k);
+    }
+    r.fail_key(n, p, "id",
+               std::to_string(s.vehicle_id) +
+                   " is used twice or not in telemetry.limits.known_vehicle_ids; allowed: "
+                   "distinct ids of [" +
+                   list_text + "]");
+  }
+  s.lane = static_cast<int>(r.integer(n, p, "lane", 0, c.lane.count - 1));
+  s.start_position_m =
+      r.real(n, p, "start_position_m", -lim.max_abs_position_m, lim.max_abs_position_m);
+  s.trigger_lateral_offset_m =
+      r.real_or(n, p, "trigger_lateral_offset_m", 0.0, c.lane.width_m, 0.0);
+  read_speed_profile(y, r, c, n, p, s);
+  return s;
+}
+
+// neighbours: the scripted cars, [{id, lane, start_position_m, speed_profile, ...}].
+void read_neighbours(const YamlReader& y, const Reader& r, const DaemonConfig& c, SimConfig& sim) {
+  const YAML::Node& root = y.root();
+  if (!has(root, "neighbours") || root["neighbours"].IsNull()) {
+    return;
+  }
+  const YAML::Node list = root["neighbours"];
+  if (!list.IsSequence()) {
+    y.fail(key_node(root, "neighbours"), "neighbours",
+           "must be a list of {id, lane, start_position_m, speed_profile, "
+           "trigger_lateral_offset_m}");
+  }
+  std::set<std::int32_t> ids;
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    sim.neighbours.push_back(read_neighbour(y, r, c, list, i, ids));
+  }
+}
+
+// platoon_leader_id must be one of the scenario's neighbours (the simulator sends the leader's
+// V2V from that neighbour's state), also when the scenario has none.
+void check_platoon_leader(const Reader& r, const YAML::Node& root, const SimConfig& sim) {
+  if (sim.platoon_leader_id >= 0) {
+    bool found = false;
+    for (const ScriptedNeighbour& n : sim.neighbours) {
+      found = found || n.vehicle_id == sim.platoon_leader_id;
+    }
+    if (!found) {
+      r.fail_key(root, "", "platoon_leader_id",
+                 std::to_string(sim.platoon_leader_id) +
+                     " is not the id of one of this scenario's neighbours");
+    }
+  }
+}
+
+}  // namespace
+
 void read_scenario(const DaemonConfig& c, const std::string& path, SimConfig& sim) {
   const YamlReader y(path);
   const Reader r(y);
@@ -30,110 +167,9 @@ void read_scenario(const DaemonConfig& c, const std::string& path, SimConfig& si
     sim.platoon_leader_id = static_cast<std::int32_t>(
         r.integer(root, "", "platoon_leader_id", 0, std::numeric_limits<std::int32_t>::max()));
   }
-  sim.obstacles.clear();
-  if (has(root, "obstacles") && !root["obstacles"].IsNull()) {
-    const YAML::Node obstacles = root["obstacles"];
-    if (!obstacles.IsSequence()) {
-      y.fail(key_node(root, "obstacles"), "obstacles", "must be a list of {lane, position_m}");
-    }
-    for (std::size_t i = 0; i < obstacles.size(); ++i) {
-      const YAML::Node o = obstacles[i];
-      const std::string op = "obstacles[" + std::to_string(i) + "]";
-      if (!o.IsMap()) {
-        y.fail(o, op, "must be a mapping {lane, position_m}");
-      }
-      r.check_keys(o, op, {"lane", "position_m"});
-      SimObstacle ob;
-      ob.lane = static_cast<int>(r.integer(o, op, "lane", 0, c.lane.count - 1));
-      ob.position_m = r.real(o, op, "position_m", -1.0e5, 1.0e5);
-      sim.obstacles.push_back(ob);
-    }
-  }
-  if (!has(root, "neighbours") || root["neighbours"].IsNull()) {
-    return;
-  }
-  const YAML::Node list = root["neighbours"];
-  if (!list.IsSequence()) {
-    y.fail(key_node(root, "neighbours"), "neighbours",
-           "must be a list of {id, lane, start_position_m, speed_profile, "
-           "trigger_lateral_offset_m}");
-  }
-  const auto& lim = c.telemetry.limits;
-  std::set<std::int32_t> ids;
-  for (std::size_t i = 0; i < list.size(); ++i) {
-    const YAML::Node n = list[i];
-    const std::string p = "neighbours[" + std::to_string(i) + "]";
-    if (!n.IsMap()) {
-      y.fail(n, p, "must be a mapping {id, lane, start_position_m, speed_profile, ...}");
-    }
-    r.check_keys(n, p,
-                 {"id", "lane", "start_position_m", "speed_profile", "trigger_lateral_offset_m"});
-    ScriptedNeighbour s;
-    s.vehicle_id = static_cast<std::int32_t>(
-        r.integer(n, p, "id", 0, std::numeric_limits<std::int32_t>::max()));
-    bool known = false;
-    for (const std::int32_t k : lim.known_vehicle_ids) {
-      known = known || k == s.vehicle_id;
-    }
-    if (!known || !ids.insert(s.vehicle_id).second) {
-      std::string list_text;
-      for (const std::int32_t k : lim.known_vehicle_ids) {
-        list_text += (list_text.empty() ? "" : ", ") + std::to_string(k);
-      }
-      r.fail_key(n, p, "id",
-                 std::to_string(s.vehicle_id) +
-                     " is used twice or not in telemetry.limits.known_vehicle_ids; allowed: "
-                     "distinct ids of [" +
-                     list_text + "]");
-    }
-    s.lane = static_cast<int>(r.integer(n, p, "lane", 0, c.lane.count - 1));
-    s.start_position_m =
-        r.real(n, p, "start_position_m", -lim.max_abs_position_m, lim.max_abs_position_m);
-    s.trigger_lateral_offset_m =
-        r.real_or(n, p, "trigger_lateral_offset_m", 0.0, c.lane.width_m, 0.0);
-    const YAML::Node prof = r.value(n, p, "speed_profile");
-    const std::string pp = p + ".speed_profile";
-    if (!prof.IsSequence() || prof.size() == 0) {
-      r.fail_key(n, p, "speed_profile",
-                 "must be a non-empty list of [time_s, speed_mps] knots, times increasing");
-    }
-    for (std::size_t k = 0; k < prof.size(); ++k) {
-      const YAML::Node knot = prof[k];
-      const std::string kp = pp + "[" + std::to_string(k) + "]";
-      double t = 0.0, v = 0.0;
-      std::ostringstream allowed;
-      allowed << "allowed: [time_s >= 0 increasing, speed_mps in [0, " << lim.max_abs_speed_mps
-              << "]]";
-      if (!knot.IsSequence() || knot.size() != 2 || !knot[0].IsScalar() || !knot[1].IsScalar() ||
-          !YAML::convert<double>::decode(knot[0], t) ||
-          !YAML::convert<double>::decode(knot[1], v) || !std::isfinite(t) || !std::isfinite(v)) {
-        y.fail(knot, kp, "must be a pair [time_s, speed_mps]; " + allowed.str());
-      }
-      if (t < 0.0 || (!s.speed_profile.empty() && !(t > s.speed_profile.back().first))) {
-        std::ostringstream m;
-        m << "time " << t << " s is not after the previous knot's; " << allowed.str();
-        y.fail(knot, kp, m.str());
-      }
-      if (v < 0.0 || v > lim.max_abs_speed_mps) {
-        std::ostringstream m;
-        m << "speed " << v << " m/s is out of range; " << allowed.str();
-        y.fail(knot, kp, m.str());
-      }
-      s.speed_profile.emplace_back(t, v);
-    }
-    sim.neighbours.push_back(s);
-  }
-  if (sim.platoon_leader_id >= 0) {
-    bool found = false;
-    for (const ScriptedNeighbour& n : sim.neighbours) {
-      found = found || n.vehicle_id == sim.platoon_leader_id;
-    }
-    if (!found) {
-      r.fail_key(root, "", "platoon_leader_id",
-                 std::to_string(sim.platoon_leader_id) +
-                     " is not the id of one of this scenario's neighbours");
-    }
-  }
+  read_obstacles(y, r, c, sim);
+  read_neighbours(y, r, c, sim);
+  check_platoon_leader(r, root, sim);
 }
 
 // A scenario's platoon_leader_id turns the platoon mode on with that leader.

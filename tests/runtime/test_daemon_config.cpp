@@ -366,6 +366,24 @@ TEST_CASE("Missing sections, keys and files are reported") {
   CHECK_THAT(error_of("/nonexistent/adpilot.yaml"), Contains("cannot open"));
 }
 
+// Reproduces a gap: the leader check ran only after the neighbours, and a scenario without any
+// returned before it, so a platoon leader that can never send a leader_t was accepted.
+TEST_CASE("A scenario's platoon_leader_id must be one of its neighbours even when it has none") {
+  const std::string sim = adpilot::test::read_file(adpilot::test::config_dir() + "/sim.yaml");
+  test::TempDir dir;
+  const std::string scenario = "duration_s: 5.0\nplatoon_leader_id: 4\n";
+  dir.write("leader_only.yaml", scenario);
+  const std::string path = dir.write(
+      "sim.yaml",
+      replace(sim, "scenario: scenarios/learn_and_change.yaml", "scenario: leader_only.yaml"));
+  const std::string e = error_of(path);
+  INFO(e);
+  CHECK_THAT(e,
+             Contains("leader_only.yaml:" + std::to_string(line_of(scenario, "platoon_leader_id")) +
+                      ": platoon_leader_id"));
+  CHECK_THAT(e, Contains("not the id of one of this scenario's neighbours"));
+}
+
 TEST_CASE("describe() reports K0's closed-loop spectral radius per speed bin") {
   // Known answers: rho(A_d - B_d K0) for the report's K0 on the default car (config/adpilot.yaml)
   // with the exact ZOH discretisation at t_s = 0.083 s, computed with SciPy 1.17.1 / NumPy 2.4.6
