@@ -289,18 +289,17 @@ std::string GainStore::serialize() const {
   return body + "crc32=" + hex32(crc32(body.data(), body.size())) + "\n";
 }
 
-std::string GainStore::parse_into(const std::string& text, std::vector<std::vector<double>>& gains,
-                                  std::vector<bool>& learned) const {
-  if (text.empty()) {
-    return "empty file";
-  }
+namespace {
+
+// Lines 1 and 2: the magic and the format version (which decides the rest of the layout,
+// including the checksum, so it is checked first). Empty when both are right.
+std::string check_header(const std::string& text) {
   const std::size_t first_nl = text.find('\n');
   const std::string first = text.substr(0, first_nl);
   if (first != kMagic) {
     return "not an adpilot gains file (first line is '" + first.substr(0, 40) + "', expected '" +
            kMagic + "')";
   }
-  // The version decides the rest of the layout (including the checksum), so it comes first.
   const std::size_t second_end =
       first_nl == std::string::npos ? std::string::npos : text.find('\n', first_nl + 1);
   const std::string second =
@@ -316,11 +315,17 @@ std::string GainStore::parse_into(const std::string& text, std::vector<std::vect
     return "unsupported format version " + std::to_string(version) + " (this build reads version " +
            std::to_string(kVersion) + ")";
   }
+  return {};
+}
+
+// The last line, crc32=0xXXXXXXXX over everything before it. Empty when it matches; the body's
+// size (up to and including its last newline) in `body_size`.
+std::string check_checksum(const std::string& text, std::size_t& body_size) {
   const std::size_t crc_pos = text.rfind("\ncrc32=");
   if (crc_pos == std::string::npos) {
     return "truncated: no 'crc32=' line at the end";
   }
-  const std::size_t body_size = crc_pos + 1;
+  body_size = crc_pos + 1;
   std::string crc_line = text.substr(body_size);
   if (crc_line.empty() || crc_line.back() != '\n') {
     return "truncated: the checksum line is incomplete";
@@ -339,19 +344,19 @@ std::string GainStore::parse_into(const std::string& text, std::vector<std::vect
     return "checksum mismatch (file says " + hex + ", contents give " + hex32(actual) +
            "): the file is corrupt";
   }
+  return {};
+}
 
-  // Checksum good: parse the body strictly anyway (a valid CRC over a hand-edited file).
-  std::istringstream lines(text.substr(0, body_size));
-  std::string line;
-  int line_no = 0;
-  bool have_size = false;
-  bool have_edges = false;
-  while (std::getline(lines, line)) {
-    ++line_no;
-    if (line_no <= 2) {
-      continue;  // magic and version, checked above
-    }
-    const std::string where = "line " + std::to_string(line_no) + ": ";
+// The body's key=value lines, checked strictly against the configuration (a valid CRC over a
+// hand-edited file is still refused when a line is wrong).
+class BodyParser {
+ public:
+  BodyParser(const control::GainSchedule& table, std::vector<std::vector<double>>& gains,
+             std::vector<bool>& learned)
+      : table_(table), gains_(gains), learned_(learned) {}
+
+  // One line; empty when it is good.
+  std::string line(const std::string& line, const std::string& where) {
     const std::size_t eq = line.find('=');
     if (eq == std::string::npos) {
       return where + "expected key=value, got '" + line.substr(0, 40) + "'";
@@ -359,52 +364,111 @@ std::string GainStore::parse_into(const std::string& text, std::vector<std::vect
     const std::string key = line.substr(0, eq);
     const std::string value = line.substr(eq + 1);
     if (key == "gain_size") {
-      unsigned long n = 0;
-      if (!parse_uint(value, n)) {
-        return where + "gain_size '" + value + "' is not a number";
-      }
-      if (n != gain_size()) {
-        return where + "gain_size " + value + " does not match the configured K0 size " +
-               std::to_string(gain_size()) + " (file written for another configuration)";
-      }
-      have_size = true;
-    } else if (key == "bin_edges_mps") {
-      std::vector<double> edges;
-      if (!parse_list(value, edges)) {
-        return where + "bin_edges_mps is not a list of finite numbers";
-      }
-      if (edges != table_.bin_edges_mps()) {
-        return where + "bin_edges_mps " + value + " differ from the configured " +
-               join(table_.bin_edges_mps()) + " (file written for another configuration)";
-      }
-      have_edges = true;
-    } else if (key.rfind("bin.", 0) == 0) {
-      unsigned long bin = 0;
-      if (!parse_uint(key.substr(4), bin) || bin >= bin_count()) {
-        return where + "bin index '" + key.substr(4) + "' is not in 0.." +
-               std::to_string(bin_count() - 1);
-      }
-      if (learned[bin]) {
-        return where + "bin " + std::to_string(bin) + " appears twice";
-      }
-      std::vector<double> k;
-      if (!parse_list(value, k)) {
-        return where + "gain of bin " + std::to_string(bin) + " is not a list of finite numbers";
-      }
-      if (k.size() != gain_size()) {
-        return where + "gain of bin " + std::to_string(bin) + " has " + std::to_string(k.size()) +
-               " values, expected " + std::to_string(gain_size());
-      }
-      gains[bin] = std::move(k);
-      learned[bin] = true;
-    } else {
-      return where + "unknown key '" + key.substr(0, 40) + "'";
+      return gain_size(value, where);
+    }
+    if (key == "bin_edges_mps") {
+      return bin_edges(value, where);
+    }
+    if (key.rfind("bin.", 0) == 0) {
+      return bin_gain(key.substr(4), value, where);
+    }
+    return where + "unknown key '" + key.substr(0, 40) + "'";
+  }
+
+  // After the last line: both configuration lines must have been there.
+  std::string finish() const {
+    if (!have_size_ || !have_edges_) {
+      return std::string("missing ") + (have_size_ ? "bin_edges_mps" : "gain_size") + " line";
+    }
+    return {};
+  }
+
+ private:
+  std::string gain_size(const std::string& value, const std::string& where) {
+    unsigned long n = 0;
+    if (!parse_uint(value, n)) {
+      return where + "gain_size '" + value + "' is not a number";
+    }
+    if (n != table_.gain_size()) {
+      return where + "gain_size " + value + " does not match the configured K0 size " +
+             std::to_string(table_.gain_size()) + " (file written for another configuration)";
+    }
+    have_size_ = true;
+    return {};
+  }
+
+  std::string bin_edges(const std::string& value, const std::string& where) {
+    std::vector<double> edges;
+    if (!parse_list(value, edges)) {
+      return where + "bin_edges_mps is not a list of finite numbers";
+    }
+    if (edges != table_.bin_edges_mps()) {
+      return where + "bin_edges_mps " + value + " differ from the configured " +
+             join(table_.bin_edges_mps()) + " (file written for another configuration)";
+    }
+    have_edges_ = true;
+    return {};
+  }
+
+  std::string bin_gain(const std::string& index, const std::string& value,
+                       const std::string& where) {
+    unsigned long bin = 0;
+    if (!parse_uint(index, bin) || bin >= table_.bin_count()) {
+      return where + "bin index '" + index + "' is not in 0.." +
+             std::to_string(table_.bin_count() - 1);
+    }
+    if (learned_[bin]) {
+      return where + "bin " + std::to_string(bin) + " appears twice";
+    }
+    std::vector<double> k;
+    if (!parse_list(value, k)) {
+      return where + "gain of bin " + std::to_string(bin) + " is not a list of finite numbers";
+    }
+    if (k.size() != table_.gain_size()) {
+      return where + "gain of bin " + std::to_string(bin) + " has " + std::to_string(k.size()) +
+             " values, expected " + std::to_string(table_.gain_size());
+    }
+    gains_[bin] = std::move(k);
+    learned_[bin] = true;
+    return {};
+  }
+
+  const control::GainSchedule& table_;
+  std::vector<std::vector<double>>& gains_;
+  std::vector<bool>& learned_;
+  bool have_size_ = false;
+  bool have_edges_ = false;
+};
+
+}  // namespace
+
+std::string GainStore::parse_into(const std::string& text, std::vector<std::vector<double>>& gains,
+                                  std::vector<bool>& learned) const {
+  if (text.empty()) {
+    return "empty file";
+  }
+  if (std::string error = check_header(text); !error.empty()) {
+    return error;
+  }
+  std::size_t body_size = 0;
+  if (std::string error = check_checksum(text, body_size); !error.empty()) {
+    return error;
+  }
+  std::istringstream lines(text.substr(0, body_size));
+  std::string line;
+  int line_no = 0;
+  BodyParser body(table_, gains, learned);
+  while (std::getline(lines, line)) {
+    ++line_no;
+    if (line_no <= 2) {
+      continue;  // magic and version, checked above
+    }
+    if (std::string error = body.line(line, "line " + std::to_string(line_no) + ": ");
+        !error.empty()) {
+      return error;
     }
   }
-  if (!have_size || !have_edges) {
-    return std::string("missing ") + (have_size ? "bin_edges_mps" : "gain_size") + " line";
-  }
-  return {};
+  return body.finish();
 }
 
 std::size_t GainStore::max_file_size(std::size_t bins, std::size_t gain_size) {
