@@ -98,6 +98,113 @@ const std::string* RawWindow::find(const std::string& key) const {
   return out;
 }
 
+namespace {
+
+using Fields = std::vector<std::pair<std::size_t, std::size_t>>;
+
+// A line's comma-separated fields as [begin, end) offsets, each trimmed.
+Fields split_fields(const std::string& line) {
+  Fields fields;
+  std::size_t start = 0;
+  for (std::size_t i = 0; i <= line.size(); ++i) {
+    if (i == line.size() || line[i] == ',') {
+      fields.push_back(trimmed(line, start, i));
+      start = i + 1;
+    }
+  }
+  return fields;
+}
+
+// The header must be exactly t,u,y,r,v.
+void check_header(const std::string& file, int line_no, const std::string& line,
+                  const Fields& fields) {
+  for (int c = 0; c < kColumnCount; ++c) {
+    const int column = c < static_cast<int>(fields.size()) ? static_cast<int>(fields[c].first) + 1
+                                                           : static_cast<int>(line.size()) + 1;
+    const std::string name = c < static_cast<int>(fields.size())
+                                 ? line.substr(fields[c].first, fields[c].second - fields[c].first)
+                                 : std::string();
+    if (name != kColumns[c]) {
+      throw RawWindowError(file, line_no, column,
+                           "header must be 't,u,y,r,v'; column " + std::to_string(c + 1) + " is '" +
+                               name + "', expected '" + kColumns[c] + "'");
+    }
+  }
+  if (fields.size() != kColumnCount) {
+    throw RawWindowError(file, line_no, static_cast<int>(fields[kColumnCount].first) + 1,
+                         "header must be 't,u,y,r,v'; extra column after 'v'");
+  }
+}
+
+// One data row: five cells, each empty or a finite number in its column's range; t present and
+// at least one of u, y, r, v.
+struct Row {
+  double values[kColumnCount] = {};
+  bool present[kColumnCount] = {};
+};
+
+Row parse_row(const std::string& file, int line_no, const std::string& line, const Fields& fields) {
+  if (fields.size() != kColumnCount) {
+    const int column = fields.size() > kColumnCount
+                           ? static_cast<int>(fields[kColumnCount].first) + 1
+                           : static_cast<int>(line.size()) + 1;
+    throw RawWindowError(file, line_no, column,
+                         "expected 5 cells (t,u,y,r,v), found " + std::to_string(fields.size()));
+  }
+  Row row;
+  for (int c = 0; c < kColumnCount; ++c) {
+    const auto [b, e] = fields[c];
+    const int column = static_cast<int>(b) + 1;
+    if (b == e) {
+      continue;
+    }
+    const std::string cell = line.substr(b, e - b);
+    char* end = nullptr;
+    errno = 0;
+    const double v = std::strtod(cell.c_str(), &end);
+    if (end != cell.c_str() + cell.size() || errno == ERANGE || !std::isfinite(v)) {
+      throw RawWindowError(file, line_no, column,
+                           std::string(kColumns[c]) + ": '" + cell + "' is not a finite number");
+    }
+    if (v < kRanges[c].lo || v > kRanges[c].hi) {
+      throw RawWindowError(file, line_no, column,
+                           std::string(kColumns[c]) + " = " + cell + " is outside [" +
+                               message_number(kRanges[c].lo) + ", " +
+                               message_number(kRanges[c].hi) + "]");
+    }
+    row.values[c] = v;
+    row.present[c] = true;
+  }
+  if (!row.present[0]) {
+    throw RawWindowError(file, line_no, static_cast<int>(fields[0].first) + 1,
+                         "t is empty (every row needs its time)");
+  }
+  if (!row.present[1] && !row.present[2] && !row.present[3] && !row.present[4]) {
+    throw RawWindowError(file, line_no, static_cast<int>(fields[1].first) + 1,
+                         "row has only t (every row needs at least one of u, y, r, v)");
+  }
+  return row;
+}
+
+// What the whole file must have: a header, some u, enough fixes.
+void check_complete(const RawWindow& w, const std::string& file, bool header_seen, int header_line,
+                    int end_line, const RawWindowReadOptions& options) {
+  if (!header_seen) {
+    throw RawWindowError(file, end_line, 1, "no header line 't,u,y,r,v'");
+  }
+  if (w.u.empty()) {
+    throw RawWindowError(file, header_line, 3,
+                         "no u: the applied steering is needed (no row has a u value)");
+  }
+  if (static_cast<int>(w.y.size()) < options.min_fixes) {
+    throw RawWindowError(file, header_line, 5,
+                         "too few fixes: " + std::to_string(w.y.size()) + " y values, at least " +
+                             std::to_string(options.min_fixes) + " needed");
+  }
+}
+
+}  // namespace
+
 RawWindow parse_raw_window(const std::string& text, const std::string& file,
                            const RawWindowReadOptions& options) {
   RawWindow w;
@@ -124,105 +231,29 @@ RawWindow parse_raw_window(const std::string& text, const std::string& file,
       parse_comment(line.substr(lb, le - lb), &w);
       continue;
     }
-    // Split into fields, remembering each field's 1-based column.
-    std::vector<std::pair<std::size_t, std::size_t>> fields;
-    std::size_t start = 0;
-    for (std::size_t i = 0; i <= line.size(); ++i) {
-      if (i == line.size() || line[i] == ',') {
-        fields.push_back(trimmed(line, start, i));
-        start = i + 1;
-      }
-    }
+    const Fields fields = split_fields(line);
     if (!header_seen) {
-      for (int c = 0; c < kColumnCount; ++c) {
-        const int column = c < static_cast<int>(fields.size())
-                               ? static_cast<int>(fields[c].first) + 1
-                               : static_cast<int>(line.size()) + 1;
-        const std::string name =
-            c < static_cast<int>(fields.size())
-                ? line.substr(fields[c].first, fields[c].second - fields[c].first)
-                : std::string();
-        if (name != kColumns[c]) {
-          throw RawWindowError(file, line_no, column,
-                               "header must be 't,u,y,r,v'; column " + std::to_string(c + 1) +
-                                   " is '" + name + "', expected '" + kColumns[c] + "'");
-        }
-      }
-      if (fields.size() != kColumnCount) {
-        throw RawWindowError(file, line_no, static_cast<int>(fields[kColumnCount].first) + 1,
-                             "header must be 't,u,y,r,v'; extra column after 'v'");
-      }
+      check_header(file, line_no, line, fields);
       header_seen = true;
       header_line = line_no;
       continue;
     }
-    if (fields.size() != kColumnCount) {
-      const int column = fields.size() > kColumnCount
-                             ? static_cast<int>(fields[kColumnCount].first) + 1
-                             : static_cast<int>(line.size()) + 1;
-      throw RawWindowError(file, line_no, column,
-                           "expected 5 cells (t,u,y,r,v), found " + std::to_string(fields.size()));
-    }
-    double values[kColumnCount] = {};
-    bool present[kColumnCount] = {};
-    for (int c = 0; c < kColumnCount; ++c) {
-      const auto [b, e] = fields[c];
-      const int column = static_cast<int>(b) + 1;
-      if (b == e) {
-        continue;
-      }
-      const std::string cell = line.substr(b, e - b);
-      char* end = nullptr;
-      errno = 0;
-      const double v = std::strtod(cell.c_str(), &end);
-      if (end != cell.c_str() + cell.size() || errno == ERANGE || !std::isfinite(v)) {
-        throw RawWindowError(file, line_no, column,
-                             std::string(kColumns[c]) + ": '" + cell + "' is not a finite number");
-      }
-      if (v < kRanges[c].lo || v > kRanges[c].hi) {
-        throw RawWindowError(file, line_no, column,
-                             std::string(kColumns[c]) + " = " + cell + " is outside [" +
-                                 message_number(kRanges[c].lo) + ", " +
-                                 message_number(kRanges[c].hi) + "]");
-      }
-      values[c] = v;
-      present[c] = true;
-    }
-    if (!present[0]) {
+    const Row row = parse_row(file, line_no, line, fields);
+    if (row.values[0] < last_t) {
       throw RawWindowError(file, line_no, static_cast<int>(fields[0].first) + 1,
-                           "t is empty (every row needs its time)");
-    }
-    if (!present[1] && !present[2] && !present[3] && !present[4]) {
-      throw RawWindowError(file, line_no, static_cast<int>(fields[1].first) + 1,
-                           "row has only t (every row needs at least one of u, y, r, v)");
-    }
-    if (values[0] < last_t) {
-      throw RawWindowError(file, line_no, static_cast<int>(fields[0].first) + 1,
-                           "t = " + message_number(values[0]) + " decreases (line " +
+                           "t = " + message_number(row.values[0]) + " decreases (line " +
                                std::to_string(last_t_line) + " has t = " + message_number(last_t) +
                                "); t must be non-decreasing");
     }
-    last_t = values[0];
+    last_t = row.values[0];
     last_t_line = line_no;
     for (int c = 1; c < kColumnCount; ++c) {
-      if (present[c]) {
-        series[c]->push_back({values[0], values[c]});
+      if (row.present[c]) {
+        series[c]->push_back({row.values[0], row.values[c]});
       }
     }
   }
-  const int end_line = line_no + 1;
-  if (!header_seen) {
-    throw RawWindowError(file, end_line, 1, "no header line 't,u,y,r,v'");
-  }
-  if (w.u.empty()) {
-    throw RawWindowError(file, header_line, 3,
-                         "no u: the applied steering is needed (no row has a u value)");
-  }
-  if (static_cast<int>(w.y.size()) < options.min_fixes) {
-    throw RawWindowError(file, header_line, 5,
-                         "too few fixes: " + std::to_string(w.y.size()) + " y values, at least " +
-                             std::to_string(options.min_fixes) + " needed");
-  }
+  check_complete(w, file, header_seen, header_line, line_no + 1, options);
   return w;
 }
 
