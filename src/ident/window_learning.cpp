@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -199,41 +200,26 @@ std::vector<Eigen::Vector4d> rts_smooth(const WindowData& d, const Eigen::Matrix
   return out;
 }
 
-WindowLearningResult learn_from_window(const RawWindow& w, const WindowLearningConfig& c) {
-  WindowLearningResult res;
-  const auto refuse = [&res](WindowLearningStatus s, const std::string& why) {
-    res.status = s;
-    res.message = why;
-    return res;
-  };
-  if (const std::string e = validate(c); !e.empty()) {
-    return refuse(WindowLearningStatus::kBadConfig, e);
-  }
-  const double ts = c.nominal.sample_time_s;
-  WindowData d;
-  if (const std::string e = prepare_window(w, ts, &d); !e.empty()) {
-    res.ident.status = IdentStatus::kBadWindow;
-    res.ident.message = e;
-    return refuse(WindowLearningStatus::kIdentificationRefused, e);
-  }
+namespace {
 
-  // 1. Output-error identification.
-  res.ident = fit_output_error(d, c.nominal, c.ident);
-  if (!res.ident.ok()) {
-    return refuse(WindowLearningStatus::kIdentificationRefused, res.ident.message);
-  }
-  const model::LateralParams& id = res.ident.params;  // speed = the window's mean speed
-  res.identified = model::zoh_lateral_model(id);
+// Why a step refused; no value when it passed.
+struct Refusal {
+  WindowLearningStatus status;
+  std::string why;
+};
+using StepResult = std::optional<Refusal>;
+
+// Step 2: Algorithm 1 on the identified model, from K0 or, when K0 does not stabilise it, the
+// Riccati start: the model-based K the data-driven one must agree with.
+StepResult model_based_gain(const WindowLearningConfig& c, WindowLearningResult& res) {
   const Eigen::Matrix4d& a = res.identified.a;
   const Eigen::Vector4d& b = res.identified.b;
-
-  // 2. Model-based cross-check, Algorithm 1, from K0 or the Riccati start.
   res.k0_stabilises_identified = math::is_schur(a - b * c.k0);
   res.k_initial = c.k0;
   if (!res.k0_stabilises_identified && !riccati_gain(a, b, c.q, c.r, &res.k_initial)) {
-    return refuse(WindowLearningStatus::kModelBasedFailed,
-                  "K0 does not stabilise the identified model and the Riccati iteration did not "
-                  "settle");
+    return Refusal{WindowLearningStatus::kModelBasedFailed,
+                   "K0 does not stabilise the identified model and the Riccati iteration did not "
+                   "settle"};
   }
   const Eigen::Matrix<double, 1, 1> r_mat = Eigen::Matrix<double, 1, 1>::Constant(c.r);
   try {
@@ -243,20 +229,26 @@ WindowLearningResult learn_from_window(const RawWindow& w, const WindowLearningC
     const math::PolicyIterationResult pi =
         math::policy_iteration(a, b, c.q, r_mat, res.k_initial, po);
     if (!pi.converged) {
-      return refuse(WindowLearningStatus::kModelBasedFailed,
-                    "Algorithm 1 on the identified model did not converge in " +
-                        std::to_string(pi.iterations) + " iterations");
+      return Refusal{WindowLearningStatus::kModelBasedFailed,
+                     "Algorithm 1 on the identified model did not converge in " +
+                         std::to_string(pi.iterations) + " iterations"};
     }
     res.k_model = pi.k;
     res.p_model = pi.p;
     res.model_iterations = pi.iterations;
   } catch (const std::invalid_argument& e) {
-    return refuse(WindowLearningStatus::kModelBasedFailed,
-                  std::string("Algorithm 1 on the identified model: ") + e.what());
+    return Refusal{WindowLearningStatus::kModelBasedFailed,
+                   std::string("Algorithm 1 on the identified model: ") + e.what()};
   }
+  return std::nullopt;
+}
 
-  // 3. Algorithm 2 on the RTS-smoothed states of the identified model.
-  const model::LateralModel cont = model::continuous_lateral_model(id);
+// Step 3: Algorithm 2 on the window's states from the RTS smoother of the identified model;
+// transitions whose interval is off t_s by more than max_interval_deviation are skipped.
+StepResult learn_on_smoothed_states(const WindowData& d, const WindowLearningConfig& c,
+                                    WindowLearningResult& res) {
+  const double ts = c.nominal.sample_time_s;
+  const model::LateralModel cont = model::continuous_lateral_model(res.ident.params);
   res.smoothed_states =
       rts_smooth(d, cont.a, cont.b, res.ident.x0, c.smoother_initial_std, c.smoother_process_noise,
                  c.ident.sigma_fix_m, c.ident.sigma_gyro_radps);
@@ -281,33 +273,75 @@ WindowLearningResult learn_from_window(const RawWindow& w, const WindowLearningC
     const Learner::Result lr = learner.learn(res.k_initial);
     res.learner_iterations = lr.iterations;
     if (!lr.ok()) {
-      return refuse(WindowLearningStatus::kLearnerRefused,
-                    std::string("Algorithm 2: ") + adp::to_string(lr.status) + ": " + lr.message);
+      return Refusal{WindowLearningStatus::kLearnerRefused,
+                     std::string("Algorithm 2: ") + adp::to_string(lr.status) + ": " + lr.message};
     }
     if (!lr.converged) {
-      return refuse(WindowLearningStatus::kLearnerRefused, "Algorithm 2 did not converge in " +
-                                                               std::to_string(lr.iterations) +
-                                                               " policy evaluations");
+      return Refusal{WindowLearningStatus::kLearnerRefused, "Algorithm 2 did not converge in " +
+                                                                std::to_string(lr.iterations) +
+                                                                " policy evaluations"};
     }
     res.k = lr.k;
     res.p = lr.p;
   } catch (const std::invalid_argument& e) {
-    return refuse(WindowLearningStatus::kBadConfig, e.what());
+    return Refusal{WindowLearningStatus::kBadConfig, e.what()};
   }
+  return std::nullopt;
+}
 
-  // 4. Agreement and closed-loop margin.
+// Step 4: the two gains agree, and the learned one closes the identified loop with margin.
+StepResult check_agreement(const WindowLearningConfig& c, WindowLearningResult& res) {
+  const Eigen::Matrix4d& a = res.identified.a;
+  const Eigen::Vector4d& b = res.identified.b;
   res.relative_disagreement = (res.k - res.k_model).norm() / res.k_model.norm();
   res.rho_closed_loop = math::spectral_radius(a - b * res.k);
   if (!(res.relative_disagreement <= c.agreement_tolerance)) {
-    return refuse(WindowLearningStatus::kDisagree,
-                  "Algorithm 2 and Algorithm 1 on the identified model differ by " +
-                      number(res.relative_disagreement) + " (relative), more than " +
-                      number(c.agreement_tolerance));
+    return Refusal{WindowLearningStatus::kDisagree,
+                   "Algorithm 2 and Algorithm 1 on the identified model differ by " +
+                       number(res.relative_disagreement) + " (relative), more than " +
+                       number(c.agreement_tolerance)};
   }
   if (!(res.rho_closed_loop <= c.max_closed_loop_rho)) {
-    return refuse(WindowLearningStatus::kClosedLoopMargin,
-                  "rho(A_id - B_id K) = " + number(res.rho_closed_loop) + " exceeds " +
-                      number(c.max_closed_loop_rho));
+    return Refusal{WindowLearningStatus::kClosedLoopMargin,
+                   "rho(A_id - B_id K) = " + number(res.rho_closed_loop) + " exceeds " +
+                       number(c.max_closed_loop_rho)};
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+WindowLearningResult learn_from_window(const RawWindow& w, const WindowLearningConfig& c) {
+  WindowLearningResult res;
+  const auto refuse = [&res](WindowLearningStatus s, const std::string& why) {
+    res.status = s;
+    res.message = why;
+    return res;
+  };
+  if (const std::string e = validate(c); !e.empty()) {
+    return refuse(WindowLearningStatus::kBadConfig, e);
+  }
+  WindowData d;
+  if (const std::string e = prepare_window(w, c.nominal.sample_time_s, &d); !e.empty()) {
+    res.ident.status = IdentStatus::kBadWindow;
+    res.ident.message = e;
+    return refuse(WindowLearningStatus::kIdentificationRefused, e);
+  }
+  // 1. Output-error identification.
+  res.ident = fit_output_error(d, c.nominal, c.ident);
+  if (!res.ident.ok()) {
+    return refuse(WindowLearningStatus::kIdentificationRefused, res.ident.message);
+  }
+  res.identified = model::zoh_lateral_model(res.ident.params);  // at the window's mean speed
+  // 2.-4. The model-based cross-check, Algorithm 2 on smoothed states, the acceptance.
+  if (StepResult r = model_based_gain(c, res)) {
+    return refuse(r->status, r->why);
+  }
+  if (StepResult r = learn_on_smoothed_states(d, c, res)) {
+    return refuse(r->status, r->why);
+  }
+  if (StepResult r = check_agreement(c, res)) {
+    return refuse(r->status, r->why);
   }
   res.status = WindowLearningStatus::kAccepted;
   res.message.clear();
