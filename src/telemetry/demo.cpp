@@ -16,27 +16,45 @@ constexpr double kChangePeriodS = 10.0;  // one lane change every period
 constexpr double kSpeedMps = 1.2;
 }  // namespace
 
-void fill_demo_frame(double t_s, std::int64_t utime_us, std::int64_t tick, DemoFrame* f) noexcept {
-  using V = adpilot::vehicle_state_t;
-  using G = adpilot::gap_status_t;
+namespace {
+
+// Where the demo car is: a well-damped response from one lane width away after each change
+// (eqs. (1)-(2) closed loop), a change every kChangePeriodS through lanes 1, 2, 1, 0.
+struct DemoLateral {
+  int target_lane = 0, previous_lane = 0;
+  double since = 0.0;  // time since the last lane change began
+  double e1 = 0.0, e1_dot = 0.0, e2 = 0.0, e2_dot = 0.0;
+  double lane_y = 0.0;
+};
+
+DemoLateral demo_lateral(double t_s) {
+  DemoLateral l;
   const int change = static_cast<int>(t_s / kChangePeriodS);
-  const double since = t_s - change * kChangePeriodS;  // time since the last lane change began
+  const double since = t_s - change * kChangePeriodS;
+  l.since = since;
   constexpr int kLanes[4] = {1, 2, 1, 0};  // target lane of change 0, 1, 2, ... (cyclic)
-  const int target_lane = kLanes[change % 4];
-  const int previous_lane = change == 0 ? 0 : kLanes[(change - 1) % 4];
+  l.target_lane = kLanes[change % 4];
+  l.previous_lane = change == 0 ? 0 : kLanes[(change - 1) % 4];
   // Lateral error: a well-damped response from one lane width away (eqs. (1)-(2) closed loop).
-  const double e0 = (previous_lane - target_lane) * kLaneWidthM;
+  const double e0 = (l.previous_lane - l.target_lane) * kLaneWidthM;
   const double wn = 1.6;
   const double zeta = 0.8;
   const double wd = wn * std::sqrt(1.0 - zeta * zeta);
   const double decay = std::exp(-zeta * wn * since);
-  const double e1 = e0 * decay * (std::cos(wd * since) + zeta * wn / wd * std::sin(wd * since));
-  const double e1_dot = -e0 * decay * (wn * wn / wd) * std::sin(wd * since);
-  const double e2 = std::atan2(e1_dot, kSpeedMps);
-  const double e2_dot = 0.2 * std::cos(wd * since) * decay;
-  const double lane_y = target_lane * kLaneWidthM;
+  l.e1 = e0 * decay * (std::cos(wd * since) + zeta * wn / wd * std::sin(wd * since));
+  l.e1_dot = -e0 * decay * (wn * wn / wd) * std::sin(wd * since);
+  l.e2 = std::atan2(l.e1_dot, kSpeedMps);
+  l.e2_dot = 0.2 * std::cos(wd * since) * decay;
+  l.lane_y = l.target_lane * kLaneWidthM;
+  return l;
+}
 
-  V& s = f->state;
+void fill_demo_state(double t_s, std::int64_t utime_us, std::int64_t tick, const DemoLateral& l,
+                     adpilot::vehicle_state_t& s) {
+  using V = adpilot::vehicle_state_t;
+  const double e1 = l.e1, e1_dot = l.e1_dot, e2 = l.e2, e2_dot = l.e2_dot;
+  const double lane_y = l.lane_y;
+  const int target_lane = l.target_lane, previous_lane = l.previous_lane;
   s.utime = utime_us;
   s.tick = tick;
   s.x_m = kSpeedMps * t_s;
@@ -54,12 +72,17 @@ void fill_demo_frame(double t_s, std::int64_t utime_us, std::int64_t tick, DemoF
   s.target_lane = static_cast<std::int8_t>(target_lane);
   s.driving_type = 1;
   s.manoeuvre = std::fabs(e1) > 0.05 ? V::MANOEUVRE_CHANGE : V::MANOEUVRE_KEEP;
+}
 
-  const double k_gain[4] = {1.05, 0.42, 2.1, 0.18};
+constexpr double kDemoGain[4] = {1.05, 0.42, 2.1, 0.18};
+
+void fill_demo_actuator(std::int64_t utime_us, std::int64_t tick, const DemoLateral& l,
+                        adpilot::actuator_command_t& a) {
+  const double e1 = l.e1, e1_dot = l.e1_dot, e2 = l.e2, e2_dot = l.e2_dot;
+  const double* k_gain = kDemoGain;
   const double steer_rad =
       -(k_gain[0] * e1 + k_gain[1] * e1_dot + k_gain[2] * e2 + k_gain[3] * e2_dot);
   const double steer_deg = steer_rad * 180.0 / kPi;
-  auto& a = f->actuator;
   a.utime = utime_us;
   a.tick = tick;
   a.driving_type = 1;
@@ -72,9 +95,11 @@ void fill_demo_frame(double t_s, std::int64_t utime_us, std::int64_t tick, DemoF
   a.steering_limited = a.steering_deg != a.steering_request_deg;
   a.speed_limited = false;
   a.outputs_enabled = true;
+}
 
+void fill_demo_adp(std::int64_t utime_us, double since, adpilot::adp_status_t& d) {
+  const double* k_gain = kDemoGain;
   // Learner: explores for 2 s of every period, then iterates with ‖ΔP‖ shrinking geometrically.
-  auto& d = f->adp;
   d.utime = utime_us;
   const int iteration = since < 2.0 ? 0 : std::min(12, static_cast<int>((since - 2.0) * 4.0) + 1);
   d.phase = since < 2.0 ? adpilot::adp_status_t::PHASE_EXPLORING
@@ -99,9 +124,13 @@ void fill_demo_frame(double t_s, std::int64_t utime_us, std::int64_t tick, DemoF
   d.speed_bin = 2;
   d.speed_bin_mps = 1.2;
   d.result = iteration == 0 ? adpilot::adp_status_t::RESULT_NONE : adpilot::adp_status_t::RESULT_OK;
+}
 
+void fill_demo_gap(double t_s, std::int64_t utime_us, const adpilot::vehicle_state_t& s,
+                   adpilot::gap_status_t& g) {
+  using V = adpilot::vehicle_state_t;
+  using G = adpilot::gap_status_t;
   // Gaps: four neighbours drifting; S_i = h v_i + L.
-  auto& g = f->gap;
   g.utime = utime_us;
   g.ego_position_m = s.x_m;
   g.ego_speed_mps = s.speed_mps;
@@ -132,8 +161,9 @@ void fill_demo_frame(double t_s, std::int64_t utime_us, std::int64_t tick, DemoF
       }
     }
   }
+}
 
-  auto& h = f->health;
+void fill_demo_health(double t_s, std::int64_t utime_us, std::int64_t tick, adpilot::health_t& h) {
   h.utime = utime_us;
   h.tick = tick;
   h.window_ticks = 50;
@@ -160,6 +190,17 @@ void fill_demo_frame(double t_s, std::int64_t utime_us, std::int64_t tick, DemoF
   h.inbound_rejected_total = 0;
   h.active_faults = 0;
   h.fault_count_total = 0;
+}
+
+}  // namespace
+
+void fill_demo_frame(double t_s, std::int64_t utime_us, std::int64_t tick, DemoFrame* f) noexcept {
+  const DemoLateral l = demo_lateral(t_s);
+  fill_demo_state(t_s, utime_us, tick, l, f->state);
+  fill_demo_actuator(utime_us, tick, l, f->actuator);
+  fill_demo_adp(utime_us, l.since, f->adp);
+  fill_demo_gap(t_s, utime_us, f->state, f->gap);
+  fill_demo_health(t_s, utime_us, tick, f->health);
 }
 
 }  // namespace adpilot::telemetry
