@@ -412,6 +412,119 @@ OutputErrorResult fit_output_error(const RawWindow& w, const model::LateralParam
   return fit_output_error(d, nominal, options);
 }
 
+namespace {
+
+// Levenberg–Marquardt (Marquardt's diagonal scaling) with steps projected onto the box [lo, hi]
+// of the log-parameters. Updates phi and current; false when a Jacobian is not finite.
+bool levenberg_marquardt(const Problem& problem, const OutputErrorOptions& o, const ParamVector& lo,
+                         const ParamVector& hi, ParamVector& phi, Evaluation& current, int& it,
+                         bool& converged, std::string& error) {
+  const int p = static_cast<int>(phi.size());
+  Eigen::MatrixXd jac;
+  double lambda = 1e-3;
+  it = 0;
+  for (; it < o.max_iterations && !converged; ++it) {
+    if (!problem.jacobian(phi, &jac)) {
+      error = "non-finite Jacobian at iteration " + std::to_string(it + 1);
+      return false;
+    }
+    const ParamMatrix h = jac.transpose() * jac;
+    const ParamVector grad = jac.transpose() * current.e;
+    bool improved = false;
+    while (lambda < 1e12) {
+      ParamMatrix damped = h;
+      for (int i = 0; i < p; ++i) {
+        damped(i, i) += lambda * std::max(h(i, i), 1e-12);
+      }
+      const ParamVector step = damped.ldlt().solve(-grad);
+      ParamVector trial = phi + step;
+      trial = trial.cwiseMax(lo).cwiseMin(hi);
+      const Evaluation ev = problem.evaluate(trial);
+      if (ev.finite && ev.cost <= current.cost) {
+        const double moved = (trial - phi).cwiseAbs().maxCoeff();
+        const double decrease = current.cost - ev.cost;
+        phi = trial;
+        current = ev;
+        lambda = std::max(lambda / 3.0, 1e-12);
+        improved = true;
+        if (moved < o.step_tolerance || decrease <= 1e-14 * current.cost) {
+          converged = true;
+        }
+        break;
+      }
+      lambda *= 4.0;
+    }
+    if (!improved) {
+      // No step of any length lowers the cost: a minimum to the precision of the evaluation.
+      converged = true;
+    }
+  }
+  return true;
+}
+
+// The residuals' RMS in physical units, and s² of the weighted residuals.
+void residual_statistics(const WindowData& d, const Problem& problem, const Evaluation& current,
+                         int p, OutputErrorResult& r) {
+  const int n = static_cast<int>(d.measurements.size());
+  double sy = 0.0, sr = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const Measurement& m = d.measurements[static_cast<std::size_t>(i)];
+    const double e = current.e(i) / problem.weights()(i);
+    (m.kind == Measurement::Kind::kFix ? sy : sr) += e * e;
+  }
+  r.rms_y_m = std::sqrt(sy / std::max(1, d.fixes));
+  r.rms_r_radps = d.gyro > 0 ? std::sqrt(sr / d.gyro) : 0.0;
+  r.residual_variance = current.cost / static_cast<double>(n - p - 4);
+}
+
+// What the Gauss–Newton Hessian at the optimum says of each parameter: its standard error,
+// whether it is weakly determined (above max_relative_stderr) or on the box.
+struct ParameterQuality {
+  bool singular = false;
+  bool at_bound = false;
+  std::string bound_names;  // the parameters on the box, "C_f = …, …"
+  std::string weak;         // the weakly determined ones with their errors
+};
+
+ParameterQuality standard_errors(const Eigen::MatrixXd& jac, const ParamVector& phi,
+                                 const ParamVector& lo, const ParamVector& hi,
+                                 const model::LateralParams& nominal, const OutputErrorOptions& o,
+                                 OutputErrorResult& r) {
+  const int p = static_cast<int>(phi.size());
+  ParameterQuality q;
+  const ParamMatrix h = jac.transpose() * jac;
+  const Eigen::SelfAdjointEigenSolver<ParamMatrix> eig(h);
+  const double emax = eig.eigenvalues().maxCoeff();
+  const double emin = eig.eigenvalues().minCoeff();
+  q.singular = !(emin > 1e-14 * emax) || !(emax > 0.0);
+  ParamMatrix cov = ParamMatrix::Zero(p, p);
+  if (!q.singular) {
+    cov = r.residual_variance * h.ldlt().solve(ParamMatrix::Identity(p, p));
+  }
+  for (int i = 0; i < p; ++i) {
+    ParameterEstimate est;
+    est.which = o.fit[static_cast<std::size_t>(i)];
+    est.initial = initial_value(est.which, nominal);
+    est.value = std::exp(phi(i));
+    const double rel = q.singular ? std::numeric_limits<double>::infinity() : std::sqrt(cov(i, i));
+    est.std_error = rel * est.value;
+    r.parameters.push_back(est);
+    if (!(rel <= o.max_relative_stderr)) {
+      q.weak += (q.weak.empty() ? "" : ", ") + std::string(to_string(est.which)) + " = " +
+                number(est.value) + " ± " + number(est.std_error) + " (" + number(100.0 * rel) +
+                " %)";
+    }
+    if (phi(i) <= lo(i) + 1e-9 || phi(i) >= hi(i) - 1e-9) {
+      q.at_bound = true;
+      q.bound_names += (q.bound_names.empty() ? "" : ", ") + std::string(to_string(est.which)) +
+                       " = " + number(est.value);
+    }
+  }
+  return q;
+}
+
+}  // namespace
+
 OutputErrorResult fit_output_error(const WindowData& d, const model::LateralParams& nominal_in,
                                    const OutputErrorOptions& o) {
   OutputErrorResult r;
@@ -453,97 +566,26 @@ OutputErrorResult fit_output_error(const WindowData& d, const model::LateralPara
                   "the simulation at the initial parameters is not finite");
   }
 
-  // Levenberg–Marquardt (Marquardt's diagonal scaling) with steps projected onto the box.
-  double lambda = 1e-3;
-  bool converged = false;
-  Eigen::MatrixXd jac;
   int it = 0;
-  for (; it < o.max_iterations && !converged; ++it) {
-    if (!problem.jacobian(phi, &jac)) {
-      return refuse(IdentStatus::kNotConverged,
-                    "non-finite Jacobian at iteration " + std::to_string(it + 1));
-    }
-    const ParamMatrix h = jac.transpose() * jac;
-    const ParamVector grad = jac.transpose() * current.e;
-    bool improved = false;
-    while (lambda < 1e12) {
-      ParamMatrix damped = h;
-      for (int i = 0; i < p; ++i) {
-        damped(i, i) += lambda * std::max(h(i, i), 1e-12);
-      }
-      const ParamVector step = damped.ldlt().solve(-grad);
-      ParamVector trial = phi + step;
-      trial = trial.cwiseMax(lo).cwiseMin(hi);
-      const Evaluation ev = problem.evaluate(trial);
-      if (ev.finite && ev.cost <= current.cost) {
-        const double moved = (trial - phi).cwiseAbs().maxCoeff();
-        const double decrease = current.cost - ev.cost;
-        phi = trial;
-        current = ev;
-        lambda = std::max(lambda / 3.0, 1e-12);
-        improved = true;
-        if (moved < o.step_tolerance || decrease <= 1e-14 * current.cost) {
-          converged = true;
-        }
-        break;
-      }
-      lambda *= 4.0;
-    }
-    if (!improved) {
-      // No step of any length lowers the cost: a minimum to the precision of the evaluation.
-      converged = true;
-    }
+  bool converged = false;
+  std::string lm_error;
+  if (!levenberg_marquardt(problem, o, lo, hi, phi, current, it, converged, lm_error)) {
+    return refuse(IdentStatus::kNotConverged, lm_error);
   }
   r.iterations = it;
   r.x0 = current.x0;
   r.params = apply(o.fit, phi, nominal);
-
-  // Residual RMS in physical units, and s² of the weighted residuals.
-  double sy = 0.0, sr = 0.0;
-  for (int i = 0; i < n; ++i) {
-    const Measurement& m = d.measurements[static_cast<std::size_t>(i)];
-    const double e = current.e(i) / problem.weights()(i);
-    (m.kind == Measurement::Kind::kFix ? sy : sr) += e * e;
-  }
-  r.rms_y_m = std::sqrt(sy / std::max(1, d.fixes));
-  r.rms_r_radps = d.gyro > 0 ? std::sqrt(sr / d.gyro) : 0.0;
-  r.residual_variance = current.cost / static_cast<double>(n - p - 4);
-
+  residual_statistics(d, problem, current, p, r);
   // Standard errors from the Gauss–Newton Hessian at the optimum.
+  Eigen::MatrixXd jac;
   if (!problem.jacobian(phi, &jac)) {
     return refuse(IdentStatus::kNotConverged, "non-finite Jacobian at the optimum");
   }
-  const ParamMatrix h = jac.transpose() * jac;
-  const Eigen::SelfAdjointEigenSolver<ParamMatrix> eig(h);
-  const double emax = eig.eigenvalues().maxCoeff();
-  const double emin = eig.eigenvalues().minCoeff();
-  bool singular = !(emin > 1e-14 * emax) || !(emax > 0.0);
-  ParamMatrix cov = ParamMatrix::Zero(p, p);
-  if (!singular) {
-    cov = r.residual_variance * h.ldlt().solve(ParamMatrix::Identity(p, p));
-  }
-  bool at_bound = false;
-  std::string bound_names;
-  std::string weak;
-  for (int i = 0; i < p; ++i) {
-    ParameterEstimate est;
-    est.which = o.fit[static_cast<std::size_t>(i)];
-    est.initial = initial_value(est.which, nominal);
-    est.value = std::exp(phi(i));
-    const double rel = singular ? std::numeric_limits<double>::infinity() : std::sqrt(cov(i, i));
-    est.std_error = rel * est.value;
-    r.parameters.push_back(est);
-    if (!(rel <= o.max_relative_stderr)) {
-      weak += (weak.empty() ? "" : ", ") + std::string(to_string(est.which)) + " = " +
-              number(est.value) + " ± " + number(est.std_error) + " (" + number(100.0 * rel) +
-              " %)";
-    }
-    if (phi(i) <= lo(i) + 1e-9 || phi(i) >= hi(i) - 1e-9) {
-      at_bound = true;
-      bound_names += (bound_names.empty() ? "" : ", ") + std::string(to_string(est.which)) + " = " +
-                     number(est.value);
-    }
-  }
+  const ParameterQuality q = standard_errors(jac, phi, lo, hi, nominal, o, r);
+  const bool singular = q.singular;
+  const bool at_bound = q.at_bound;
+  const std::string& bound_names = q.bound_names;
+  const std::string& weak = q.weak;
   r.converged = converged && !at_bound;
   const bool fits = r.rms_y_m <= o.max_residual_sigmas * o.sigma_fix_m &&
                     r.rms_r_radps <= o.max_residual_sigmas * o.sigma_gyro_radps;
