@@ -523,6 +523,48 @@ ParameterQuality standard_errors(const Eigen::MatrixXd& jac, const ParamVector& 
   return q;
 }
 
+// Why the fit is refused, in this order: a singular Hessian means nothing can be said;
+// residuals above the limit mean the model does not describe the data (the standard errors,
+// scaled by a misfit s², would be inflated too and wrongly read "not identifiable"); then
+// identifiability (a flat cost is also why Levenberg–Marquardt crawls, so it comes before the
+// iteration limit); last, an optimum on the box. Empty when it is accepted.
+std::string refusal(const OutputErrorResult& r, const ParameterQuality& q, bool converged,
+                    const OutputErrorOptions& o, IdentStatus* status) {
+  const bool singular = q.singular;
+  const bool at_bound = q.at_bound;
+  const std::string& bound_names = q.bound_names;
+  const std::string& weak = q.weak;
+  const bool fits = r.rms_y_m <= o.max_residual_sigmas * o.sigma_fix_m &&
+                    r.rms_r_radps <= o.max_residual_sigmas * o.sigma_gyro_radps;
+  const std::string residual_text = "RMS residuals y " + number(r.rms_y_m) + " m (σ_fix " +
+                                    number(o.sigma_fix_m) + "), r " + number(r.rms_r_radps) +
+                                    " rad/s (σ_gyro " + number(o.sigma_gyro_radps) + ")";
+  if (singular) {
+    *status = IdentStatus::kNotIdentifiable;
+    return "the Gauss-Newton Hessian is singular: the data do not determine the parameters";
+  }
+  if (!fits) {
+    *status = IdentStatus::kModelDoesNotFit;
+    return residual_text + " exceed " + number(o.max_residual_sigmas) + " σ" +
+           (at_bound ? " (at the parameter bound " + bound_names + ")" : "") +
+           (converged ? "" : " (the fit did not converge)");
+  }
+  if (!weak.empty()) {
+    *status = IdentStatus::kNotIdentifiable;
+    return "relative standard error above " + number(100.0 * o.max_relative_stderr) + " %: " + weak;
+  }
+  if (!converged) {
+    *status = IdentStatus::kNotConverged;
+    return "not converged in " + std::to_string(o.max_iterations) + " iterations";
+  }
+  if (at_bound) {
+    *status = IdentStatus::kNotConverged;
+    return "the optimum lies on the parameter bound (" + bound_names +
+           "; bounds are the configured value ×/÷ " + number(o.bound_factor) + ")";
+  }
+  return {};
+}
+
 }  // namespace
 
 OutputErrorResult fit_output_error(const WindowData& d, const model::LateralParams& nominal_in,
@@ -582,44 +624,10 @@ OutputErrorResult fit_output_error(const WindowData& d, const model::LateralPara
     return refuse(IdentStatus::kNotConverged, "non-finite Jacobian at the optimum");
   }
   const ParameterQuality q = standard_errors(jac, phi, lo, hi, nominal, o, r);
-  const bool singular = q.singular;
-  const bool at_bound = q.at_bound;
-  const std::string& bound_names = q.bound_names;
-  const std::string& weak = q.weak;
-  r.converged = converged && !at_bound;
-  const bool fits = r.rms_y_m <= o.max_residual_sigmas * o.sigma_fix_m &&
-                    r.rms_r_radps <= o.max_residual_sigmas * o.sigma_gyro_radps;
-  const std::string residual_text = "RMS residuals y " + number(r.rms_y_m) + " m (σ_fix " +
-                                    number(o.sigma_fix_m) + "), r " + number(r.rms_r_radps) +
-                                    " rad/s (σ_gyro " + number(o.sigma_gyro_radps) + ")";
-  // Order of the refusals: a singular Hessian means nothing can be said. Residuals above the
-  // limit mean the model does not describe the data (the standard errors, scaled by a misfit s²,
-  // would be inflated too and wrongly read "not identifiable"). Then identifiability: a flat cost
-  // is also why Levenberg–Marquardt crawls, so it comes before the iteration limit. Last, an
-  // optimum on the box.
-  if (singular) {
-    return refuse(IdentStatus::kNotIdentifiable,
-                  "the Gauss-Newton Hessian is singular: the data do not determine the parameters");
-  }
-  if (!fits) {
-    return refuse(IdentStatus::kModelDoesNotFit,
-                  residual_text + " exceed " + number(o.max_residual_sigmas) + " σ" +
-                      (at_bound ? " (at the parameter bound " + bound_names + ")" : "") +
-                      (converged ? "" : " (the fit did not converge)"));
-  }
-  if (!weak.empty()) {
-    return refuse(
-        IdentStatus::kNotIdentifiable,
-        "relative standard error above " + number(100.0 * o.max_relative_stderr) + " %: " + weak);
-  }
-  if (!converged) {
-    return refuse(IdentStatus::kNotConverged,
-                  "not converged in " + std::to_string(o.max_iterations) + " iterations");
-  }
-  if (at_bound) {
-    return refuse(IdentStatus::kNotConverged,
-                  "the optimum lies on the parameter bound (" + bound_names +
-                      "; bounds are the configured value ×/÷ " + number(o.bound_factor) + ")");
+  r.converged = converged && !q.at_bound;
+  if (const std::string why = refusal(r, q, converged, o, &r.status); !why.empty()) {
+    r.message = why;
+    return r;
   }
   r.status = IdentStatus::kAccepted;
   r.message.clear();
