@@ -133,6 +133,36 @@ struct ValueBasis {
   Eigen::VectorXd scale_v;
 };
 
+// The policy weights by a truncated SVD of the projected, scaled policy block (policy_svd_threshold
+// > 0): the prior plus the truncated correction of its residual, in the scaled unknowns
+// y = μ̂ / scale_b.
+Eigen::VectorXd truncated_policy_weights(const Eigen::MatrixXd& b_perp,
+                                         const Eigen::VectorXd& g_perp,
+                                         const Eigen::VectorXd& scale_b,
+                                         const PolicyIterationOptions& options, bool first,
+                                         PolicyIterationResult& result) {
+  const int na = kNa;
+  Eigen::VectorXd mu_vec(2 * na);
+  const Eigen::BDCSVD<Eigen::MatrixXd> sv_b(b_perp, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const Eigen::VectorXd& sb = sv_b.singularValues();
+  int kept = 0;
+  while (kept < 2 * na && sb(kept) > options.policy_svd_threshold * sb(0)) {
+    ++kept;
+  }
+  if (first) {
+    result.policy_rank = kept;
+    result.rank = result.value_rank + kept;
+  }
+  Eigen::VectorXd prior(2 * na);
+  prior << options.policy_prior.col(0), options.policy_prior.col(1);
+  const Eigen::VectorXd prior_y = scale_b.cwiseInverse().cwiseProduct(prior);
+  mu_vec =
+      prior_y + sv_b.matrixV().leftCols(kept) *
+                    (sb.head(kept).cwiseInverse().asDiagonal() *
+                     (sv_b.matrixU().leftCols(kept).transpose() * (g_perp - b_perp * prior_y)));
+  return mu_vec;
+}
+
 // One solve by variable projection (see PolicyIterationOptions::value_svd_threshold): μ from the
 // equations with the excited value directions projected out, then ρ̂ by the truncated fit of what
 // the policy terms leave of Γ_i. False (and result.message) when Assumption 2 fails.
@@ -198,24 +228,7 @@ bool solve_projected(const Eigen::MatrixXd& theta, const Eigen::VectorXd& gamma,
   }
   Eigen::VectorXd mu_vec(2 * na);
   if (options.policy_svd_threshold > 0.0) {
-    const Eigen::BDCSVD<Eigen::MatrixXd> sv_b(b_perp, Eigen::ComputeThinU | Eigen::ComputeThinV);
-    const Eigen::VectorXd& sb = sv_b.singularValues();
-    int kept = 0;
-    while (kept < 2 * na && sb(kept) > options.policy_svd_threshold * sb(0)) {
-      ++kept;
-    }
-    if (first) {
-      result.policy_rank = kept;
-      result.rank = result.value_rank + kept;
-    }
-    // y = μ̂ / scale_b: prior plus the truncated correction of the residual.
-    Eigen::VectorXd prior(2 * na);
-    prior << options.policy_prior.col(0), options.policy_prior.col(1);
-    const Eigen::VectorXd prior_y = scale_b.cwiseInverse().cwiseProduct(prior);
-    mu_vec =
-        prior_y + sv_b.matrixV().leftCols(kept) *
-                      (sb.head(kept).cwiseInverse().asDiagonal() *
-                       (sv_b.matrixU().leftCols(kept).transpose() * (g_perp - b_perp * prior_y)));
+    mu_vec = truncated_policy_weights(b_perp, g_perp, scale_b, options, first, result);
     mu_vec = scale_b.asDiagonal() * mu_vec;
   } else {
     mu_vec = scale_b.asDiagonal() * qr_b.solve(g_perp);
