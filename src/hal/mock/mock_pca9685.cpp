@@ -212,18 +212,11 @@ void MockPca9685::clear_faults() noexcept {
   fail_all_errno_ = 0;
 }
 
-I2cStatus MockPca9685::transfer(const std::uint8_t* send, std::size_t send_size, std::uint8_t* recv,
-                                std::size_t recv_size) noexcept {
-  const std::uint64_t index = ++transfers_;
-  Transaction t;
-  t.index = index;
-  t.time_us = now_us_;
-  t.read = recv_size > 0;
-  t.start_register = send != nullptr && send_size > 0 ? send[0] : 0;
-
-  // Injected faults for this transfer.
+// The injected fault of transfer `index` (a reset happens here), or fail_all's errno. Returns the
+// errno (0: none) and, for a partial transfer, the data bytes taken first.
+int MockPca9685::injected_error(std::uint64_t index, std::size_t* accepted) {
   int error = 0;
-  std::size_t accepted = 0;
+  *accepted = 0;
   for (auto it = faults_.begin(); it != faults_.end();) {
     if (it->transfer != index) {
       ++it;
@@ -233,68 +226,91 @@ I2cStatus MockPca9685::transfer(const std::uint8_t* send, std::size_t send_size,
       power_on_reset();
     } else {
       error = it->errno_value;
-      accepted = it->accepted_bytes;
+      *accepted = it->accepted_bytes;
     }
     it = faults_.erase(it);
   }
   if (fail_all_errno_ != 0) {
     error = fail_all_errno_;
-    accepted = 0;
+    *accepted = 0;
   }
+  return error;
+}
 
-  // The same request rules as LinuxI2cBus, so tests cannot pass on requests the real bus refuses.
-  if (error == 0) {
-    if (send == nullptr || send_size == 0 ||
-        (recv_size > 0 && (send_size != 1 || recv == nullptr))) {
-      error = EINVAL;
-    } else if (send_size - 1 > kMaxBlockBytes || recv_size > kMaxBlockBytes) {
-      error = EMSGSIZE;
-    } else if (reserved(send[0])) {
-      ++violations_.reserved_access;
-      error = EREMOTEIO;  // "reserved addresses will not be acknowledged" (Table 3)
+// The same request rules as LinuxI2cBus, so tests cannot pass on requests the real bus refuses.
+int MockPca9685::request_error(const std::uint8_t* send, std::size_t send_size,
+                               const std::uint8_t* recv, std::size_t recv_size) noexcept {
+  if (send == nullptr || send_size == 0 || (recv_size > 0 && (send_size != 1 || recv == nullptr))) {
+    return EINVAL;
+  }
+  if (send_size - 1 > kMaxBlockBytes || recv_size > kMaxBlockBytes) {
+    return EMSGSIZE;
+  }
+  if (reserved(send[0])) {
+    ++violations_.reserved_access;
+    return EREMOTEIO;  // "reserved addresses will not be acknowledged" (Table 3)
+  }
+  return 0;
+}
+
+// A register read from `reg` on (auto-increment as MODE1.AI says), logged in `t`.
+void MockPca9685::apply_read(std::uint8_t reg, std::uint8_t* recv, std::size_t recv_size,
+                             Transaction& t) noexcept {
+  for (std::size_t i = 0; i < recv_size; ++i) {
+    recv[i] = register_value(reg);
+    t.data[i] = recv[i];
+    if (auto_increment()) {
+      reg = next_register(reg);
     }
   }
+  t.size = static_cast<std::uint8_t>(recv_size);
+}
 
+// `n` data bytes written from `reg` on, then the STOP: with OCH = 0 the outputs change now
+// (§7.3.2); a PWM register write followed by STOP also clears RESTART (§7.3.1.1).
+void MockPca9685::apply_write(std::uint8_t reg, const std::uint8_t* data, std::size_t n) noexcept {
+  pwm_written_ = false;
+  for (std::size_t i = 0; i < n; ++i) {
+    write_byte(reg, data[i]);
+    if (auto_increment()) {
+      reg = next_register(reg);
+    }
+  }
+  if (pwm_written_) {
+    restart_pending_ = false;
+    if ((regs_[kMode2] & kOch) == 0) {
+      latch_all();
+    }
+  }
+}
+
+I2cStatus MockPca9685::transfer(const std::uint8_t* send, std::size_t send_size, std::uint8_t* recv,
+                                std::size_t recv_size) noexcept {
+  const std::uint64_t index = ++transfers_;
+  Transaction t;
+  t.index = index;
+  t.time_us = now_us_;
+  t.read = recv_size > 0;
+  t.start_register = send != nullptr && send_size > 0 ? send[0] : 0;
+  std::size_t accepted = 0;
+  int error = injected_error(index, &accepted);
+  if (error == 0) {
+    error = request_error(send, send_size, recv, recv_size);
+  }
   const std::size_t data_size = send_size > 0 ? send_size - 1 : 0;
   if (!t.read && send != nullptr && send_size <= kMaxBlockBytes + 1) {
     t.size = static_cast<std::uint8_t>(data_size);
     std::memcpy(t.data.data(), send + 1, data_size);
   }
-
   if (error != 0 && accepted == 0) {
     t.error_number = error;
     record(t);
     return I2cStatus::failure(error);
   }
-
   if (t.read) {
-    std::uint8_t reg = send[0];
-    for (std::size_t i = 0; i < recv_size; ++i) {
-      recv[i] = register_value(reg);
-      t.data[i] = recv[i];
-      if (auto_increment()) {
-        reg = next_register(reg);
-      }
-    }
-    t.size = static_cast<std::uint8_t>(recv_size);
+    apply_read(send[0], recv, recv_size, t);
   } else {
-    pwm_written_ = false;
-    std::uint8_t reg = send[0];
-    const std::size_t n = error != 0 ? std::min(accepted, data_size) : data_size;
-    for (std::size_t i = 0; i < n; ++i) {
-      write_byte(reg, send[1 + i]);
-      if (auto_increment()) {
-        reg = next_register(reg);
-      }
-    }
-    // STOP: with OCH = 0 the outputs change now (§7.3.2); a PWM register write followed by STOP
-    // also clears RESTART (§7.3.1.1).
-    if (pwm_written_) {
-      restart_pending_ = false;
-      if ((regs_[kMode2] & kOch) == 0) {
-        latch_all();
-      }
-    }
+    apply_write(send[0], send + 1, error != 0 ? std::min(accepted, data_size) : data_size);
   }
   t.error_number = error;
   record(t);

@@ -111,6 +111,14 @@ class MockPca9685 final : public I2cBus {
                                 kAllCall = 0x01, kOch = 0x08, kFullBit = 0x10;
 
  private:
+  // The steps of transfer().
+  int injected_error(std::uint64_t index, std::size_t* accepted);
+  int request_error(const std::uint8_t* send, std::size_t send_size, const std::uint8_t* recv,
+                    std::size_t recv_size) noexcept;
+  void apply_read(std::uint8_t reg, std::uint8_t* recv, std::size_t recv_size,
+                  Transaction& t) noexcept;
+  void apply_write(std::uint8_t reg, const std::uint8_t* data, std::size_t n) noexcept;
+
   struct Fault {
     std::uint64_t transfer = 0;
     int errno_value = 0;
