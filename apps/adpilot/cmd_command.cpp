@@ -32,8 +32,8 @@ bool repeatable(const adpilot::operator_command_t& m) {
          telemetry::is_safe_command(m);
 }
 
-int run(const std::vector<std::string>& args) {
-  using C = adpilot::operator_command_t;
+// The command line: the command word, the target car, signing, repetition and the LCM link.
+ArgParser command_parser() {
   ArgParser p(
       "adpilot command",
       "engage|disengage|stop|left|right|heartbeat|mode=keep|change|follow|learn "
@@ -60,24 +60,43 @@ int run(const std::vector<std::string>& args) {
   p.add_option("--url", "URL", "LCM URL (default udpm://239.255.76.67:7667?ttl=0)");
   p.add_option("--channel", "NAME", "channel (default ADPILOT_COMMAND)");
   p.add_option("--every", "S", "send again every S seconds until a stop signal (0.02 to 10)");
-  if (!p.parse(args)) {
-    return 0;
-  }
+  return p;
+}
+
+// Each command word and the command and mode codes it sends.
+std::map<std::string, std::pair<std::int8_t, std::int8_t>> command_codes() {
+  using C = adpilot::operator_command_t;
+  return {{"engage", {C::COMMAND_ENGAGE, 0}},
+          {"disengage", {C::COMMAND_DISENGAGE, 0}},
+          {"stop", {C::COMMAND_STOP, 0}},
+          {"left", {C::COMMAND_LANE_CHANGE_LEFT, 0}},
+          {"right", {C::COMMAND_LANE_CHANGE_RIGHT, 0}},
+          {"heartbeat", {C::COMMAND_HEARTBEAT, 0}},
+          {"mode=keep", {C::COMMAND_SET_MODE, C::MODE_LANE_KEEP}},
+          {"mode=change", {C::COMMAND_SET_MODE, C::MODE_LANE_CHANGE}},
+          {"mode=follow", {C::COMMAND_SET_MODE, C::MODE_FOLLOW}},
+          {"mode=learn", {C::COMMAND_SET_MODE, C::MODE_LEARN}}};
+}
+
+// The message to send and how, from the checked command line.
+struct Outgoing {
+  std::string word;  // the command word as given, e.g. "heartbeat"
+  adpilot::operator_command_t m{};
+  bool sign = false;     // --key-file and --sender-id
+  double every_s = 0.0;  // 0: send once
+  std::int64_t counter = 0;
+  bool counter_given = false, seq_given = false;
+  std::string channel;
+};
+
+// Reads and checks the command word and the options, in the order the errors are reported.
+Outgoing read_outgoing(const ArgParser& p) {
+  using C = adpilot::operator_command_t;
   if (p.positionals().size() != 1) {
     throw UsageError(
         "give exactly one command: engage, disengage, stop, left, right, heartbeat, mode=...");
   }
-  const std::map<std::string, std::pair<std::int8_t, std::int8_t>> codes = {
-      {"engage", {C::COMMAND_ENGAGE, 0}},
-      {"disengage", {C::COMMAND_DISENGAGE, 0}},
-      {"stop", {C::COMMAND_STOP, 0}},
-      {"left", {C::COMMAND_LANE_CHANGE_LEFT, 0}},
-      {"right", {C::COMMAND_LANE_CHANGE_RIGHT, 0}},
-      {"heartbeat", {C::COMMAND_HEARTBEAT, 0}},
-      {"mode=keep", {C::COMMAND_SET_MODE, C::MODE_LANE_KEEP}},
-      {"mode=change", {C::COMMAND_SET_MODE, C::MODE_LANE_CHANGE}},
-      {"mode=follow", {C::COMMAND_SET_MODE, C::MODE_FOLLOW}},
-      {"mode=learn", {C::COMMAND_SET_MODE, C::MODE_LEARN}}};
+  const auto codes = command_codes();
   const auto code = codes.find(p.positionals()[0]);
   if (code == codes.end()) {
     throw UsageError("unknown command '" + p.positionals()[0] +
@@ -87,14 +106,15 @@ int run(const std::vector<std::string>& args) {
   if (!p.has("--target")) {
     throw UsageError("--target ID is required");
   }
-  const bool sign = p.has("--key-file");
-  if (sign != p.has("--sender-id")) {
+  Outgoing out;
+  out.word = p.positionals()[0];
+  out.sign = p.has("--key-file");
+  if (out.sign != p.has("--sender-id")) {
     throw UsageError("--key-file and --sender-id go together");
   }
-  double every_s = 0.0;
   if (auto v = p.value("--every")) {
-    every_s = parse_double("--every", *v);
-    if (!(every_s >= 0.02 && every_s <= 10.0)) {
+    out.every_s = parse_double("--every", *v);
+    if (!(out.every_s >= 0.02 && out.every_s <= 10.0)) {
       throw UsageError("--every: between 0.02 and 10 seconds, not " + *v);
     }
     // A repeated ENGAGE, lane change or mode change would undo an operator's STOP or e-stop
@@ -102,65 +122,63 @@ int run(const std::vector<std::string>& args) {
     C probe{};
     probe.command = code->second.first;
     if (!repeatable(probe)) {
-      throw UsageError("--every repeats only heartbeat, stop or disengage, not '" +
-                       p.positionals()[0] + "' (a repeated " + p.positionals()[0] +
-                       " would undo an operator's stop)");
+      throw UsageError("--every repeats only heartbeat, stop or disengage, not '" + out.word +
+                       "' (a repeated " + out.word + " would undo an operator's stop)");
     }
   }
-  C m{};
-  m.utime = wall_utime_us();
-  m.target_vehicle_id = static_cast<std::int32_t>(parse_long("--target", *p.value("--target")));
-  m.command = code->second.first;
-  m.mode = code->second.second;
-  std::int64_t counter =
-      p.has("--counter") ? parse_long("--counter", *p.value("--counter")) : m.utime;
-  m.seq = p.has("--seq") ? parse_long("--seq", *p.value("--seq")) : (sign ? counter : 0);
-  const std::string channel = p.value("--channel").value_or("ADPILOT_COMMAND");
+  out.m.utime = wall_utime_us();
+  out.m.target_vehicle_id = static_cast<std::int32_t>(parse_long("--target", *p.value("--target")));
+  out.m.command = code->second.first;
+  out.m.mode = code->second.second;
+  out.counter_given = p.has("--counter");
+  out.seq_given = p.has("--seq");
+  out.counter = out.counter_given ? parse_long("--counter", *p.value("--counter")) : out.m.utime;
+  out.m.seq = out.seq_given ? parse_long("--seq", *p.value("--seq")) : (out.sign ? out.counter : 0);
+  out.channel = p.value("--channel").value_or("ADPILOT_COMMAND");
+  return out;
+}
 
-  lcm::LCM lcm(p.value("--url").value_or(telemetry::kDefaultUrl));
-  if (!lcm.good()) {
-    std::cerr << "adpilot command: error: LCM could not start (for udpm: is there a multicast "
-                 "route?)\n";
-    return 1;
-  }
+// The fleet key and this station's sender id, for signing.
+struct Signer {
   telemetry::FleetKey key{};
   std::int32_t sender = 0;
-  if (sign) {
-    try {
-      key = telemetry::load_key_file(*p.value("--key-file"));
-    } catch (const std::exception& e) {
-      std::cerr << "adpilot command: error: " << e.what() << "\n";
-      return 1;
-    }
-    sender = static_cast<std::int32_t>(parse_long("--sender-id", *p.value("--sender-id")));
+};
+
+// Loads the signer from --key-file and --sender-id; false (the error printed) when the key file
+// cannot be used.
+bool load_signer(const ArgParser& p, Signer* signer) {
+  try {
+    signer->key = telemetry::load_key_file(*p.value("--key-file"));
+  } catch (const std::exception& e) {
+    std::cerr << "adpilot command: error: " << e.what() << "\n";
+    return false;
   }
-  auto send = [&]() {
-    if (sign) {
-      const auto data = telemetry::sign_message(key, channel, sender, counter, m);
-      return lcm.publish(channel, data.data(), static_cast<unsigned>(data.size())) == 0;
-    }
-    return lcm.publish(channel, &m) == 0;
-  };
-  const std::string how =
-      sign ? " (signed, counter " + std::to_string(counter) + ")" : std::string(" (unsigned)");
-  if (every_s == 0.0) {
-    if (!send()) {
-      std::cerr << "adpilot command: error: publish failed\n";
-      return 1;
-    }
-    std::cout << "sent " << p.positionals()[0] << " to " << m.target_vehicle_id << " on " << channel
-              << how << "\n";
-    return 0;
+  signer->sender = static_cast<std::int32_t>(parse_long("--sender-id", *p.value("--sender-id")));
+  return true;
+}
+
+// Publishes the message once, in an auth_t envelope with the current counter when signing.
+bool publish(lcm::LCM& lcm, const Outgoing& out, const Signer& signer) {
+  if (out.sign) {
+    const auto data =
+        telemetry::sign_message(signer.key, out.channel, signer.sender, out.counter, out.m);
+    return lcm.publish(out.channel, data.data(), static_cast<unsigned>(data.size())) == 0;
   }
+  return lcm.publish(out.channel, &out.m) == 0;
+}
+
+// Sends the message every out.every_s seconds until a stop signal, each time with a fresh utime
+// and a higher counter and seq.
+int publish_every(lcm::LCM& lcm, Outgoing& out, const Signer& signer, const std::string& how) {
   install_stop_signals();
-  std::cout << "sending " << p.positionals()[0] << " to " << m.target_vehicle_id << " on "
-            << channel << " every " << every_s << " s" << how << " until Ctrl-C" << std::endl;
+  std::cout << "sending " << out.word << " to " << out.m.target_vehicle_id << " on " << out.channel
+            << " every " << out.every_s << " s" << how << " until Ctrl-C" << std::endl;
   const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-      std::chrono::duration<double>(every_s));
+      std::chrono::duration<double>(out.every_s));
   auto next = std::chrono::steady_clock::now();
   long sent = 0;
   while (!stop_requested()) {
-    if (!send()) {
+    if (!publish(lcm, out, signer)) {
       std::cerr << "adpilot command: error: publish failed after " << sent << " messages\n";
       return 1;
     }
@@ -172,11 +190,43 @@ int run(const std::vector<std::string>& args) {
           next - std::chrono::steady_clock::now(), std::chrono::milliseconds(20)));
     }
     // Counters and seq must grow for the car's replay check, whatever the wall clock does.
-    m.utime = wall_utime_us();
-    counter = p.has("--counter") ? counter + 1 : std::max(counter + 1, m.utime);
-    m.seq = p.has("--seq") || !sign ? m.seq + 1 : counter;
+    out.m.utime = wall_utime_us();
+    out.counter = out.counter_given ? out.counter + 1 : std::max(out.counter + 1, out.m.utime);
+    out.m.seq = out.seq_given || !out.sign ? out.m.seq + 1 : out.counter;
   }
-  std::cout << "sent " << sent << " " << p.positionals()[0] << " messages\n";
+  std::cout << "sent " << sent << " " << out.word << " messages\n";
+  return 0;
+}
+
+// adpilot command: sends the command once, or with --every until a stop signal.
+int run(const std::vector<std::string>& args) {
+  ArgParser p = command_parser();
+  if (!p.parse(args)) {
+    return 0;
+  }
+  Outgoing out = read_outgoing(p);
+
+  lcm::LCM lcm(p.value("--url").value_or(telemetry::kDefaultUrl));
+  if (!lcm.good()) {
+    std::cerr << "adpilot command: error: LCM could not start (for udpm: is there a multicast "
+                 "route?)\n";
+    return 1;
+  }
+  Signer signer;
+  if (out.sign && !load_signer(p, &signer)) {
+    return 1;
+  }
+  const std::string how = out.sign ? " (signed, counter " + std::to_string(out.counter) + ")"
+                                   : std::string(" (unsigned)");
+  if (out.every_s != 0.0) {
+    return publish_every(lcm, out, signer, how);
+  }
+  if (!publish(lcm, out, signer)) {
+    std::cerr << "adpilot command: error: publish failed\n";
+    return 1;
+  }
+  std::cout << "sent " << out.word << " to " << out.m.target_vehicle_id << " on " << out.channel
+            << how << "\n";
   return 0;
 }
 

@@ -317,24 +317,24 @@ int oscillating(const Common& c) {
   return 0;
 }
 
-int friction(const Common& c) {
-  const Learned l = train(c.settings, c.training, 10.0, nullptr);
-  const experiments::LeaderTrack leader(follow::circle_path(50.0, 50.0, 100.0),
-                                        experiments::SpeedProfile{20.0});
-  experiments::RunOptions o;
-  o.step_s = c.settings.step_s;
-  o.duration_s = 90.0;
-  o.plant = c.training.plant;
-  o.friction_schedule = {{0.0, 0.9}, {30.0, 0.7}, {60.0, 0.5}};
+// The policy iteration options of the friction re-learning, from the settings.
+PolicyIterationOptions relearning_policy_options(const Settings& settings) {
   PolicyIterationOptions pi;
-  pi.policy_constant = c.settings.policy_constant;
+  pi.policy_constant = settings.policy_constant;
   // On-the-fly data leave a dozen Φ_V directions unexcited (|e3| ≈ 0.01 rad): solve (74) by
   // variable projection, with phase one's relative SVD threshold for the value block.
-  pi.value_svd_threshold = c.settings.value_svd_threshold;
+  pi.value_svd_threshold = settings.value_svd_threshold;
   pi.policy_svd_threshold =
-      c.settings.value_svd_threshold > 0.0 ? c.settings.policy_svd_threshold : 0.0;
-  pi.max_iterations = c.settings.relearn_max_iterations;
-  Trace t;
+      settings.value_svd_threshold > 0.0 ? settings.policy_svd_threshold : 0.0;
+  pi.max_iterations = settings.relearn_max_iterations;
+  return pi;
+}
+
+using Behaviour = experiments::TrainingOptions::Behaviour;
+
+// The on-the-fly data collection of the friction re-learning: relearning_options with the
+// command line's overrides.
+experiments::TrainingOptions relearning_training(const Common& c) {
   experiments::TrainingOptions on_the_fly = experiments::relearning_options(c.training);
   if (c.settings.relearn_max_frequency_radps > 0.0)
     on_the_fly.max_frequency_radps = c.settings.relearn_max_frequency_radps;
@@ -343,7 +343,6 @@ int friction(const Common& c) {
         c.training.phase_two_amplitude * c.settings.relearn_amplitude_scale;
   if (c.settings.relearn_phase_two_s > 0.0)
     on_the_fly.phase_two_s = c.settings.relearn_phase_two_s;
-  using Behaviour = experiments::TrainingOptions::Behaviour;
   if (c.settings.relearn_collection == "running")
     on_the_fly.on_the_fly_behaviour = Behaviour::running;
   else if (c.settings.relearn_collection == "line12")
@@ -354,6 +353,47 @@ int friction(const Common& c) {
     on_the_fly.on_the_fly_warm_start = true;
   if (c.settings.relearn_fl_gain_per_s > 0.0)
     on_the_fly.initial_gain_per_s = c.settings.relearn_fl_gain_per_s;
+  return on_the_fly;
+}
+
+// One friction segment as a JSON object: its re-learning and the three costs compared.
+std::string segment_json(const experiments::FrictionSegment& s) {
+  return json::Object()
+      .num("start_s", s.start_s)
+      .num("friction_scale", s.friction_scale)
+      .num("relearned_at_s", s.relearned_at_s)
+      .num("reverted_at_s", s.reverted_at_s)
+      .num("trial_limit_z_m", s.trial_limit_z_m)
+      .num("iterations", s.iterations)
+      .boolean("converged", s.converged)
+      .num("rank", s.rank)
+      .num("unknowns", s.unknowns)
+      .num("value_rank", s.value_rank)
+      .num("policy_rank", s.policy_rank)
+      .num("condition", s.condition)
+      .num("policy_condition", s.policy_condition)
+      .boolean("replaced", s.relearn_message.empty())
+      .str("relearn_message", s.relearn_message)
+      .raw("relearned", metrics_json(s.after_update))
+      .raw("fixed", metrics_json(s.same_window_no_update))
+      .raw("fixed_same_start", metrics_json(s.same_start_fixed))
+      .done();
+}
+
+// friction (Fig. 29): mu x 0.9 -> 0.7 -> 0.5 on the circle r = 100 m; the learned controller
+// re-learns after each change.
+int friction(const Common& c) {
+  const Learned l = train(c.settings, c.training, 10.0, nullptr);
+  const experiments::LeaderTrack leader(follow::circle_path(50.0, 50.0, 100.0),
+                                        experiments::SpeedProfile{20.0});
+  experiments::RunOptions o;
+  o.step_s = c.settings.step_s;
+  o.duration_s = 90.0;
+  o.plant = c.training.plant;
+  o.friction_schedule = {{0.0, 0.9}, {30.0, 0.7}, {60.0, 0.5}};
+  const PolicyIterationOptions pi = relearning_policy_options(c.settings);
+  Trace t;
+  const experiments::TrainingOptions on_the_fly = relearning_training(c);
   const auto r = experiments::run_friction(
       leader, learned_controller(l.data, c.training.spacing, l.pi), on_the_fly, pi, o, &t);
   if (!r.ok)
@@ -369,27 +409,7 @@ int friction(const Common& c) {
   obj.num("phase_two_m2", on_the_fly.phase_two_amplitude(1));
   std::string segs = "[";
   for (const auto& s : r.segments) {
-    segs += (segs.size() > 1 ? "," : "") +
-            json::Object()
-                .num("start_s", s.start_s)
-                .num("friction_scale", s.friction_scale)
-                .num("relearned_at_s", s.relearned_at_s)
-                .num("reverted_at_s", s.reverted_at_s)
-                .num("trial_limit_z_m", s.trial_limit_z_m)
-                .num("iterations", s.iterations)
-                .boolean("converged", s.converged)
-                .num("rank", s.rank)
-                .num("unknowns", s.unknowns)
-                .num("value_rank", s.value_rank)
-                .num("policy_rank", s.policy_rank)
-                .num("condition", s.condition)
-                .num("policy_condition", s.policy_condition)
-                .boolean("replaced", s.relearn_message.empty())
-                .str("relearn_message", s.relearn_message)
-                .raw("relearned", metrics_json(s.after_update))
-                .raw("fixed", metrics_json(s.same_window_no_update))
-                .raw("fixed_same_start", metrics_json(s.same_start_fixed))
-                .done();
+    segs += (segs.size() > 1 ? "," : "") + segment_json(s);
     if (!c.json) {
       std::cout << "  mu x " << s.friction_scale << " from " << s.start_s << " s: re-learned at "
                 << s.relearned_at_s << " s (" << s.iterations << " iterations"
@@ -405,7 +425,8 @@ int friction(const Common& c) {
   return 0;
 }
 
-int run_follow(const std::vector<std::string>& args) {
+// The command line: the scenario, the output, and the training and re-learning settings.
+ArgParser follow_parser() {
   ArgParser p(
       "adpilot follow", "--scenario NAME [--json] [--csv FILE] [--seed N]",
       "The report's car-following experiments (part 3, Algorithm 6) in simulation. Each\n"
@@ -448,15 +469,53 @@ int run_follow(const std::vector<std::string>& args) {
                "friction re-learning: k of the collection's feedback linearisation (2 1/s)");
   p.add_flag("--relearn-warm",
              "friction re-learning: alpha_1 = the running policy (default: the collection's FL)");
-  if (!p.parse(args)) {
-    return 0;
+  return p;
+}
+
+// The friction re-learning options (SVD thresholds and --relearn-*), checked in order.
+void read_relearning(const ArgParser& p, Settings* settings) {
+  if (p.value("--policy-svd-threshold")) {
+    settings->policy_svd_threshold =
+        parse_double("--policy-svd-threshold", *p.value("--policy-svd-threshold"));
+    if (!(settings->policy_svd_threshold >= 0.0) || !(settings->policy_svd_threshold < 1.0))
+      throw UsageError("--policy-svd-threshold must be in [0, 1)");
   }
-  if (!p.positionals().empty()) {
-    throw UsageError("unexpected argument '" + p.positionals()[0] + "'");
+  if (p.value("--value-svd-threshold")) {
+    settings->value_svd_threshold =
+        parse_double("--value-svd-threshold", *p.value("--value-svd-threshold"));
+    if (!(settings->value_svd_threshold >= 0.0) || !(settings->value_svd_threshold < 1.0))
+      throw UsageError("--value-svd-threshold must be in [0, 1)");
   }
-  if (!p.value("--scenario")) {
-    throw UsageError("--scenario is required (circle, mixed, platoon, oscillating, friction)");
+  const auto positive = [&](const char* name, double* out) {
+    if (p.value(name)) {
+      *out = parse_double(name, *p.value(name));
+      if (!(*out > 0.0) || !std::isfinite(*out))
+        throw UsageError(std::string(name) + " must be > 0");
+    }
+  };
+  positive("--relearn-max-frequency", &settings->relearn_max_frequency_radps);
+  positive("--relearn-amplitude-scale", &settings->relearn_amplitude_scale);
+  positive("--relearn-phase-two", &settings->relearn_phase_two_s);
+  positive("--relearn-fl-gain", &settings->relearn_fl_gain_per_s);
+  if (settings->relearn_phase_two_s > 19.0)
+    throw UsageError("--relearn-phase-two must leave part of the 30 s segment (<= 19 s)");
+  if (p.value("--relearn-collection")) {
+    settings->relearn_collection = *p.value("--relearn-collection");
+    if (settings->relearn_collection != "running" && settings->relearn_collection != "line12" &&
+        settings->relearn_collection != "fl")
+      throw UsageError("--relearn-collection must be fl, line12 or running");
   }
+  if (p.value("--relearn-max-iterations")) {
+    const long n = parse_long("--relearn-max-iterations", *p.value("--relearn-max-iterations"));
+    if (n < 1 || n > 1000)
+      throw UsageError("--relearn-max-iterations must be in 1..1000");
+    settings->relearn_max_iterations = static_cast<int>(n);
+  }
+  settings->relearn_warm = p.has("--relearn-warm");
+}
+
+// The output, training and test-run options, then the re-learning ones, checked in order.
+Common read_common(const ArgParser& p) {
   Common c;
   c.json = p.has("--json");
   c.csv = p.value("--csv").value_or("");
@@ -480,44 +539,23 @@ int run_follow(const std::vector<std::string>& args) {
     if (!(c.settings.step_s > 0.0) || c.settings.step_s > 0.01)
       throw UsageError("--step must be in (0, 0.01]");
   }
-  if (p.value("--policy-svd-threshold")) {
-    c.settings.policy_svd_threshold =
-        parse_double("--policy-svd-threshold", *p.value("--policy-svd-threshold"));
-    if (!(c.settings.policy_svd_threshold >= 0.0) || !(c.settings.policy_svd_threshold < 1.0))
-      throw UsageError("--policy-svd-threshold must be in [0, 1)");
+  read_relearning(p, &c.settings);
+  return c;
+}
+
+// adpilot follow: runs the --scenario; a failed run is one error line and status 1.
+int run_follow(const std::vector<std::string>& args) {
+  ArgParser p = follow_parser();
+  if (!p.parse(args)) {
+    return 0;
   }
-  if (p.value("--value-svd-threshold")) {
-    c.settings.value_svd_threshold =
-        parse_double("--value-svd-threshold", *p.value("--value-svd-threshold"));
-    if (!(c.settings.value_svd_threshold >= 0.0) || !(c.settings.value_svd_threshold < 1.0))
-      throw UsageError("--value-svd-threshold must be in [0, 1)");
+  if (!p.positionals().empty()) {
+    throw UsageError("unexpected argument '" + p.positionals()[0] + "'");
   }
-  const auto positive = [&](const char* name, double* out) {
-    if (p.value(name)) {
-      *out = parse_double(name, *p.value(name));
-      if (!(*out > 0.0) || !std::isfinite(*out))
-        throw UsageError(std::string(name) + " must be > 0");
-    }
-  };
-  positive("--relearn-max-frequency", &c.settings.relearn_max_frequency_radps);
-  positive("--relearn-amplitude-scale", &c.settings.relearn_amplitude_scale);
-  positive("--relearn-phase-two", &c.settings.relearn_phase_two_s);
-  positive("--relearn-fl-gain", &c.settings.relearn_fl_gain_per_s);
-  if (c.settings.relearn_phase_two_s > 19.0)
-    throw UsageError("--relearn-phase-two must leave part of the 30 s segment (<= 19 s)");
-  if (p.value("--relearn-collection")) {
-    c.settings.relearn_collection = *p.value("--relearn-collection");
-    if (c.settings.relearn_collection != "running" && c.settings.relearn_collection != "line12" &&
-        c.settings.relearn_collection != "fl")
-      throw UsageError("--relearn-collection must be fl, line12 or running");
+  if (!p.value("--scenario")) {
+    throw UsageError("--scenario is required (circle, mixed, platoon, oscillating, friction)");
   }
-  if (p.value("--relearn-max-iterations")) {
-    const long n = parse_long("--relearn-max-iterations", *p.value("--relearn-max-iterations"));
-    if (n < 1 || n > 1000)
-      throw UsageError("--relearn-max-iterations must be in 1..1000");
-    c.settings.relearn_max_iterations = static_cast<int>(n);
-  }
-  c.settings.relearn_warm = p.has("--relearn-warm");
+  const Common c = read_common(p);
   const std::string s = *p.value("--scenario");
   try {
     if (s == "circle")

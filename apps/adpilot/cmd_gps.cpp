@@ -8,6 +8,7 @@
 #include <cstring>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -217,7 +218,8 @@ std::string counters_text(const mm::ParserCounters& c, bool as_json) {
   return as_json ? o.done() : text;
 }
 
-int run_gps(const std::vector<std::string>& args) {
+// The command line: a device or a capture file, the sample filters, the limits and the format.
+ArgParser gps_parser() {
   ArgParser p("adpilot gps", "(--device PATH | --file CAPTURE) [options]",
               "Decodes the Marvelmind hedgehog stream (positions, raw and fused IMU, distances, "
               "beacons) from a serial device or a capture file and prints every sample; counters "
@@ -237,90 +239,112 @@ int run_gps(const std::vector<std::string>& args) {
              "one JSON object per sample on stdout: type (position, imu_raw, imu_fused, "
              "distances, beacons, telemetry, quality), code, address (0 for beacons), and for "
              "positions x, y, z in metres and valid; counters as JSON on stderr");
-  if (!p.parse(args)) {
-    return 0;
-  }
-  const auto device = p.value("--device");
-  const auto file = p.value("--file");
-  if (device.has_value() == file.has_value()) {
+  return p;
+}
+
+// What the command line asks for, validated; nothing is opened yet.
+struct GpsSettings {
+  std::optional<std::string> device, file;  // exactly one of them
+  bool as_json = false;
+  mm::ParserConfig config;
+  long max_samples = -1;     // -1: no --count
+  double duration_s = -1.0;  // -1: no --duration
+  hal::linux_::SerialPortConfig port_config;
+  std::optional<std::string> record;  // --record FILE (device only)
+};
+
+// Reads and checks the options in the order the errors are reported.
+GpsSettings read_settings(const ArgParser& p) {
+  GpsSettings s;
+  s.device = p.value("--device");
+  s.file = p.value("--file");
+  if (s.device.has_value() == s.file.has_value()) {
     throw UsageError("give exactly one of --device PATH or --file CAPTURE");
   }
   if (!p.positionals().empty()) {
     throw UsageError("unexpected argument '" + p.positionals().front() + "'");
   }
-  const bool as_json = p.has("--json");
-  mm::ParserConfig config;
+  s.as_json = p.has("--json");
   if (const auto a = p.value("--address")) {
     const long addr = parse_long("--address", *a);
     if (addr < 1 || addr > 254) {
       throw UsageError("--address: " + *a + " is not a hedgehog address 1..254");
     }
-    config.hedgehog_address = static_cast<std::uint8_t>(addr);
+    s.config.hedgehog_address = static_cast<std::uint8_t>(addr);
   }
-  config.drop_other_hedgehog = p.has("--drop-other");
-  long max_samples = -1;
+  s.config.drop_other_hedgehog = p.has("--drop-other");
   if (const auto c = p.value("--count")) {
-    max_samples = parse_long("--count", *c);
-    if (max_samples < 1) {
+    s.max_samples = parse_long("--count", *c);
+    if (s.max_samples < 1) {
       throw UsageError("--count must be >= 1");
     }
   }
-  double duration_s = -1.0;
   if (const auto d = p.value("--duration")) {
-    duration_s = parse_double("--duration", *d);
-    if (duration_s <= 0.0) {
+    s.duration_s = parse_double("--duration", *d);
+    if (s.duration_s <= 0.0) {
       throw UsageError("--duration must be > 0 seconds");
     }
   }
-  hal::linux_::SerialPortConfig port_config;
   if (const auto b = p.value("--baud")) {
     const long baud = parse_long("--baud", *b);
     if (baud <= 0 || !hal::linux_::baud_supported(static_cast<std::uint32_t>(baud))) {
       throw UsageError("--baud: unsupported rate " + *b);
     }
-    port_config.baud = static_cast<std::uint32_t>(baud);
+    s.port_config.baud = static_cast<std::uint32_t>(baud);
   }
-  std::FILE* record = nullptr;
   if (const auto r = p.value("--record")) {
-    if (!device) {
+    if (!s.device) {
       throw UsageError("--record needs --device");
     }
-    record = std::fopen(r->c_str(), "ab");
+    s.record = *r;
+  }
+  return s;
+}
+
+using RecordFile = std::unique_ptr<std::FILE, int (*)(std::FILE*)>;
+
+// The --record file, opened for appending (a null file without --record).
+RecordFile open_record(const GpsSettings& s) {
+  std::FILE* record = nullptr;
+  if (s.record) {
+    record = std::fopen(s.record->c_str(), "ab");
     if (record == nullptr) {
-      throw std::runtime_error("cannot open --record file '" + *r + "': " + std::strerror(errno));
+      throw std::runtime_error("cannot open --record file '" + *s.record +
+                               "': " + std::strerror(errno));
     }
   }
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> record_guard(
-      record, [](std::FILE* f) { return f != nullptr ? std::fclose(f) : 0; });
+  return RecordFile(record, [](std::FILE* f) { return f != nullptr ? std::fclose(f) : 0; });
+}
 
-  mm::Parser parser(config);
-  Printer printer(as_json, max_samples > 0 ? static_cast<std::uint64_t>(max_samples) : 0);
-  std::vector<std::uint8_t> buf(4096);
-  hal::linux_::SerialPort* port = nullptr;
-  std::unique_ptr<hal::ByteStream> stream;
-  if (file) {
-    stream = std::make_unique<hal::linux_::FileByteStream>(*file);
-  } else {
-    port_config.device_path = *device;
-    auto serial = std::make_unique<hal::linux_::SerialPort>(port_config);  // throws clear errors
-    port = serial.get();
-    stream = std::move(serial);
-    std::cerr << "adpilot gps: reading " << *device << " (read-only; Ctrl-C to stop)\n";
+// The byte source: the capture file, or the serial port (then also returned in *port for its
+// counters).
+std::unique_ptr<hal::ByteStream> open_stream(GpsSettings& s, hal::linux_::SerialPort** port) {
+  if (s.file) {
+    return std::make_unique<hal::linux_::FileByteStream>(*s.file);
   }
+  s.port_config.device_path = *s.device;
+  auto serial = std::make_unique<hal::linux_::SerialPort>(s.port_config);  // throws clear errors
+  *port = serial.get();
+  std::cerr << "adpilot gps: reading " << *s.device << " (read-only; Ctrl-C to stop)\n";
+  return serial;
+}
 
-  install_stop_signals();
+// Reads and decodes until a stop signal, --duration, --count, the end of a capture or a read
+// error; returns 1 after a read error, else 0. A device that disconnects is waited for.
+int decode_stream(const GpsSettings& s, hal::ByteStream& stream, std::FILE* record,
+                  mm::Parser& parser, Printer& printer) {
+  std::vector<std::uint8_t> buf(4096);
   const std::int64_t start_us = hal::linux_::monotonic_now_us();
   bool disconnected = false;
-  int status = 0;
   while (!stop_requested()) {
     const std::int64_t now_us = hal::linux_::monotonic_now_us();
-    if (duration_s > 0 && now_us - start_us > static_cast<std::int64_t>(duration_s * 1e6)) {
+    if (s.duration_s > 0 && now_us - start_us > static_cast<std::int64_t>(s.duration_s * 1e6)) {
       break;
     }
     if (printer.full()) {
       break;
     }
-    const auto r = stream->read(buf.data(), buf.size(), 100);
+    const auto r = stream.read(buf.data(), buf.size(), 100);
     if (r.status == hal::ReadStatus::kData) {
       if (disconnected) {
         std::cerr << "adpilot gps: device is back\n";
@@ -330,27 +354,30 @@ int run_gps(const std::vector<std::string>& args) {
         std::fwrite(buf.data(), 1, r.bytes, record);
       }
       // A capture has no receive times: 0 for all, so no frame timeout applies.
-      parser.feed(buf.data(), r.bytes, file ? 0 : hal::linux_::monotonic_now_us(), printer);
+      parser.feed(buf.data(), r.bytes, s.file ? 0 : hal::linux_::monotonic_now_us(), printer);
       std::fflush(stdout);
     } else if (r.status == hal::ReadStatus::kEndOfStream) {
       parser.finish(printer);  // frames queued behind a false candidate at the very end
       break;
     } else if (r.status == hal::ReadStatus::kDisconnected) {
       if (!disconnected) {
-        std::cerr << "adpilot gps: " << *device << " disconnected ("
+        std::cerr << "adpilot gps: " << *s.device << " disconnected ("
                   << std::strerror(r.error_number) << "); waiting for it to come back\n";
         disconnected = true;
         parser.discard_partial();
       }
     } else if (r.status == hal::ReadStatus::kError) {
       std::cerr << "adpilot gps: read error: " << std::strerror(r.error_number) << "\n";
-      status = 1;
-      break;
+      return 1;
     }
   }
-  std::signal(SIGINT, SIG_DFL);
-  std::signal(SIGTERM, SIG_DFL);
+  return 0;
+}
 
+// The parser's and the port's counters on stderr; the exit status: `status`, or 1 when not one
+// frame was decoded (with a hint at the usual cause).
+int report(const mm::Parser& parser, const hal::linux_::SerialPort* port, bool as_json,
+           int status) {
   std::cerr << counters_text(parser.counters(), as_json) << "\n";
   if (port != nullptr) {
     const auto& c = port->counters();
@@ -364,6 +391,27 @@ int run_gps(const std::vector<std::string>& args) {
     return status != 0 ? status : 1;
   }
   return status;
+}
+
+// adpilot gps: opens the --record file and the byte source, decodes until done, reports.
+int run_gps(const std::vector<std::string>& args) {
+  ArgParser p = gps_parser();
+  if (!p.parse(args)) {
+    return 0;
+  }
+  GpsSettings s = read_settings(p);
+  const RecordFile record = open_record(s);
+
+  mm::Parser parser(s.config);
+  Printer printer(s.as_json, s.max_samples > 0 ? static_cast<std::uint64_t>(s.max_samples) : 0);
+  hal::linux_::SerialPort* port = nullptr;
+  const std::unique_ptr<hal::ByteStream> stream = open_stream(s, &port);
+
+  install_stop_signals();
+  const int status = decode_stream(s, *stream, record.get(), parser, printer);
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+  return report(parser, port, s.as_json, status);
 }
 
 const Registration kReg{"gps", "decode the Marvelmind GPS/IMU stream (device or capture)",

@@ -54,7 +54,8 @@ std::string state_text(const hal::JoystickState& s, bool as_json) {
   return buf;
 }
 
-int run_joy(const std::vector<std::string>& args) {
+// The command line: the device, the mapping (with the defaults in the help), and the run.
+ArgParser joy_parser() {
   hal::JoystickMapping defaults;
   ArgParser p("adpilot joy", "[--device /dev/input/js0] [mapping options] [--json]",
               "Prints the mapped joystick state whenever it changes. Manual commands (steering, "
@@ -85,12 +86,11 @@ int run_joy(const std::vector<std::string>& args) {
   p.add_flag("--wait", "start even if the device is not there yet (hot-plug)");
   p.add_option("--duration", "S", "stop after S seconds (default: until Ctrl-C)");
   p.add_flag("--json", "one JSON object per state change");
-  if (!p.parse(args)) {
-    return 0;
-  }
-  if (!p.positionals().empty()) {
-    throw UsageError("unexpected argument '" + p.positionals().front() + "'");
-  }
+  return p;
+}
+
+// The device and the axis and button mapping from the command line, validated.
+hal::linux_::JoystickDeviceConfig read_device_config(const ArgParser& p) {
   hal::linux_::JoystickDeviceConfig config;
   config.device_path = p.value("--device").value_or("/dev/input/js0");
   auto& m = config.mapping;
@@ -111,6 +111,40 @@ int run_joy(const std::vector<std::string>& args) {
   if (const std::string problem = m.validate(); !problem.empty()) {
     throw UsageError(problem);
   }
+  return config;
+}
+
+// Polls the joystick and prints its state each time it changes, until a stop signal or
+// `duration_s` (<= 0: no limit).
+void print_changes(hal::linux_::JoystickDevice& joy, double duration_s, bool as_json) {
+  install_stop_signals();
+  const std::int64_t start_us = hal::linux_::monotonic_now_us();
+  std::string last;
+  while (!stop_requested()) {
+    if (duration_s > 0 &&
+        hal::linux_::monotonic_now_us() - start_us > static_cast<std::int64_t>(duration_s * 1e6)) {
+      break;
+    }
+    const std::string text = state_text(joy.poll(100), as_json);
+    if (text != last) {
+      std::cout << text << std::endl;
+      last = text;
+    }
+  }
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+}
+
+// adpilot joy: opens the joystick (or waits for it) and prints its state changes.
+int run_joy(const std::vector<std::string>& args) {
+  ArgParser p = joy_parser();
+  if (!p.parse(args)) {
+    return 0;
+  }
+  if (!p.positionals().empty()) {
+    throw UsageError("unexpected argument '" + p.positionals().front() + "'");
+  }
+  hal::linux_::JoystickDeviceConfig config = read_device_config(p);
   double duration_s = -1.0;
   if (const auto d = p.value("--duration")) {
     duration_s = parse_double("--duration", *d);
@@ -128,22 +162,7 @@ int run_joy(const std::vector<std::string>& args) {
   } else {
     std::cerr << "adpilot joy: waiting for " << config.device_path << "\n";
   }
-  install_stop_signals();
-  const std::int64_t start_us = hal::linux_::monotonic_now_us();
-  std::string last;
-  while (!stop_requested()) {
-    if (duration_s > 0 &&
-        hal::linux_::monotonic_now_us() - start_us > static_cast<std::int64_t>(duration_s * 1e6)) {
-      break;
-    }
-    const std::string text = state_text(joy.poll(100), as_json);
-    if (text != last) {
-      std::cout << text << std::endl;
-      last = text;
-    }
-  }
-  std::signal(SIGINT, SIG_DFL);
-  std::signal(SIGTERM, SIG_DFL);
+  print_changes(joy, duration_s, as_json);
   return 0;
 }
 

@@ -156,39 +156,75 @@ int run_output_feedback(const std::string& path, long n_obs, const LearnOptions&
   return 1;
 }
 
+// K0 from --k0: m×n values, row by row.
+template <int N, int M>
+Eigen::Matrix<double, M, N> state_gain(const std::vector<double>& values) {
+  if (static_cast<int>(values.size()) != N * M) {
+    throw UsageError("--k0 needs " + std::to_string(N * M) + " values (K0 is " + std::to_string(M) +
+                     "x" + std::to_string(N) + ", row by row), got " +
+                     std::to_string(values.size()));
+  }
+  Eigen::Matrix<double, M, N> k0;
+  for (int i = 0; i < M; ++i) {
+    for (int j = 0; j < N; ++j) {
+      k0(i, j) = values[i * N + j];
+    }
+  }
+  return k0;
+}
+
+// --json of Algorithm 2: one JSON object (K and P only when learning succeeded).
+template <int N, int M, class Result>
+void print_state_json(const runtime::StateSamples& samples, int sample_count,
+                      const Result& result) {
+  json::Object obj;
+  obj.num("n", N).num("m", M).num("samples", sample_count);
+  obj.num("episodes", samples.episodes).num("gaps", samples.gaps);
+  obj.str("status", adp::to_string(result.status)).str("message", result.message);
+  if (result.ok()) {
+    obj.raw("K", json::matrix(result.k)).raw("P", json::matrix(result.p));
+  }
+  std::vector<double> dp(result.delta_p.begin(),
+                         result.delta_p.begin() + std::max(0, result.iterations - 1));
+  obj.num("iterations", result.iterations).boolean("converged", result.converged);
+  obj.num("rank", result.rank.rank).num("rank_required", result.rank.required);
+  obj.num("condition", result.rank.condition).raw("delta_p", json::array(dp));
+  std::cout << obj.done() << "\n";
+}
+
+// The summary of Algorithm 2: the data, the rank condition (17), and K and P when learned.
+template <int N, int M, class Result>
+void print_state_text(const runtime::StateSamples& samples, int sample_count,
+                      const Result& result) {
+  std::cout << "samples        " << sample_count << " transitions from " << samples.rows
+            << " rows, " << samples.episodes << " episode(s)"
+            << (samples.gaps ? ", " + std::to_string(samples.gaps) + " gap(s) skipped" : "")
+            << "\n";
+  std::cout << "rank (17)      " << result.rank.rank << " / " << result.rank.required
+            << (result.rank.satisfied() ? "" : "  (NOT satisfied)") << "\n";
+  std::cout << "condition      " << result.rank.condition << "  (column-equilibrated data)\n";
+  if (result.ok()) {
+    std::cout << "iterations     " << result.iterations
+              << (result.converged ? " (converged)" : " (max_iterations reached)") << "\n";
+    for (int i = 0; i < M; ++i) {
+      std::cout << (i == 0 ? "K              " : "               ") << row_text(result.k, i)
+                << "\n";
+    }
+    for (int i = 0; i < N; ++i) {
+      std::cout << (i == 0 ? "P              " : "               ") << row_text(result.p, i)
+                << "\n";
+    }
+  }
+}
+
+// Algorithm 2 on the recorded transitions, for n states and m inputs.
 template <int N, int M>
 int learn(const runtime::StateSamples& samples, const LearnOptions& o) {
   using Learner = adp::StateFeedbackLearner<N, M>;
-  typename Learner::StateMatrix q = Learner::StateMatrix::Identity();
-  typename Learner::InputMatrix r = Learner::InputMatrix::Identity();
-  if (!o.q.empty()) {
-    if (static_cast<int>(o.q.size()) != N) {
-      throw UsageError("--q needs " + std::to_string(N) + " values (the diagonal of Q), got " +
-                       std::to_string(o.q.size()));
-    }
-    for (int i = 0; i < N; ++i) {
-      q(i, i) = o.q[i];
-    }
-  }
-  if (!o.r.empty()) {
-    if (static_cast<int>(o.r.size()) != M) {
-      throw UsageError("--r needs " + std::to_string(M) + " values (the diagonal of R), got " +
-                       std::to_string(o.r.size()));
-    }
-    for (int i = 0; i < M; ++i) {
-      r(i, i) = o.r[i];
-    }
-  }
-  if (static_cast<int>(o.k0.size()) != N * M) {
-    throw UsageError("--k0 needs " + std::to_string(N * M) + " values (K0 is " + std::to_string(M) +
-                     "x" + std::to_string(N) + ", row by row), got " + std::to_string(o.k0.size()));
-  }
-  typename Learner::Gain k0;
-  for (int i = 0; i < M; ++i) {
-    for (int j = 0; j < N; ++j) {
-      k0(i, j) = o.k0[i * N + j];
-    }
-  }
+  // Diagonal Q and R from --q and --r, identity by default.
+  const typename Learner::StateMatrix q = diagonal<N>(o.q, "--q", "Q");
+  const typename Learner::InputMatrix r = diagonal<M>(o.r, "--r", "R");
+  const typename Learner::Gain k0 = state_gain<N, M>(o.k0);
   Learner learner(q, r, o.learner);  // throws std::invalid_argument on bad weights
   for (const auto& t : samples.transitions) {
     learner.add_sample(Eigen::Map<const typename Learner::State>(t.x.data()),
@@ -198,39 +234,9 @@ int learn(const runtime::StateSamples& samples, const LearnOptions& o) {
   const auto result = learner.learn(k0);
 
   if (o.json) {
-    json::Object obj;
-    obj.num("n", N).num("m", M).num("samples", learner.sample_count());
-    obj.num("episodes", samples.episodes).num("gaps", samples.gaps);
-    obj.str("status", adp::to_string(result.status)).str("message", result.message);
-    if (result.ok()) {
-      obj.raw("K", json::matrix(result.k)).raw("P", json::matrix(result.p));
-    }
-    std::vector<double> dp(result.delta_p.begin(),
-                           result.delta_p.begin() + std::max(0, result.iterations - 1));
-    obj.num("iterations", result.iterations).boolean("converged", result.converged);
-    obj.num("rank", result.rank.rank).num("rank_required", result.rank.required);
-    obj.num("condition", result.rank.condition).raw("delta_p", json::array(dp));
-    std::cout << obj.done() << "\n";
+    print_state_json<N, M>(samples, learner.sample_count(), result);
   } else {
-    std::cout << "samples        " << learner.sample_count() << " transitions from " << samples.rows
-              << " rows, " << samples.episodes << " episode(s)"
-              << (samples.gaps ? ", " + std::to_string(samples.gaps) + " gap(s) skipped" : "")
-              << "\n";
-    std::cout << "rank (17)      " << result.rank.rank << " / " << result.rank.required
-              << (result.rank.satisfied() ? "" : "  (NOT satisfied)") << "\n";
-    std::cout << "condition      " << result.rank.condition << "  (column-equilibrated data)\n";
-    if (result.ok()) {
-      std::cout << "iterations     " << result.iterations
-                << (result.converged ? " (converged)" : " (max_iterations reached)") << "\n";
-      for (int i = 0; i < M; ++i) {
-        std::cout << (i == 0 ? "K              " : "               ") << row_text(result.k, i)
-                  << "\n";
-      }
-      for (int i = 0; i < N; ++i) {
-        std::cout << (i == 0 ? "P              " : "               ") << row_text(result.p, i)
-                  << "\n";
-      }
-    }
+    print_state_text<N, M>(samples, learner.sample_count(), result);
   }
   if (!result.ok()) {
     std::cerr << "adpilot learn: error: " << adp::to_string(result.status) << ": " << result.message
@@ -240,10 +246,9 @@ int learn(const runtime::StateSamples& samples, const LearnOptions& o) {
   return 0;
 }
 
-int run_learn(const std::vector<std::string>& args) {
-  if (is_learn_raw(args)) {
-    return run_learn_raw(args);  // the raw-window path (cmd_learn_raw.cpp)
-  }
+// The command line of the CSV paths (state and output feedback); the help ends with the
+// raw-window path's.
+ArgParser learn_parser() {
   ArgParser p("adpilot learn", "FILE.csv --k0 a,b,c,d [options]",
               "Offline data-driven policy iteration (the report's Algorithm 2) from recorded\n"
               "samples. CSV header: k,x1..xn,u1..um with an optional 'episode' column; rows of\n"
@@ -266,13 +271,11 @@ int run_learn(const std::vector<std::string>& args) {
   p.add_option("--n-obs", "N", "observability index N of z (with --output-feedback; required)");
   p.add_flag("--json", "print one JSON object instead of the summary");
   p.add_option("--raw", "FILE", "learn from a raw window instead (see above; needs --config)");
-  if (!p.parse(args)) {
-    return 0;
-  }
-  if (p.positionals().size() != 1) {
-    throw UsageError("expected exactly one CSV file (see adpilot learn --help)");
-  }
-  const bool output_feedback = p.has("--output-feedback");
+  return p;
+}
+
+// --n-obs: required with --output-feedback and refused without it; 0 for state feedback.
+long read_n_obs(const ArgParser& p, bool output_feedback) {
   if (p.value("--n-obs") && !output_feedback) {
     throw UsageError("--n-obs needs --output-feedback");
   }
@@ -286,6 +289,11 @@ int run_learn(const std::vector<std::string>& args) {
       throw UsageError("--n-obs must be >= 1");
     }
   }
+  return n_obs;
+}
+
+// K0, the weights, the learner's stopping rule and the output format.
+LearnOptions read_learn_options(const ArgParser& p) {
   LearnOptions o;
   if (!p.value("--k0")) {
     throw UsageError("--k0 is required");
@@ -307,11 +315,11 @@ int run_learn(const std::vector<std::string>& args) {
     o.max_iterations_given = true;
   }
   o.json = p.has("--json");
+  return o;
+}
 
-  const std::string path = p.positionals()[0];
-  if (output_feedback) {
-    return run_output_feedback(path, n_obs, o);
-  }
+// Algorithm 2 from the state CSV at `path`, for the supported sizes (n, m).
+int run_state_feedback(const std::string& path, const LearnOptions& o) {
   runtime::StateSamples samples;
   try {
     samples = runtime::state_samples_from_csv(runtime::read_numeric_csv(path), path);
@@ -334,6 +342,28 @@ int run_learn(const std::vector<std::string>& args) {
   std::cerr << "adpilot learn: error: " << path << ": n = " << samples.n << ", m = " << samples.m
             << " is not supported (supported: (2,1), (3,1), (4,1), (2,2))\n";
   return 1;
+}
+
+// adpilot learn: the raw-window path, or Algorithm 2 (4 with --output-feedback) on a CSV.
+int run_learn(const std::vector<std::string>& args) {
+  if (is_learn_raw(args)) {
+    return run_learn_raw(args);  // the raw-window path (cmd_learn_raw.cpp)
+  }
+  ArgParser p = learn_parser();
+  if (!p.parse(args)) {
+    return 0;
+  }
+  if (p.positionals().size() != 1) {
+    throw UsageError("expected exactly one CSV file (see adpilot learn --help)");
+  }
+  const bool output_feedback = p.has("--output-feedback");
+  const long n_obs = read_n_obs(p, output_feedback);
+  const LearnOptions o = read_learn_options(p);
+  const std::string path = p.positionals()[0];
+  if (output_feedback) {
+    return run_output_feedback(path, n_obs, o);
+  }
+  return run_state_feedback(path, o);
 }
 
 const Registration kRegistration{"learn",

@@ -4,6 +4,7 @@
 // is ident::learn_from_window with runtime::window_learning_config(), as in the daemon.
 #include <chrono>
 #include <iostream>
+#include <optional>
 
 #include "adpilot/args.hpp"
 #include "adpilot/format.hpp"
@@ -71,9 +72,8 @@ Eigen::Matrix<double, D, 1> diagonal_values(const std::vector<double>& v, const 
   return out;
 }
 
-}  // namespace
-
-int run_learn_raw(const std::vector<std::string>& args) {
+// The command line of the raw-window path; the help is learn_raw_help().
+ArgParser learn_raw_parser() {
   ArgParser p("adpilot learn", "--raw FILE.csv --config CONFIG [options]", learn_raw_help());
   p.add_option("--raw", "FILE", "the raw learning window (CSV t,u,y,r,v; required)");
   p.add_option("--config", "CONFIG", "daemon configuration (car, t_s, K0, Q, R; required)");
@@ -84,9 +84,11 @@ int run_learn_raw(const std::vector<std::string>& args) {
   p.add_option("--sigma-gyro", "RADPS", "1 sigma of a gyro sample (rad/s), overrides");
   p.add_option("--substeps", "N", "simulation substeps per t_s (default 16)");
   p.add_flag("--json", "print one JSON object instead of the summary");
-  if (!p.parse(args)) {
-    return 0;
-  }
+  return p;
+}
+
+// No positionals, and both --raw and --config given.
+void check_required(const ArgParser& p) {
   if (!p.positionals().empty()) {
     throw UsageError("unexpected argument '" + p.positionals()[0] +
                      "' with --raw (see adpilot learn --help)");
@@ -97,115 +99,153 @@ int run_learn_raw(const std::vector<std::string>& args) {
   if (!p.value("--config")) {
     throw UsageError("--raw needs --config CONFIG (the car, t_s, K0, Q and R)");
   }
-  const std::string path = *p.value("--raw");
+}
+
+// Reads the configuration and the window at `path` and derives the learning configuration from
+// them, as the daemon does; nullopt (the error printed) when a file or the pair is unusable.
+std::optional<ident::WindowLearningConfig> load_inputs(const ArgParser& p, const std::string& path,
+                                                       ident::RawWindow* window) {
   runtime::DaemonConfig config;
-  ident::RawWindow window;
   try {
     config = runtime::load_daemon_config(*p.value("--config"));
-    window = runtime::read_raw_window_file(path);
+    *window = runtime::read_raw_window_file(path);
   } catch (const runtime::ConfigError& e) {
     std::cerr << "adpilot learn: error: " << e.what() << "\n";
-    return 1;
+    return std::nullopt;
   } catch (const ident::RawWindowError& e) {
     std::cerr << "adpilot learn: error: " << e.what() << "\n";
-    return 1;
+    return std::nullopt;
   }
-  ident::WindowLearningConfig c;
   try {
-    c = runtime::window_learning_config(config, &window);
+    return runtime::window_learning_config(config, window);
   } catch (const std::invalid_argument& e) {
     std::cerr << "adpilot learn: error: " << path << ": " << e.what() << "\n";
-    return 1;
+    return std::nullopt;
   }
+}
+
+// The command line's overrides of Q, R, the fitted parameters, the sigmas and the substeps;
+// the result is validated.
+void apply_overrides(const ArgParser& p, ident::WindowLearningConfig* c) {
   if (p.value("--q")) {
     const Eigen::Vector4d q =
-        diagonal_values<4>(parse_double_list("--q", *p.value("--q")), "--q", c.q.diagonal());
-    c.q = q.asDiagonal();
+        diagonal_values<4>(parse_double_list("--q", *p.value("--q")), "--q", c->q.diagonal());
+    c->q = q.asDiagonal();
   }
   if (p.value("--r")) {
-    c.r = diagonal_values<1>(parse_double_list("--r", *p.value("--r")), "--r",
-                             Eigen::Matrix<double, 1, 1>::Constant(c.r))(0);
+    c->r = diagonal_values<1>(parse_double_list("--r", *p.value("--r")), "--r",
+                              Eigen::Matrix<double, 1, 1>::Constant(c->r))(0);
   }
   if (p.value("--fit")) {
-    if (const std::string e = ident::parse_fit_parameters(*p.value("--fit"), &c.ident.fit);
+    if (const std::string e = ident::parse_fit_parameters(*p.value("--fit"), &c->ident.fit);
         !e.empty()) {
       throw UsageError("--fit: " + e);
     }
   }
   if (p.value("--sigma-fix")) {
-    c.ident.sigma_fix_m = parse_double("--sigma-fix", *p.value("--sigma-fix"));
+    c->ident.sigma_fix_m = parse_double("--sigma-fix", *p.value("--sigma-fix"));
   }
   if (p.value("--sigma-gyro")) {
-    c.ident.sigma_gyro_radps = parse_double("--sigma-gyro", *p.value("--sigma-gyro"));
+    c->ident.sigma_gyro_radps = parse_double("--sigma-gyro", *p.value("--sigma-gyro"));
   }
   if (p.value("--substeps")) {
-    c.ident.substeps = static_cast<int>(parse_long("--substeps", *p.value("--substeps")));
+    c->ident.substeps = static_cast<int>(parse_long("--substeps", *p.value("--substeps")));
   }
-  if (const std::string e = ident::validate(c); !e.empty()) {
+  if (const std::string e = ident::validate(*c); !e.empty()) {
     throw UsageError(e);
   }
+}
+
+// --json: the result as one JSON object (the keys learn_raw_help() lists).
+void print_json(const ident::WindowLearningResult& res, const ident::WindowLearningConfig& c,
+                double seconds) {
+  json::Object params;
+  for (const auto& e : res.ident.parameters) {
+    json::Object one;
+    one.num("value", e.value).num("stderr", e.std_error).num("initial", e.initial);
+    params.raw(ident::to_string(e.which), one.done());
+  }
+  json::Object rms, sigma, iterations;
+  rms.num("y", res.ident.rms_y_m).num("r", res.ident.rms_r_radps);
+  sigma.num("fix", c.ident.sigma_fix_m).num("gyro", c.ident.sigma_gyro_radps);
+  iterations.num("fit", res.ident.iterations)
+      .num("algorithm2", res.learner_iterations)
+      .num("algorithm1", res.model_iterations);
+  json::Object obj;
+  obj.str("status", res.reason()).str("message", res.message);
+  // Gains that were not computed (an earlier refusal) are null, never zeros.
+  using S = ident::WindowLearningStatus;
+  const bool have_model = res.status == S::kAccepted || res.status == S::kLearnerRefused ||
+                          res.status == S::kDisagree || res.status == S::kClosedLoopMargin;
+  const bool have_k = have_model && res.status != S::kLearnerRefused;
+  obj.raw("K", have_k ? json::matrix(res.k) : "null");
+  obj.raw("K_model", have_model ? json::matrix(res.k_model) : "null");
+  obj.raw("P", have_k ? json::matrix(res.p) : "null");
+  obj.raw("parameters", params.done()).raw("residual_rms", rms.done());
+  obj.raw("sigma", sigma.done());
+  obj.num("rho_closed_loop", res.rho_closed_loop);
+  obj.num("relative_disagreement", res.relative_disagreement);
+  obj.raw("iterations", iterations.done());
+  obj.num("speed_mps", res.ident.params.speed_mps);
+  obj.num("samples", res.samples).num("skipped_transitions", res.skipped_transitions);
+  obj.num("fixes", res.ident.fixes_used).num("gyro_samples", res.ident.gyro_used);
+  obj.num("fit_time_s", seconds);
+  std::cout << obj.done() << "\n";
+}
+
+// The result as a summary: the window, the fit, and the gains when they were computed.
+void print_text(const ident::WindowLearningResult& res, const ident::WindowLearningConfig& c,
+                const std::string& path, const ident::RawWindow& window) {
+  std::cout << "window         " << path << ": " << res.ident.fixes_used << " fixes, "
+            << res.ident.gyro_used << " gyro samples, " << window.u.size() << " u rows, "
+            << res.ident.params.speed_mps << " m/s\n";
+  for (const auto& e : res.ident.parameters) {
+    std::cout << "parameter      " << ident::to_string(e.which) << " = " << e.value << " +- "
+              << e.std_error << " (configured " << e.initial << ")\n";
+  }
+  std::cout << "residual RMS   y " << res.ident.rms_y_m << " m (sigma " << c.ident.sigma_fix_m
+            << "), r " << res.ident.rms_r_radps << " rad/s (sigma " << c.ident.sigma_gyro_radps
+            << ")\n";
+  std::cout << "iterations     fit " << res.ident.iterations << ", Algorithm 2 "
+            << res.learner_iterations << ", Algorithm 1 " << res.model_iterations << "\n";
+  if (res.status == ident::WindowLearningStatus::kAccepted ||
+      res.status == ident::WindowLearningStatus::kDisagree ||
+      res.status == ident::WindowLearningStatus::kClosedLoopMargin) {
+    std::cout << "K (Alg. 2)     " << row_text(res.k) << "  (" << res.samples
+              << " smoothed transitions)\n";
+    std::cout << "K (Alg. 1)     " << row_text(res.k_model) << "  (relative difference "
+              << res.relative_disagreement << ")\n";
+    std::cout << "rho(A-BK)      " << res.rho_closed_loop << "\n";
+  }
+  std::cout << "status         " << res.reason() << "\n";
+}
+
+}  // namespace
+
+// adpilot learn --raw: the gain from one raw window; status 0 when accepted, 1 when refused.
+int run_learn_raw(const std::vector<std::string>& args) {
+  ArgParser p = learn_raw_parser();
+  if (!p.parse(args)) {
+    return 0;
+  }
+  check_required(p);
+  const std::string path = *p.value("--raw");
+  ident::RawWindow window;
+  std::optional<ident::WindowLearningConfig> c = load_inputs(p, path, &window);
+  if (!c) {
+    return 1;
+  }
+  apply_overrides(p, &*c);
 
   const auto start = std::chrono::steady_clock::now();
-  const ident::WindowLearningResult res = ident::learn_from_window(window, c);
+  const ident::WindowLearningResult res = ident::learn_from_window(window, *c);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
   if (p.has("--json")) {
-    json::Object params;
-    for (const auto& e : res.ident.parameters) {
-      json::Object one;
-      one.num("value", e.value).num("stderr", e.std_error).num("initial", e.initial);
-      params.raw(ident::to_string(e.which), one.done());
-    }
-    json::Object rms, sigma, iterations;
-    rms.num("y", res.ident.rms_y_m).num("r", res.ident.rms_r_radps);
-    sigma.num("fix", c.ident.sigma_fix_m).num("gyro", c.ident.sigma_gyro_radps);
-    iterations.num("fit", res.ident.iterations)
-        .num("algorithm2", res.learner_iterations)
-        .num("algorithm1", res.model_iterations);
-    json::Object obj;
-    obj.str("status", res.reason()).str("message", res.message);
-    // Gains that were not computed (an earlier refusal) are null, never zeros.
-    using S = ident::WindowLearningStatus;
-    const bool have_model = res.status == S::kAccepted || res.status == S::kLearnerRefused ||
-                            res.status == S::kDisagree || res.status == S::kClosedLoopMargin;
-    const bool have_k = have_model && res.status != S::kLearnerRefused;
-    obj.raw("K", have_k ? json::matrix(res.k) : "null");
-    obj.raw("K_model", have_model ? json::matrix(res.k_model) : "null");
-    obj.raw("P", have_k ? json::matrix(res.p) : "null");
-    obj.raw("parameters", params.done()).raw("residual_rms", rms.done());
-    obj.raw("sigma", sigma.done());
-    obj.num("rho_closed_loop", res.rho_closed_loop);
-    obj.num("relative_disagreement", res.relative_disagreement);
-    obj.raw("iterations", iterations.done());
-    obj.num("speed_mps", res.ident.params.speed_mps);
-    obj.num("samples", res.samples).num("skipped_transitions", res.skipped_transitions);
-    obj.num("fixes", res.ident.fixes_used).num("gyro_samples", res.ident.gyro_used);
-    obj.num("fit_time_s", seconds);
-    std::cout << obj.done() << "\n";
+    print_json(res, *c, seconds);
   } else {
-    std::cout << "window         " << path << ": " << res.ident.fixes_used << " fixes, "
-              << res.ident.gyro_used << " gyro samples, " << window.u.size() << " u rows, "
-              << res.ident.params.speed_mps << " m/s\n";
-    for (const auto& e : res.ident.parameters) {
-      std::cout << "parameter      " << ident::to_string(e.which) << " = " << e.value << " +- "
-                << e.std_error << " (configured " << e.initial << ")\n";
-    }
-    std::cout << "residual RMS   y " << res.ident.rms_y_m << " m (sigma " << c.ident.sigma_fix_m
-              << "), r " << res.ident.rms_r_radps << " rad/s (sigma " << c.ident.sigma_gyro_radps
-              << ")\n";
-    std::cout << "iterations     fit " << res.ident.iterations << ", Algorithm 2 "
-              << res.learner_iterations << ", Algorithm 1 " << res.model_iterations << "\n";
-    if (res.status == ident::WindowLearningStatus::kAccepted ||
-        res.status == ident::WindowLearningStatus::kDisagree ||
-        res.status == ident::WindowLearningStatus::kClosedLoopMargin) {
-      std::cout << "K (Alg. 2)     " << row_text(res.k) << "  (" << res.samples
-                << " smoothed transitions)\n";
-      std::cout << "K (Alg. 1)     " << row_text(res.k_model) << "  (relative difference "
-                << res.relative_disagreement << ")\n";
-      std::cout << "rho(A-BK)      " << res.rho_closed_loop << "\n";
-    }
-    std::cout << "status         " << res.reason() << "\n";
+    print_text(res, *c, path, window);
   }
   if (!res.ok()) {
     std::cerr << "adpilot learn: refused: " << res.reason() << ": " << res.message << "\n";

@@ -53,8 +53,10 @@ void write_output_trajectory(std::ostream& out, const char* phase,
   }
 }
 
-// The output-feedback experiment; `config` is the loaded simulator configuration.
-int run_output_feedback(const ArgParser& p, const experiments::LaneChangeConfig& config) {
+// The output-feedback experiment's configuration: `config` with --n-obs, --k0, --q and --eps,
+// validated.
+experiments::OutputFeedbackLaneChangeConfig output_feedback_config(
+    const ArgParser& p, const experiments::LaneChangeConfig& config) {
   experiments::OutputFeedbackLaneChangeConfig c;
   c.base = config;
   if (const auto v = p.value("--n-obs")) {
@@ -89,13 +91,12 @@ int run_output_feedback(const ArgParser& p, const experiments::LaneChangeConfig&
   if (!error.empty()) {
     throw UsageError(error);
   }
-  experiments::OutputFeedbackLaneChangeResult r;
-  try {
-    r = experiments::run_output_feedback_lane_change(c);
-  } catch (const std::invalid_argument& e) {
-    std::cerr << "adpilot sim lane-change: error: " << e.what() << "\n";
-    return 1;
-  }
+  return c;
+}
+
+// --csv and --training-csv of the output-feedback experiment.
+void write_output_feedback_csvs(const ArgParser& p,
+                                const experiments::OutputFeedbackLaneChangeResult& r) {
   if (const auto path = p.value("--csv")) {
     std::ofstream f;
     open_or_throw(f, *path);
@@ -113,49 +114,79 @@ int run_output_feedback(const ArgParser& p, const experiments::LaneChangeConfig&
         << "\n";
     }
   }
-  const char* k0_source = r.k0_from_state_gain ? "K0_state * Theta" : "--k0";
+}
+
+// Where the output-feedback K0 came from.
+const char* k0_source(const experiments::OutputFeedbackLaneChangeResult& r) {
+  return r.k0_from_state_gain ? "K0_state * Theta" : "--k0";
+}
+
+// --json of the output-feedback experiment: one JSON object.
+void print_output_feedback_json(const experiments::LaneChangeConfig& config,
+                                const experiments::OutputFeedbackLaneChangeResult& r) {
+  json::Object o;
+  o.str("algorithm", "output_feedback").num("n_obs", 2);
+  o.str("z", "u(k-1),u(k-2),y1(k-1),y2(k-1),y1(k-2),y2(k-2)");
+  o.str("discretisation", model::to_string(config.discretisation));
+  o.raw("K0", json::matrix(r.k0)).str("K0_source", k0_source(r));
+  o.raw("K", json::matrix(r.k_learned)).raw("K_star_Theta", json::matrix(r.k_star_theta));
+  o.raw("K_star", json::matrix(r.k_star)).raw("Theta", json::matrix(r.theta));
+  o.num("relative_error", r.relative_error);
+  o.str("status", adp::to_string(r.status)).str("message", r.message);
+  o.num("samples", r.samples).num("iterations", r.iterations).boolean("converged", r.converged);
+  o.num("rank", r.rank.rank).num("rank_required", r.rank.required);
+  o.num("condition", r.rank.condition);
+  o.num("spectral_radius_K0", r.spectral_radius_k0);
+  o.num("spectral_radius_K", r.spectral_radius_learned);
+  o.num("J_K0", r.cost_k0).num("J_K", r.cost_learned).num("J_K_star_Theta", r.cost_star);
+  o.num("learning_steps", config.learning_steps).num("test_steps", config.test_steps);
+  std::cout << o.done() << "\n";
+}
+
+// The output-feedback experiment's summary.
+void print_output_feedback_text(const experiments::LaneChangeConfig& config,
+                                const experiments::OutputFeedbackLaneChangeResult& r) {
+  std::cout << "simulated car   " << config.car.mass_kg << " kg at " << config.car.speed_mps
+            << " m/s, t_s = " << config.car.sample_time_s << " s, "
+            << model::to_string(config.discretisation) << " form\n";
+  std::cout << "outputs         y = (x1 lateral displacement, x3 orientation error), N = 2\n";
+  std::cout << "z               u(k-1), u(k-2), y1(k-1), y2(k-1), y1(k-2), y2(k-2)\n";
+  std::cout << "training        " << config.learning_steps
+            << " steps of u = -K0 z + eta from x1 = " << config.lane_width_m << " m\n";
+  std::cout << "learning        " << adp::to_string(r.status) << " (" << r.message << "), "
+            << r.iterations << " iterations, rank " << r.rank.rank << "/" << r.rank.required
+            << ", condition " << r.rank.condition << "\n";
+  std::cout << "K0 (on z)       " << row_text(r.k0) << "   (" << k0_source(r)
+            << "), rho = " << r.spectral_radius_k0 << "\n";
+  std::cout << "K (learned)     " << row_text(r.k_learned)
+            << "   rho = " << r.spectral_radius_learned << "\n";
+  std::cout << "K* Theta        " << row_text(r.k_star_theta) << "   (model, Algorithm 3)\n";
+  std::cout << "||K-K*T||/||K*T|| " << r.relative_error << "\n";
+  std::cout << "J over " << config.test_steps << " test steps: K0 " << r.cost_k0 << ", learned K "
+            << r.cost_learned << ", K* Theta " << r.cost_star << "\n";
+}
+
+// The output-feedback experiment; `config` is the loaded simulator configuration.
+int run_output_feedback(const ArgParser& p, const experiments::LaneChangeConfig& config) {
+  const experiments::OutputFeedbackLaneChangeConfig c = output_feedback_config(p, config);
+  experiments::OutputFeedbackLaneChangeResult r;
+  try {
+    r = experiments::run_output_feedback_lane_change(c);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "adpilot sim lane-change: error: " << e.what() << "\n";
+    return 1;
+  }
+  write_output_feedback_csvs(p, r);
   if (p.has("--json")) {
-    json::Object o;
-    o.str("algorithm", "output_feedback").num("n_obs", 2);
-    o.str("z", "u(k-1),u(k-2),y1(k-1),y2(k-1),y1(k-2),y2(k-2)");
-    o.str("discretisation", model::to_string(config.discretisation));
-    o.raw("K0", json::matrix(r.k0)).str("K0_source", k0_source);
-    o.raw("K", json::matrix(r.k_learned)).raw("K_star_Theta", json::matrix(r.k_star_theta));
-    o.raw("K_star", json::matrix(r.k_star)).raw("Theta", json::matrix(r.theta));
-    o.num("relative_error", r.relative_error);
-    o.str("status", adp::to_string(r.status)).str("message", r.message);
-    o.num("samples", r.samples).num("iterations", r.iterations).boolean("converged", r.converged);
-    o.num("rank", r.rank.rank).num("rank_required", r.rank.required);
-    o.num("condition", r.rank.condition);
-    o.num("spectral_radius_K0", r.spectral_radius_k0);
-    o.num("spectral_radius_K", r.spectral_radius_learned);
-    o.num("J_K0", r.cost_k0).num("J_K", r.cost_learned).num("J_K_star_Theta", r.cost_star);
-    o.num("learning_steps", config.learning_steps).num("test_steps", config.test_steps);
-    std::cout << o.done() << "\n";
+    print_output_feedback_json(config, r);
   } else {
-    std::cout << "simulated car   " << config.car.mass_kg << " kg at " << config.car.speed_mps
-              << " m/s, t_s = " << config.car.sample_time_s << " s, "
-              << model::to_string(config.discretisation) << " form\n";
-    std::cout << "outputs         y = (x1 lateral displacement, x3 orientation error), N = 2\n";
-    std::cout << "z               u(k-1), u(k-2), y1(k-1), y2(k-1), y1(k-2), y2(k-2)\n";
-    std::cout << "training        " << config.learning_steps
-              << " steps of u = -K0 z + eta from x1 = " << config.lane_width_m << " m\n";
-    std::cout << "learning        " << adp::to_string(r.status) << " (" << r.message << "), "
-              << r.iterations << " iterations, rank " << r.rank.rank << "/" << r.rank.required
-              << ", condition " << r.rank.condition << "\n";
-    std::cout << "K0 (on z)       " << row_text(r.k0) << "   (" << k0_source
-              << "), rho = " << r.spectral_radius_k0 << "\n";
-    std::cout << "K (learned)     " << row_text(r.k_learned)
-              << "   rho = " << r.spectral_radius_learned << "\n";
-    std::cout << "K* Theta        " << row_text(r.k_star_theta) << "   (model, Algorithm 3)\n";
-    std::cout << "||K-K*T||/||K*T|| " << r.relative_error << "\n";
-    std::cout << "J over " << config.test_steps << " test steps: K0 " << r.cost_k0 << ", learned K "
-              << r.cost_learned << ", K* Theta " << r.cost_star << "\n";
+    print_output_feedback_text(config, r);
   }
   return r.status == adp::LearnStatus::kOk ? 0 : 1;
 }
 
-int run_lane_change(const std::vector<std::string>& args) {
+// The command line of `adpilot sim lane-change`, both experiments.
+ArgParser lane_change_parser() {
   ArgParser p("adpilot sim lane-change",
               "[--config FILE] [--json] [--csv FILE] [--output-feedback [--k0 LIST] [--q LIST]]",
               "The report's full-state experiment (Fig. 7, Fig. 9) in simulation: 100 steps of\n"
@@ -183,6 +214,80 @@ int run_lane_change(const std::vector<std::string>& args) {
                "(default: the config's full-state k0 times Theta)");
   p.add_option("--q", "LIST", "output feedback: diagonal of Q on y (default 1,1)");
   p.add_option("--eps", "E", "output feedback: stop when ||P_j - P_{j-1}||_F < E (default 1e-5)");
+  return p;
+}
+
+// --csv and --training-csv of the full-state experiment.
+void write_full_state_csvs(const ArgParser& p, const experiments::LaneChangeResult& r) {
+  if (const auto path = p.value("--csv")) {
+    std::ofstream f;
+    open_or_throw(f, *path);
+    f << "phase,k,x1,x2,x3,x4,u1\n";
+    write_trajectory(f, "training", r.training);
+    write_trajectory(f, "test_k0", r.test_k0);
+    write_trajectory(f, "test_learned", r.test_learned);
+  }
+  if (const auto path = p.value("--training-csv")) {
+    std::ofstream f;
+    open_or_throw(f, *path);
+    f << "k,x1,x2,x3,x4,u1\n";
+    for (std::size_t k = 0; k < r.training.x.size(); ++k) {
+      f << k;
+      for (int i = 0; i < 4; ++i) {
+        f << "," << r.training.x[k](i);
+      }
+      // The last row has no input applied after it; repeat 0 so the column count stays fixed.
+      f << "," << (k < r.training.u.size() ? r.training.u[k] : 0.0) << "\n";
+    }
+  }
+}
+
+// --json of the full-state experiment: one JSON object.
+void print_full_state_json(const experiments::LaneChangeConfig& config,
+                           const experiments::LaneChangeResult& r) {
+  json::Object o;
+  o.str("discretisation", model::to_string(config.discretisation));
+  o.raw("K0", json::matrix(r.k0)).raw("K", json::matrix(r.k_learned));
+  o.raw("K_star", json::matrix(r.k_star)).num("relative_error", r.relative_error);
+  o.str("status", adp::to_string(r.status)).str("message", r.message);
+  o.num("iterations", r.iterations).boolean("converged", r.converged);
+  o.num("rank", r.rank.rank).num("rank_required", r.rank.required);
+  o.num("condition", r.rank.condition);
+  o.num("spectral_radius_K0", r.spectral_radius_k0);
+  o.num("spectral_radius_K", r.spectral_radius_learned);
+  o.num("J_K0", r.cost_k0).num("J_K", r.cost_learned);
+  o.num("J_inf_K0", r.cost_infinite_k0).num("J_inf_K", r.cost_infinite_learned);
+  o.num("J_inf_K_star", r.cost_infinite_star);
+  o.num("learning_steps", config.learning_steps).num("test_steps", config.test_steps);
+  std::cout << o.done() << "\n";
+}
+
+// The full-state experiment's summary.
+void print_full_state_text(const experiments::LaneChangeConfig& config,
+                           const experiments::LaneChangeResult& r) {
+  std::cout << "simulated car   " << config.car.mass_kg << " kg at " << config.car.speed_mps
+            << " m/s, t_s = " << config.car.sample_time_s << " s, "
+            << model::to_string(config.discretisation) << " form\n";
+  std::cout << "training        " << config.learning_steps
+            << " steps of u = -K0 x + eta from x1 = " << config.lane_width_m << " m\n";
+  std::cout << "learning        " << adp::to_string(r.status) << " (" << r.message << "), "
+            << r.iterations << " iterations, rank " << r.rank.rank << "/" << r.rank.required
+            << ", condition " << r.rank.condition << "\n";
+  std::cout << "K0              " << row_text(r.k0) << "   rho(A-BK0) = " << r.spectral_radius_k0
+            << "\n";
+  std::cout << "K (learned)     " << row_text(r.k_learned)
+            << "   rho(A-BK) = " << r.spectral_radius_learned << "\n";
+  std::cout << "K* (model)      " << row_text(r.k_star) << "\n";
+  std::cout << "||K-K*||/||K*|| " << r.relative_error << "\n";
+  std::cout << "J over " << config.test_steps << " test steps: K0 " << r.cost_k0 << ", learned K "
+            << r.cost_learned << "\n";
+  std::cout << "J, infinite horizon (x0'P x0): K0 " << r.cost_infinite_k0 << ", learned K "
+            << r.cost_infinite_learned << ", K* " << r.cost_infinite_star << "\n";
+}
+
+// adpilot sim lane-change: the full-state experiment, or with --output-feedback the other one.
+int run_lane_change(const std::vector<std::string>& args) {
+  ArgParser p = lane_change_parser();
   if (!p.parse(args)) {
     return 0;
   }
@@ -207,63 +312,11 @@ int run_lane_change(const std::vector<std::string>& args) {
     return run_output_feedback(p, config);
   }
   const experiments::LaneChangeResult r = experiments::run_lane_change(config);
-
-  if (const auto path = p.value("--csv")) {
-    std::ofstream f;
-    open_or_throw(f, *path);
-    f << "phase,k,x1,x2,x3,x4,u1\n";
-    write_trajectory(f, "training", r.training);
-    write_trajectory(f, "test_k0", r.test_k0);
-    write_trajectory(f, "test_learned", r.test_learned);
-  }
-  if (const auto path = p.value("--training-csv")) {
-    std::ofstream f;
-    open_or_throw(f, *path);
-    f << "k,x1,x2,x3,x4,u1\n";
-    for (std::size_t k = 0; k < r.training.x.size(); ++k) {
-      f << k;
-      for (int i = 0; i < 4; ++i) {
-        f << "," << r.training.x[k](i);
-      }
-      // The last row has no input applied after it; repeat 0 so the column count stays fixed.
-      f << "," << (k < r.training.u.size() ? r.training.u[k] : 0.0) << "\n";
-    }
-  }
+  write_full_state_csvs(p, r);
   if (p.has("--json")) {
-    json::Object o;
-    o.str("discretisation", model::to_string(config.discretisation));
-    o.raw("K0", json::matrix(r.k0)).raw("K", json::matrix(r.k_learned));
-    o.raw("K_star", json::matrix(r.k_star)).num("relative_error", r.relative_error);
-    o.str("status", adp::to_string(r.status)).str("message", r.message);
-    o.num("iterations", r.iterations).boolean("converged", r.converged);
-    o.num("rank", r.rank.rank).num("rank_required", r.rank.required);
-    o.num("condition", r.rank.condition);
-    o.num("spectral_radius_K0", r.spectral_radius_k0);
-    o.num("spectral_radius_K", r.spectral_radius_learned);
-    o.num("J_K0", r.cost_k0).num("J_K", r.cost_learned);
-    o.num("J_inf_K0", r.cost_infinite_k0).num("J_inf_K", r.cost_infinite_learned);
-    o.num("J_inf_K_star", r.cost_infinite_star);
-    o.num("learning_steps", config.learning_steps).num("test_steps", config.test_steps);
-    std::cout << o.done() << "\n";
+    print_full_state_json(config, r);
   } else {
-    std::cout << "simulated car   " << config.car.mass_kg << " kg at " << config.car.speed_mps
-              << " m/s, t_s = " << config.car.sample_time_s << " s, "
-              << model::to_string(config.discretisation) << " form\n";
-    std::cout << "training        " << config.learning_steps
-              << " steps of u = -K0 x + eta from x1 = " << config.lane_width_m << " m\n";
-    std::cout << "learning        " << adp::to_string(r.status) << " (" << r.message << "), "
-              << r.iterations << " iterations, rank " << r.rank.rank << "/" << r.rank.required
-              << ", condition " << r.rank.condition << "\n";
-    std::cout << "K0              " << row_text(r.k0) << "   rho(A-BK0) = " << r.spectral_radius_k0
-              << "\n";
-    std::cout << "K (learned)     " << row_text(r.k_learned)
-              << "   rho(A-BK) = " << r.spectral_radius_learned << "\n";
-    std::cout << "K* (model)      " << row_text(r.k_star) << "\n";
-    std::cout << "||K-K*||/||K*|| " << r.relative_error << "\n";
-    std::cout << "J over " << config.test_steps << " test steps: K0 " << r.cost_k0 << ", learned K "
-              << r.cost_learned << "\n";
-    std::cout << "J, infinite horizon (x0'P x0): K0 " << r.cost_infinite_k0 << ", learned K "
-              << r.cost_infinite_learned << ", K* " << r.cost_infinite_star << "\n";
+    print_full_state_text(config, r);
   }
   return r.status == adp::LearnStatus::kOk ? 0 : 1;
 }
