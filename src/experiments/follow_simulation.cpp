@@ -506,6 +506,167 @@ RunResult run_platoon(const LeaderTrack& leader, const follow::FollowerControlle
 }
 
 // ---------------------------------------------------------------------------------------------
+namespace {
+
+// Fig. 29's two cars on the same road through a friction schedule: `adaptive` re-learns at the
+// start of each segment (Algorithm 6 on the fly, then a watched trial with revert), `fixed` keeps
+// the initial controller.
+class FrictionRun {
+ public:
+  FrictionRun(const LeaderTrack& leader, const follow::FollowerController& initial,
+              const TrainingOptions& training, const follow::PolicyIterationOptions& pi,
+              const RunOptions& o, Trace* trace)
+      : leader_(leader),
+        initial_(initial),
+        training_(training),
+        pi_(pi),
+        o_(o),
+        trace_(trace),
+        adaptive_(o.plant, place_behind(leader.at(0.0), initial, 0.0)),
+        fixed_(o.plant, place_behind(leader.at(0.0), initial, 0.0)),
+        current_(initial) {}
+
+  // One segment; empty when it ran to its end, else why the run stops.
+  std::string segment(FrictionSegment& s) {
+    adaptive_.set_friction_scale(s.friction_scale);
+    fixed_.set_friction_scale(s.friction_scale);
+    double t = s.start_s;
+    Trial trial{current_, adaptive_};
+    const double learn_span = training_.phase_one_s + training_.phase_two_s;
+    if (s.start_s + learn_span < s.end_s) {
+      if (std::string e = relearn(s, t, trial); !e.empty()) {
+        return e;
+      }
+    }
+    if (!drive_fixed(s.start_s, t)) {
+      return "fixed controller failed";
+    }
+    return drive(s, t, trial);
+  }
+
+ private:
+  // The controller that ran before a re-learned one, and the unchanged car that shows what the
+  // old controller would have done from the same start.
+  struct Trial {
+    follow::FollowerController previous;
+    FollowerPlant probe;
+    bool updated = false;
+    bool on_trial = false;  // a replaced controller is watched until the segment ends
+  };
+
+  // The fixed car drives the collection window too, without exploration.
+  bool drive_fixed(double from, double to) {
+    for (double tt = from; tt < to - 0.5 * o_.step_s; tt += o_.step_s) {
+      const follow::ControlOutput c = initial_.compute(leader_.at(tt), fixed_.state());
+      if (!c.ok) {
+        return false;
+      }
+      fixed_.step(c.u, o_.step_s);
+    }
+    return true;
+  }
+
+  // Collects on the fly from t (advanced to the end of the collection) and learns; a converged
+  // result replaces the controller on trial.
+  std::string relearn(FrictionSegment& s, double& t, Trial& trial) {
+    TrainingData d = collect_on_the_fly(training_, leader_, adaptive_, &t, current_, nullptr);
+    if (!d.ok) {
+      return "re-learning at t = " + std::to_string(s.start_s) + " s: " + d.message;
+    }
+    follow::PolicyIterationOptions pi_now = pi_;
+    if (current_.learned()) {
+      pi_now.policy_prior = current_.weights();  // directions the new data do not excite
+    }
+    const follow::PolicyIterationResult r = learn_policy(d.policy_data, pi_now);
+    s.relearned_at_s = t;
+    s.iterations = r.iterations;
+    s.converged = r.converged;
+    s.rank = r.rank;
+    s.unknowns = r.unknowns;
+    s.value_rank = r.value_rank;
+    s.policy_rank = r.policy_rank;
+    s.condition = r.condition;
+    s.policy_condition = r.policy_condition;
+    trial.updated = true;
+    if (r.ok && r.converged) {
+      trial.previous = current_;
+      current_ = follow::FollowerController(d.feedforward.model, initial_.spacing(), r.mu);
+      trial.on_trial = true;
+    } else {
+      s.relearn_message = r.message.empty() ? "not converged" : r.message;
+    }
+    trial.probe = adaptive_;
+    return {};
+  }
+
+  // Drives both cars (and the probe) to the segment's end, watching a controller on trial.
+  std::string drive(FrictionSegment& s, double t, Trial& trial) {
+    MetricsAccumulator after(o_.q, o_.r), same(o_.q, o_.r), same_start(o_.q, o_.r);
+    double limit_z_m = o_.revert_z_m, limit_e3_rad = o_.revert_e3_rad;
+    if (trial.on_trial) {
+      const follow::ControlOutput c0 = current_.compute(leader_.at(t), adaptive_.state());
+      if (c0.ok) {
+        limit_z_m += c0.e.head<2>().norm();
+        limit_e3_rad += std::abs(c0.e(2));
+      }
+      s.trial_limit_z_m = limit_z_m;
+      s.trial_limit_e3_rad = limit_e3_rad;
+    }
+    for (int k = 0; t < s.end_s - 0.5 * o_.step_s; t += o_.step_s, ++k) {
+      const follow::LeaderState l = leader_.at(t);
+      follow::ControlOutput c = current_.compute(l, adaptive_.state());
+      if (trial.on_trial &&
+          (!c.ok || !(c.e.head<2>().norm() <= limit_z_m) || !(std::abs(c.e(2)) <= limit_e3_rad))) {
+        // The trial failed: back to the controller that ran before (failure policy: a learned
+        // controller is used only while it behaves).
+        current_ = trial.previous;
+        trial.on_trial = false;
+        s.reverted_at_s = t;
+        s.relearn_message =
+            "reverted at t = " + std::to_string(t) + " s (|z| or |e3| over the limit)";
+        c = current_.compute(l, adaptive_.state());
+      }
+      const follow::ControlOutput cf = initial_.compute(l, fixed_.state());
+      const follow::ControlOutput cp =
+          trial.updated ? initial_.compute(l, trial.probe.state()) : cf;
+      if (!c.ok || !cf.ok || !cp.ok) {
+        return "controller failed at t = " + std::to_string(t) + " s";
+      }
+      if (trial.updated) {
+        after.add(o_.step_s, c.e, c.u_e);
+        same.add(o_.step_s, cf.e, cf.u_e);
+        same_start.add(o_.step_s, cp.e, cp.u_e);
+        trial.probe.step(cp.u, o_.step_s);
+      }
+      if (trace_ && k % trace_->every_steps == 0) {
+        push_row(trace_, {t, s.friction_scale, c.e(0), c.e(1), c.e(2), c.e(3), c.e(4), c.e(5),
+                          cf.e(0), cf.e(1)});
+      }
+      adaptive_.step(c.u, o_.step_s);
+      fixed_.step(cf.u, o_.step_s);
+      if (!finite(adaptive_.state()) || !finite(fixed_.state()) || !finite(trial.probe.state())) {
+        return "a follower diverged at t = " + std::to_string(t) + " s";
+      }
+    }
+    s.after_update = after.metrics();
+    s.same_window_no_update = same.metrics();
+    s.same_start_fixed = same_start.metrics();
+    return {};
+  }
+
+  const LeaderTrack& leader_;
+  const follow::FollowerController& initial_;
+  const TrainingOptions& training_;
+  const follow::PolicyIterationOptions& pi_;
+  const RunOptions& o_;
+  Trace* trace_;
+  FollowerPlant adaptive_;
+  FollowerPlant fixed_;
+  follow::FollowerController current_;
+};
+
+}  // namespace
+
 FrictionResult run_friction(const LeaderTrack& leader, const follow::FollowerController& initial,
                             const TrainingOptions& training,
                             const follow::PolicyIterationOptions& pi, const RunOptions& o,
@@ -515,129 +676,20 @@ FrictionResult run_friction(const LeaderTrack& leader, const follow::FollowerCon
     result.message = "friction schedule is empty";
     return result;
   }
-  const double learn_span = training.phase_one_s + training.phase_two_s;
-  // Two cars on the same road: `adaptive` re-learns, `fixed` keeps the initial controller.
-  const follow::LeaderState l0 = leader.at(0.0);
-  FollowerPlant adaptive(o.plant, place_behind(l0, initial, 0.0));
-  FollowerPlant fixed(o.plant, place_behind(l0, initial, 0.0));
-  follow::FollowerController current = initial;
   if (trace) {
     trace->columns = {"t", "mu_scale", "z1", "z2", "e3", "e4", "e5", "e6", "fixed_z1", "fixed_z2"};
   }
+  FrictionRun run(leader, initial, training, pi, o, trace);
   for (std::size_t seg = 0; seg < o.friction_schedule.size(); ++seg) {
     FrictionSegment s;
     s.start_s = o.friction_schedule[seg].first;
     s.end_s =
         seg + 1 < o.friction_schedule.size() ? o.friction_schedule[seg + 1].first : o.duration_s;
     s.friction_scale = o.friction_schedule[seg].second;
-    adaptive.set_friction_scale(s.friction_scale);
-    fixed.set_friction_scale(s.friction_scale);
-    double t = s.start_s;
-    MetricsAccumulator after(o.q, o.r), same(o.q, o.r), same_start(o.q, o.r);
-    bool updated = false;
-    bool on_trial = false;  // a replaced controller is watched until the segment ends
-    follow::FollowerController previous = current;
-    FollowerPlant probe = adaptive;  // re-copied when the collection ends
-    // The fixed car drives the collection window too, without exploration.
-    auto drive_fixed = [&](double from, double to, MetricsAccumulator* m) {
-      for (double tt = from; tt < to - 0.5 * o.step_s; tt += o.step_s) {
-        const follow::ControlOutput c = initial.compute(leader.at(tt), fixed.state());
-        if (!c.ok)
-          return false;
-        if (m)
-          m->add(o.step_s, c.e, c.u_e);
-        fixed.step(c.u, o.step_s);
-      }
-      return true;
-    };
-    if (s.start_s + learn_span < s.end_s) {
-      TrainingData d = collect_on_the_fly(training, leader, adaptive, &t, current, nullptr);
-      if (!d.ok) {
-        result.message = "re-learning at t = " + std::to_string(s.start_s) + " s: " + d.message;
-        return result;
-      }
-      follow::PolicyIterationOptions pi_now = pi;
-      if (current.learned()) {
-        pi_now.policy_prior = current.weights();  // directions the new data do not excite
-      }
-      const follow::PolicyIterationResult r = learn_policy(d.policy_data, pi_now);
-      s.relearned_at_s = t;
-      s.iterations = r.iterations;
-      s.converged = r.converged;
-      s.rank = r.rank;
-      s.unknowns = r.unknowns;
-      s.value_rank = r.value_rank;
-      s.policy_rank = r.policy_rank;
-      s.condition = r.condition;
-      s.policy_condition = r.policy_condition;
-      updated = true;
-      if (r.ok && r.converged) {
-        previous = current;
-        current = follow::FollowerController(d.feedforward.model, initial.spacing(), r.mu);
-        on_trial = true;
-      } else {
-        s.relearn_message = r.message.empty() ? "not converged" : r.message;
-      }
-      probe = adaptive;
-      if (!drive_fixed(s.start_s, t, nullptr)) {
-        result.message = "fixed controller failed";
-        return result;
-      }
-    } else if (!drive_fixed(s.start_s, t, nullptr)) {
-      result.message = "fixed controller failed";
+    if (std::string e = run.segment(s); !e.empty()) {
+      result.message = e;
       return result;
     }
-    int k = 0;
-    double limit_z_m = o.revert_z_m, limit_e3_rad = o.revert_e3_rad;
-    if (on_trial) {
-      const follow::ControlOutput c0 = current.compute(leader.at(t), adaptive.state());
-      if (c0.ok) {
-        limit_z_m += c0.e.head<2>().norm();
-        limit_e3_rad += std::abs(c0.e(2));
-      }
-      s.trial_limit_z_m = limit_z_m;
-      s.trial_limit_e3_rad = limit_e3_rad;
-    }
-    for (; t < s.end_s - 0.5 * o.step_s; t += o.step_s, ++k) {
-      const follow::LeaderState l = leader.at(t);
-      follow::ControlOutput c = current.compute(l, adaptive.state());
-      if (on_trial &&
-          (!c.ok || !(c.e.head<2>().norm() <= limit_z_m) || !(std::abs(c.e(2)) <= limit_e3_rad))) {
-        // The trial failed: back to the controller that ran before (failure policy: a learned
-        // controller is used only while it behaves).
-        current = previous;
-        on_trial = false;
-        s.reverted_at_s = t;
-        s.relearn_message =
-            "reverted at t = " + std::to_string(t) + " s (|z| or |e3| over the limit)";
-        c = current.compute(l, adaptive.state());
-      }
-      const follow::ControlOutput cf = initial.compute(l, fixed.state());
-      const follow::ControlOutput cp = updated ? initial.compute(l, probe.state()) : cf;
-      if (!c.ok || !cf.ok || !cp.ok) {
-        result.message = "controller failed at t = " + std::to_string(t) + " s";
-        return result;
-      }
-      if (updated) {
-        after.add(o.step_s, c.e, c.u_e);
-        same.add(o.step_s, cf.e, cf.u_e);
-        same_start.add(o.step_s, cp.e, cp.u_e);
-        probe.step(cp.u, o.step_s);
-      }
-      if (trace && k % trace->every_steps == 0) {
-        push_row(trace, {t, s.friction_scale, c.e(0), c.e(1), c.e(2), c.e(3), c.e(4), c.e(5),
-                         cf.e(0), cf.e(1)});
-      }
-      adaptive.step(c.u, o.step_s);
-      fixed.step(cf.u, o.step_s);
-      if (!finite(adaptive.state()) || !finite(fixed.state()) || !finite(probe.state())) {
-        result.message = "a follower diverged at t = " + std::to_string(t) + " s";
-        return result;
-      }
-    }
-    s.after_update = after.metrics();
-    s.same_window_no_update = same.metrics();
-    s.same_start_fixed = same_start.metrics();
     result.segments.push_back(s);
   }
   result.ok = true;
