@@ -413,6 +413,53 @@ TrainingData collect_on_the_fly(const TrainingOptions& o, const LeaderTrack& lea
 }
 
 // ---------------------------------------------------------------------------------------------
+namespace {
+
+// The followers at rest in their places: each behind its predecessor as the controller's spacing
+// policy wants it, the first one `lane_offset_m` off the path.
+std::vector<FollowerPlant> place_platoon(const LeaderTrack& leader,
+                                         const follow::FollowerController& controller,
+                                         const RunOptions& o) {
+  std::vector<FollowerPlant> plants;
+  follow::LeaderState pred = leader.at(0.0);
+  for (int i = 0; i < o.followers; ++i) {
+    const follow::VehicleState f = place_behind(pred, controller, i == 0 ? o.lane_offset_m : 0.0);
+    plants.emplace_back(o.plant, f);
+    follow::LeaderState next;
+    static_cast<follow::VehicleState&>(next) = f;
+    next.curvature_1pm = pred.curvature_1pm;
+    pred = next;
+  }
+  return plants;
+}
+
+void set_platoon_columns(int n, Trace* trace) {
+  trace->columns = {"t", "xL", "yL"};
+  for (int i = 1; i <= n; ++i) {
+    for (const char* c : {"x", "y", "z1", "z2", "e3", "e4", "e5", "e6", "ue1", "ue2"}) {
+      trace->columns.push_back(std::string(c) + std::to_string(i));
+    }
+  }
+}
+
+std::vector<double> platoon_row(double t, const follow::LeaderState& lead,
+                                const std::vector<FollowerPlant>& plants,
+                                const std::vector<follow::ControlOutput>& outs) {
+  std::vector<double> row = {t, lead.x_m, lead.y_m};
+  for (std::size_t i = 0; i < plants.size(); ++i) {
+    const follow::VehicleState s = plants[i].state();
+    row.push_back(s.x_m);
+    row.push_back(s.y_m);
+    for (int j = 0; j < 6; ++j)
+      row.push_back(outs[i].e(j));
+    row.push_back(outs[i].u_e(0));
+    row.push_back(outs[i].u_e(1));
+  }
+  return row;
+}
+
+}  // namespace
+
 RunResult run_platoon(const LeaderTrack& leader, const follow::FollowerController& controller,
                       const RunOptions& o, Trace* trace) {
   RunResult result;
@@ -426,26 +473,12 @@ RunResult run_platoon(const LeaderTrack& leader, const follow::FollowerControlle
     return result;
   }
   const int n = o.followers;
-  std::vector<FollowerPlant> plants;
+  std::vector<FollowerPlant> plants = place_platoon(leader, controller, o);
   std::vector<MetricsAccumulator> metrics(static_cast<std::size_t>(n),
                                           MetricsAccumulator(o.q, o.r));
   std::vector<follow::FollowInput> last_u(static_cast<std::size_t>(n), follow::FollowInput::Zero());
-  follow::LeaderState pred = leader.at(0.0);
-  for (int i = 0; i < n; ++i) {
-    const follow::VehicleState f = place_behind(pred, controller, i == 0 ? o.lane_offset_m : 0.0);
-    plants.emplace_back(o.plant, f);
-    follow::LeaderState next;
-    static_cast<follow::VehicleState&>(next) = f;
-    next.curvature_1pm = pred.curvature_1pm;
-    pred = next;
-  }
   if (trace) {
-    trace->columns = {"t", "xL", "yL"};
-    for (int i = 1; i <= n; ++i) {
-      for (const char* c : {"x", "y", "z1", "z2", "e3", "e4", "e5", "e6", "ue1", "ue2"}) {
-        trace->columns.push_back(std::string(c) + std::to_string(i));
-      }
-    }
+    set_platoon_columns(n, trace);
   }
   const int steps = static_cast<int>(std::lround(o.duration_s / o.step_s));
   std::size_t next_change = 0;
@@ -477,17 +510,7 @@ RunResult run_platoon(const LeaderTrack& leader, const follow::FollowerControlle
       l = next;
     }
     if (trace && k % trace->every_steps == 0) {
-      std::vector<double> row = {t, lead.x_m, lead.y_m};
-      for (int i = 0; i < n; ++i) {
-        const follow::VehicleState s = plants[i].state();
-        row.push_back(s.x_m);
-        row.push_back(s.y_m);
-        for (int j = 0; j < 6; ++j)
-          row.push_back(outs[i].e(j));
-        row.push_back(outs[i].u_e(0));
-        row.push_back(outs[i].u_e(1));
-      }
-      push_row(trace, std::move(row));
+      push_row(trace, platoon_row(t, lead, plants, outs));
     }
     for (int i = 0; i < n; ++i) {
       last_u[i] = plants[i].applied(outs[i].u);
