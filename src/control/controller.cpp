@@ -12,7 +12,6 @@
 #include "adpilot/model/lateral.hpp"
 
 using adpilot::math::kDegToRad;
-using adpilot::math::kPi;
 using adpilot::math::kRadToDeg;
 
 namespace adpilot::control {
@@ -165,10 +164,11 @@ ScheduleGain Controller::gain_for_bin(int bin, bool* learned) const noexcept {
     source = bin;
   } else if (config_.control.fallback_to_nearest_learned) {
     for (int d = 1; d < bin_count_ && source < 0; ++d) {
-      if (bin - d >= 0 && gains_.is_learned(static_cast<std::size_t>(bin - d))) {
-        source = bin - d;
-      } else if (bin + d < bin_count_ && gains_.is_learned(static_cast<std::size_t>(bin + d))) {
-        source = bin + d;
+      const int below = bin - d, above = bin + d;
+      if (below >= 0 && gains_.is_learned(static_cast<std::size_t>(below))) {
+        source = below;
+      } else if (above < bin_count_ && gains_.is_learned(static_cast<std::size_t>(above))) {
+        source = above;
       }
     }
   }

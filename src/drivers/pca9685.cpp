@@ -248,7 +248,7 @@ Pca9685Result Pca9685::write_block(int first_channel, const pca9685::ChannelRegi
   }
   ++counters_.channel_writes;
   const hal::I2cStatus s = bus_.write_registers(pca9685::led_on_l(first_channel), data,
-                                                static_cast<std::size_t>(4 * count));
+                                                4 * static_cast<std::size_t>(count));
   if (!s.ok()) {
     return write_failed(bus_failure(s, "LEDn block write"));
   }

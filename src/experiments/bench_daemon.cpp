@@ -201,7 +201,7 @@ class BenchBridge final : public runtime::Bridge {
   hal::linux_::PseudoTerminal pty_;
   std::unique_ptr<hal::linux_::SerialPort> serial_;
   std::int64_t epoch_offset_us_ = 0;
-  std::array<std::atomic<std::int64_t>, kWriteRing> position_written_ns_;
+  std::array<std::atomic<std::int64_t>, kWriteRing> position_written_ns_{};
   std::atomic<std::uint64_t> positions_written_{0};
   std::atomic<std::uint64_t> imu_written_{0};
   std::atomic<bool> writer_stop_{false};

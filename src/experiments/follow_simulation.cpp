@@ -13,8 +13,6 @@
 namespace adpilot::experiments {
 
 using detail::finite;
-using detail::MetricsAccumulator;
-using detail::place_behind;
 using detail::push_row;
 
 namespace {

@@ -79,7 +79,7 @@ std::string validate(const WindowLearningConfig& c) {
   if (const std::string e = model::validate(c.nominal); !e.empty()) {
     return "vehicle: " + e;
   }
-  if (const std::string e = validate(c.ident); !e.empty()) {
+  if (std::string e = validate(c.ident); !e.empty()) {
     return e;
   }
   if (!c.k0.allFinite()) {

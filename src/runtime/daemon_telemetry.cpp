@@ -7,8 +7,6 @@
 #include "adpilot/runtime/daemon.hpp"
 #include "adpilot/telemetry/telemetry.hpp"
 
-using adpilot::math::kPi;
-
 namespace adpilot::runtime {
 
 namespace {

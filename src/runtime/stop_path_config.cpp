@@ -36,8 +36,8 @@ std::string number(double v) {
 
 class KeyReader {
  public:
-  KeyReader(std::string path, YAML::Node root, std::vector<std::string>& warnings)
-      : path_(std::move(path)), root_(std::move(root)), warnings_(warnings) {}
+  KeyReader(std::string path, const YAML::Node& root, std::vector<std::string>& warnings)
+      : path_(std::move(path)), root_(root), warnings_(warnings) {}
 
   void warn(const YAML::Node& at, const std::string& key, const std::string& what,
             const std::string& fallback) {

@@ -263,7 +263,7 @@ std::string YamlReader::text(const YAML::Node& section, const std::string& secti
   if (!node.IsScalar()) {
     fail(node, section_name + "." + key, "must be a string");
   }
-  const std::string v = node.Scalar();
+  const std::string& v = node.Scalar();
   std::string list;
   for (const char* c : choices) {
     if (v == c) {

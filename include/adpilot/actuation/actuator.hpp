@@ -120,7 +120,7 @@ class Actuator {
   EscPhase esc_phase() const noexcept { return phase_; }
 
  private:
-  double esc_pulse(double speed_mps, double dt_s) noexcept;
+  double esc_pulse(double target_mps, double dt_s) noexcept;
   ActuatorOutput neutral_tick(double dt_s) noexcept;
 
   ActuationConfig config_;

@@ -127,6 +127,9 @@ RankReport OutputFeedbackLearner<M, R, Nobs>::rank() const noexcept {
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
   const Eigen::JacobiSVD<Transform> svd(cols);
+  // A copy (a fixed-size vector, no allocation): through a reference GCC 12's maybe-uninitialized
+  // analysis loses track of the SVD's storage.
+  // NOLINTNEXTLINE(performance-unnecessary-copy-initialization)
   const Unknowns sigma = svd.singularValues();
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop

@@ -81,6 +81,9 @@ RankReport StateFeedbackLearner<N, M>::rank() const noexcept {
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
   const Eigen::JacobiSVD<Regression> svd(cols);
+  // A copy (a fixed-size vector, no allocation): through a reference GCC 12's maybe-uninitialized
+  // analysis loses track of the SVD's storage.
+  // NOLINTNEXTLINE(performance-unnecessary-copy-initialization)
   const Unknowns sigma = svd.singularValues();
   const double smax = sigma(0);
   report.rank = 0;

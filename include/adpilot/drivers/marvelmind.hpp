@@ -205,7 +205,7 @@ inline bool is_fix(const PositionSample& sample) noexcept {
 
 // Length rule for a code of type 0x47 (§2.10): true when N is allowed. Unknown codes accept any N
 // (the parser only considers codes <= 0x00FF as streaming data: every documented one is).
-bool length_allowed(std::uint16_t code, std::size_t payload_size) noexcept;
+bool length_allowed(std::uint16_t code, std::size_t n) noexcept;
 
 // Streaming parser. Fixed 2×262-byte buffer, no allocation after construction, no exceptions,
 // no I/O: real-time safe. Resyncs from the byte after a failed candidate's 0xFF, so a stray byte

@@ -85,7 +85,9 @@ constexpr long round_nonnegative(double x, long ceiling) noexcept {
   if (x >= static_cast<double>(ceiling)) {
     return ceiling;
   }
-  return static_cast<long>(x + 0.5);
+  // x + 0.5 truncated is round-half-up for 0 < x < ceiling <= 2^30 (exact in a double), and
+  // std::lround is not constexpr in C++17.
+  return static_cast<long>(x + 0.5);  // NOLINT(bugprone-incorrect-roundings)
 }
 }  // namespace detail
 

@@ -74,8 +74,8 @@ std::vector<BenchCase> bench_cases(bool fifo);
 
 // Runs one configuration: hog threads (if any), then the daemon on its own loop thread for
 // `seconds` of wall-clock time, its gain file at `gains_path` (removed first, so every case
-// learns once). `verbose`: the daemon's event log to stderr.
-BenchCaseResult run_bench_case(const runtime::DaemonConfig& config, const BenchCase& c,
+// learns once), starting from `base`. `verbose`: the daemon's event log to stderr.
+BenchCaseResult run_bench_case(const runtime::DaemonConfig& base, const BenchCase& c,
                                double seconds, const std::string& gains_path, bool verbose);
 
 }  // namespace adpilot::experiments

@@ -36,8 +36,8 @@ class Path {
  private:
   struct Segment {
     PathPose start;
-    double s0_m;
-    double length_m;
+    double s0_m = 0.0;
+    double length_m = 0.0;
   };
   static PathPose advance(const PathPose& from, double ds_m);
 
