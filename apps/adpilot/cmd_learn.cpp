@@ -14,6 +14,22 @@
 namespace adpilot::cli {
 namespace {
 
+// The fields both learners' --json share: the data's episodes and gaps, the status, K and P (only
+// when learning succeeded), the iterations with ‖ΔP‖ and the rank test.
+template <class Samples, class Result>
+void add_result_json(json::Object& obj, const Samples& samples, const Result& result) {
+  obj.num("episodes", samples.episodes).num("gaps", samples.gaps);
+  obj.str("status", adp::to_string(result.status)).str("message", result.message);
+  if (result.ok()) {
+    obj.raw("K", json::matrix(result.k)).raw("P", json::matrix(result.p));
+  }
+  std::vector<double> dp(result.delta_p.begin(),
+                         result.delta_p.begin() + std::max(0, result.iterations - 1));
+  obj.num("iterations", result.iterations).boolean("converged", result.converged);
+  obj.num("rank", result.rank.rank).num("rank_required", result.rank.required);
+  obj.num("condition", result.rank.condition).raw("delta_p", json::array(dp));
+}
+
 struct LearnOptions {
   std::vector<double> k0, q, r;
   adp::LearnerOptions learner;
@@ -93,16 +109,7 @@ int learn_output(const runtime::IoSamples& samples, const LearnOptions& o) {
     obj.str("algorithm", "output_feedback").num("m", M).num("r", R).num("n_obs", Nobs);
     obj.str("z", z_order(M, R, Nobs));
     obj.num("samples", learner.sample_count());
-    obj.num("episodes", samples.episodes).num("gaps", samples.gaps);
-    obj.str("status", adp::to_string(result.status)).str("message", result.message);
-    if (result.ok()) {
-      obj.raw("K", json::matrix(result.k)).raw("P", json::matrix(result.p));
-    }
-    std::vector<double> dp(result.delta_p.begin(),
-                           result.delta_p.begin() + std::max(0, result.iterations - 1));
-    obj.num("iterations", result.iterations).boolean("converged", result.converged);
-    obj.num("rank", result.rank.rank).num("rank_required", result.rank.required);
-    obj.num("condition", result.rank.condition).raw("delta_p", json::array(dp));
+    add_result_json(obj, samples, result);
     std::cout << obj.done() << "\n";
   } else {
     std::cout << "samples        " << learner.sample_count() << " transitions from "
@@ -179,16 +186,7 @@ void print_state_json(const runtime::StateSamples& samples, int sample_count,
                       const Result& result) {
   json::Object obj;
   obj.num("n", N).num("m", M).num("samples", sample_count);
-  obj.num("episodes", samples.episodes).num("gaps", samples.gaps);
-  obj.str("status", adp::to_string(result.status)).str("message", result.message);
-  if (result.ok()) {
-    obj.raw("K", json::matrix(result.k)).raw("P", json::matrix(result.p));
-  }
-  std::vector<double> dp(result.delta_p.begin(),
-                         result.delta_p.begin() + std::max(0, result.iterations - 1));
-  obj.num("iterations", result.iterations).boolean("converged", result.converged);
-  obj.num("rank", result.rank.rank).num("rank_required", result.rank.required);
-  obj.num("condition", result.rank.condition).raw("delta_p", json::array(dp));
+  add_result_json(obj, samples, result);
   std::cout << obj.done() << "\n";
 }
 
