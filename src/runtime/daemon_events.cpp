@@ -167,7 +167,8 @@ void Daemon::log_events_of_tick(std::int64_t epoch_us) noexcept {
   if (o.depth_request || (o.emergency_stop && !last_emergency_)) {
     e.kind = DaemonEvent::Kind::kDepth;
     e.emergency_stop = o.emergency_stop;
-    e.value = {inputs_.depth.centre_m, inputs_.depth.left_m, inputs_.depth.right_m, 0.0};
+    const control::DepthReading& depth = inputs_.controller.depth;
+    e.value = {depth.centre_m, depth.left_m, depth.right_m, 0.0};
     log_event(e);
   }
   last_emergency_ = o.emergency_stop;

@@ -102,7 +102,6 @@ ReadStatus InputStage::read(std::int64_t now_ns, Inputs& in) noexcept {
   c.depth.centre_m = depth_.centre_m;
   c.depth.left_m = depth_.left_m;
   c.depth.right_m = depth_.right_m;
-  in.depth = depth_;
   c.leader_valid = leader_valid_;
   c.leader_utime_us = leader_.utime;
   c.leader_lane = leader_.lane;

@@ -59,7 +59,6 @@ struct Inputs {
   std::array<InputSample, kMaxSamplesPerTick> samples{};
   std::size_t sample_count = 0;
   control::JoystickInput joystick;  // controller.op.joystick points here when one is connected
-  adpilot::depth_t depth{};         // the newest depth message (the event log prints it)
 };
 
 struct ReadStatus {
