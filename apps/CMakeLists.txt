@@ -3,6 +3,7 @@
 # with the command table (apps/adpilot/command.hpp).
 file(GLOB ADPILOT_CLI_COMMANDS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/adpilot/cmd_*.cpp)
 add_executable(adpilot adpilot/main.cpp adpilot/command.cpp adpilot/args.cpp adpilot/stop_signal.cpp
+                       adpilot/pwm_report.cpp adpilot/follow_scenarios.cpp
                        ${ADPILOT_CLI_COMMANDS})
 target_include_directories(adpilot PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 # adpilot_alloc: the allocation counter of bench-daemon (a replaced global operator new);

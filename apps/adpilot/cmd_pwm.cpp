@@ -2,7 +2,6 @@
 // pulses, sweep a channel, neutral, all off; --mock runs against the register-file model and
 // prints the register writes and the resulting pulses instead of touching hardware.
 #include <chrono>
-#include <cstdio>
 #include <cstdlib>
 #include <iostream>
 #include <memory>
@@ -20,17 +19,18 @@
 #include "adpilot/json.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/stop_path_config.hpp"
+#include "pwm_report.hpp"
 
 namespace adpilot::cli {
 namespace {
 
+using pwm::ChannelSet;
+using pwm::check;
+using pwm::PwmRun;
+using pwm::Sweep;
+
 constexpr double kBenchMinPulseUs = 500.0;  // wider than any servo / ESC: a typo guard
 constexpr double kBenchMaxPulseUs = 2500.0;
-
-struct ChannelSet {
-  int channel;
-  double pulse_us;
-};
 
 int parse_channel(const std::string& what, const std::string& text) {
   const long ch = parse_long(what, text);
@@ -54,30 +54,6 @@ ChannelSet parse_set(const std::string& text) {
     throw UsageError("--set needs CH=US, e.g. --set 0=1500, got '" + text + "'");
   }
   return {parse_channel("--set", text.substr(0, eq)), parse_pulse("--set", text.substr(eq + 1))};
-}
-
-std::string hex(unsigned v) {
-  char b[8];
-  std::snprintf(b, sizeof b, "0x%02x", v);
-  return b;
-}
-
-std::string register_name(std::uint8_t reg) {
-  static const char* const kFixed[] = {"MODE1",   "MODE2",   "SUBADR1",
-                                       "SUBADR2", "SUBADR3", "ALLCALLADR"};
-  static const char* const kLed[] = {"ON_L", "ON_H", "OFF_L", "OFF_H"};
-  static const char* const kAll[] = {"ALL_LED_ON_L",  "ALL_LED_ON_H", "ALL_LED_OFF_L",
-                                     "ALL_LED_OFF_H", "PRE_SCALE",    "TESTMODE"};
-  if (reg < 0x06) {
-    return kFixed[reg];
-  }
-  if (reg <= 0x45) {
-    return "LED" + std::to_string((reg - 6) / 4) + "_" + kLed[(reg - 6) % 4];
-  }
-  if (reg >= 0xFA) {
-    return kAll[reg - 0xFA];
-  }
-  return "reserved";
 }
 
 // The PCA9685 lock, the same one adpilotd holds. --set, --sweep and --off are
@@ -268,12 +244,6 @@ std::vector<ChannelSet> read_plan(const ArgParser& p,
   return plan;
 }
 
-struct Sweep {
-  int channel = -1;  // -1: no sweep
-  double from = 1000, to = 2000, step = 10, dwell_ms = 40;
-  int steps = 0;  // steps written
-};
-
 Sweep read_sweep(const ArgParser& p) {
   Sweep s;
   if (auto v = p.value("--sweep")) {
@@ -337,15 +307,6 @@ class BenchBus {
   std::chrono::steady_clock::time_point start_;
 };
 
-void check(const drivers::Pca9685Result& r, const std::string& what) {
-  if (!r.ok()) {
-    throw std::runtime_error(what + " failed" +
-                             (r.error == drivers::Pca9685Error::kBus
-                                  ? ": " + hal::describe_i2c_error(r.error_number)
-                                  : std::string()));
-  }
-}
-
 // Sweeps the channel up and back, then leaves it at the centre (added to the plan).
 void run_sweep(drivers::Pca9685& driver, BenchBus& bus, Sweep& sweep, bool quiet,
                std::vector<ChannelSet>& plan) {
@@ -367,144 +328,6 @@ void run_sweep(drivers::Pca9685& driver, BenchBus& bus, Sweep& sweep, bool quiet
   const double centre = (sweep.from + sweep.to) / 2;
   check(driver.set_pulse_us(sweep.channel, centre), "sweep");
   plan.push_back({sweep.channel, centre});
-}
-
-// Each channel once, with the last pulse the plan set on it.
-std::vector<ChannelSet> last_pulses(const std::vector<ChannelSet>& plan) {
-  std::vector<ChannelSet> report;
-  for (const ChannelSet& s : plan) {
-    bool seen = false;
-    for (auto& r : report) {
-      if (r.channel == s.channel) {
-        r.pulse_us = s.pulse_us;
-        seen = true;
-      }
-    }
-    if (!seen) {
-      report.push_back(s);
-    }
-  }
-  return report;
-}
-
-// What one run did, for the printers.
-struct PwmRun {
-  std::string device;
-  std::uint8_t address = 0;
-  drivers::Pca9685Config config;
-  std::vector<ChannelSet> report;
-  Sweep sweep;
-};
-
-std::string register_writes_json(const hal::mock::MockPca9685& chip) {
-  std::string writes = "[";
-  for (const auto& t : chip.log()) {
-    if (t.read) {
-      continue;
-    }
-    std::string data = "[";
-    for (std::size_t i = 0; i < t.size; ++i) {
-      data += (i ? "," : "") + std::to_string(t.data[i]);
-    }
-    writes += (writes.size() > 1 ? "," : "") + json::Object()
-                                                   .num("register", t.start_register)
-                                                   .str("name", register_name(t.start_register))
-                                                   .raw("data", data + "]")
-                                                   .num("errno", t.error_number)
-                                                   .done();
-  }
-  return writes + "]";
-}
-
-// What the chip holds, read back over the bus, as one JSON object.
-void print_json(drivers::Pca9685& driver, const BenchBus& bus, const PwmRun& run) {
-  const hal::mock::MockPca9685* chip = bus.model();
-  std::string channels = "[";
-  for (const ChannelSet& s : run.report) {
-    drivers::Pca9685ChannelReading rb;
-    check(driver.read_channel(s.channel, rb), "read-back of channel " + std::to_string(s.channel));
-    json::Object o;
-    o.num("channel", s.channel)
-        .num("pulse_us", rb.pulse_us)
-        .num("requested_pulse_us", s.pulse_us)
-        .num("on", rb.on_count)
-        .num("off", rb.off_count);
-    if (chip != nullptr) {
-      o.num("emitted_pulse_us", chip->pulse_us(s.channel));
-    }
-    channels += (channels.size() > 1 ? "," : "") + o.done();
-  }
-  channels += "]";
-  json::Object out;
-  out.boolean("mock", chip != nullptr)
-      .str("device", run.device)
-      .num("address", run.address)
-      .num("requested_frequency_hz", run.config.frequency_hz)
-      .num("oscillator_hz", run.config.oscillator_hz)
-      .num("prescale", driver.prescale())
-      .num("frequency_hz", driver.achieved_frequency_hz())
-      .num("count_us",
-           drivers::pca9685::count_duration_us(driver.prescale(), run.config.oscillator_hz))
-      .raw("channels", channels);
-  if (run.sweep.channel >= 0) {
-    out.raw("sweep",
-            json::Object().num("channel", run.sweep.channel).num("steps", run.sweep.steps).done());
-  }
-  if (chip != nullptr) {
-    out.raw("writes", register_writes_json(*chip));
-  }
-  std::cout << out.done() << "\n";
-}
-
-// What the chip holds, read back over the bus, as text (with the register writes for --mock).
-void print_text(drivers::Pca9685& driver, const BenchBus& bus, const PwmRun& run) {
-  const hal::mock::MockPca9685* chip = bus.model();
-  const double tick_us =
-      drivers::pca9685::count_duration_us(driver.prescale(), run.config.oscillator_hz);
-  char line[256];
-  std::snprintf(
-      line, sizeof line,
-      "PCA9685%s on %s at %s: prescale %u, %.3f Hz (requested %.3f Hz), oscillator "
-      "%.6f MHz, %.3f us per count\n",
-      chip != nullptr ? " (mock)" : "",
-      chip != nullptr ? ("the register model of " + run.device).c_str() : run.device.c_str(),
-      hex(run.address).c_str(), static_cast<unsigned>(driver.prescale()),
-      driver.achieved_frequency_hz(), run.config.frequency_hz, run.config.oscillator_hz / 1e6,
-      tick_us);
-  std::cout << line;
-  if (chip != nullptr) {
-    std::cout << "register writes:\n";
-    for (const auto& t : chip->log()) {
-      if (t.read) {
-        continue;
-      }
-      std::string bytes;
-      for (std::size_t i = 0; i < t.size; ++i) {
-        bytes += " " + hex(t.data[i]);
-      }
-      std::snprintf(line, sizeof line, "  #%-3llu t=%7lld us  %s %-14s%s\n",
-                    static_cast<unsigned long long>(t.index), static_cast<long long>(t.time_us),
-                    hex(t.start_register).c_str(), register_name(t.start_register).c_str(),
-                    bytes.c_str());
-      std::cout << line;
-    }
-  }
-  for (const ChannelSet& s : run.report) {
-    drivers::Pca9685ChannelReading rb;
-    check(driver.read_channel(s.channel, rb), "read-back of channel " + std::to_string(s.channel));
-    std::snprintf(line, sizeof line, "channel %2d: requested %.1f us -> ON %u OFF %u -> %.2f us",
-                  s.channel, s.pulse_us, static_cast<unsigned>(rb.on_count),
-                  static_cast<unsigned>(rb.off_count), rb.pulse_us);
-    std::cout << line;
-    if (chip != nullptr) {
-      std::snprintf(line, sizeof line, " (model emits %.2f us)", chip->pulse_us(s.channel));
-      std::cout << line;
-    }
-    std::cout << "\n";
-  }
-  if (run.report.empty()) {
-    std::cout << "all channels off (no --set, --sweep or --neutral given)\n";
-  }
 }
 
 int run_pwm_locked(const std::vector<std::string>& args) {
@@ -560,11 +383,11 @@ int run_pwm_locked(const std::vector<std::string>& args) {
   if (run.sweep.channel >= 0) {
     run_sweep(driver, bus, run.sweep, json_out, plan);
   }
-  run.report = last_pulses(plan);
+  run.report = pwm::last_pulses(plan);
   if (json_out) {
-    print_json(driver, bus, run);
+    pwm::print_json(driver, bus.model(), run);
   } else {
-    print_text(driver, bus, run);
+    pwm::print_text(driver, bus.model(), run);
   }
   return 0;
 }

@@ -1,4 +1,6 @@
-// The daemon's functional core: estimate → decide → control and learn → actuate, per tick.
+// The daemon's functional core: estimate → decide → control and learn → actuate, per tick. The
+// learning half (data storing, raw window, output history, gains per bin) is
+// controller_learning.cpp.
 #include "adpilot/control/controller.hpp"
 
 #include <algorithm>
@@ -99,52 +101,8 @@ void Controller::set_applied_steering(double steering_rad) noexcept {
   }
 }
 
-double Controller::nominal_closed_loop_rho(int bin, const ScheduleGain& k) const noexcept {
-  if (bin < 0 || bin >= bin_count_) {
-    return std::numeric_limits<double>::infinity();
-  }
-  return bins_[static_cast<std::size_t>(bin)].nominal_closed_loop_rho(k);
-}
-
 double Controller::lateral_sign() const noexcept {
   return config_.lane.convention == estimation::LateralConvention::kReportEq3 ? -1.0 : 1.0;
-}
-
-void Controller::record_history(bool y_valid, double x1_about_origin_m, double x3_rad) noexcept {
-  history_pushed_ = false;
-  if (!output_mode_) {
-    return;
-  }
-  if (!y_valid || !std::isfinite(x1_about_origin_m) || !std::isfinite(x3_rad)) {
-    history_.count = 0;  // z would span the gap: refill from fresh measurements
-    return;
-  }
-  const double applied =
-      actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;
-  for (std::size_t i = history_.u_rad.size() - 1; i > 0; --i) {
-    history_.u_rad[i] = history_.u_rad[i - 1];
-    history_.x1_m[i] = history_.x1_m[i - 1];
-    history_.x3_rad[i] = history_.x3_rad[i - 1];
-  }
-  history_.u_rad[0] = applied;
-  history_.x1_m[0] = x1_about_origin_m;
-  history_.x3_rad[0] = x3_rad;
-  history_.count = std::min(history_.count + 1, OutputFeedbackConfig::kObservations);
-  history_pushed_ = true;
-}
-
-OutputHistory Controller::history_about(double lane_centre_y_m) const noexcept {
-  // x1 about a centre c is x1 about the origin minus sign·c (estimation::lateral_state).
-  const double shift = lateral_sign() * lane_centre_y_m;
-  constexpr int n = OutputFeedbackConfig::kObservations;
-  OutputHistory z;
-  for (int i = 0; i < n; ++i) {
-    const auto k = static_cast<std::size_t>(i);
-    z(i) = history_.u_rad[k];
-    z(n + 2 * i) = history_.x1_m[k] - shift;
-    z(n + 2 * i + 1) = history_.x3_rad[k];
-  }
-  return z;
 }
 
 const actuation::ActuatorOutput& Controller::hold_neutral(double dt_s) noexcept {
@@ -154,35 +112,6 @@ const actuation::ActuatorOutput& Controller::hold_neutral(double dt_s) noexcept 
   out_.command = actuation::DriveCommand{};
   pending_.valid = false;
   return out_.actuator;
-}
-
-ScheduleGain Controller::gain_for_bin(int bin, bool* learned) const noexcept {
-  Gain k;
-  const auto b = static_cast<std::size_t>(bin);
-  int source = -1;
-  if (gains_.is_learned(b)) {
-    source = bin;
-  } else if (config_.control.fallback_to_nearest_learned) {
-    for (int d = 1; d < bin_count_ && source < 0; ++d) {
-      const int below = bin - d, above = bin + d;
-      if (below >= 0 && gains_.is_learned(static_cast<std::size_t>(below))) {
-        source = below;
-      } else if (above < bin_count_ && gains_.is_learned(static_cast<std::size_t>(above))) {
-        source = above;
-      }
-    }
-  }
-  if (source < 0) {
-    *learned = false;
-    return bins_[b].initial_gain();
-  }
-  const std::vector<double>& g = gains_.gain_for_bin(static_cast<std::size_t>(source));
-  k.resize(1, gain_size_);
-  for (int i = 0; i < gain_size_; ++i) {
-    k(0, i) = g[static_cast<std::size_t>(i)];
-  }
-  *learned = source == bin;
-  return k;
 }
 
 double Controller::lane_centre_y(int lane) const noexcept {
@@ -237,55 +166,6 @@ safety::Request Controller::scheduled_request(std::int64_t now_us) noexcept {
     }
   }
   return safety::Request::kNone;
-}
-
-void Controller::learn_bin(int bin, std::int64_t now_us) noexcept {
-  BinLearning& unit = bins_[static_cast<std::size_t>(bin)];
-  // This attempt's window is complete; the next attempt (after a refusal) records a new one.
-  out_.window_ready = window_.active() && window_.bin() == bin;
-  window_.stop();
-  out_.learned_bin = bin;
-  if (config_.control.learn_from == ControlConfig::LearnFrom::kWindow) {
-    // The shell's helper learns from the window (the bin collects on this tick, so its window
-    // is open: record_window ran first); the result comes back in ControllerInput.
-    unit.await_window(now_us);
-    return;
-  }
-  bool learned_source = false;
-  const Gain k_init = gain_for_bin(bin, &learned_source);
-  report_learning(bin, unit.learn(k_init, gains_), now_us);
-}
-
-void Controller::report_learning(int bin, const BinLearning::Outcome& outcome,
-                                 std::int64_t now_us) noexcept {
-  out_.learning_event = true;
-  out_.learned_bin = bin;
-  out_.gain_accepted = outcome.accepted;
-  if (outcome.finished) {
-    settle(now_us);
-  }
-}
-
-void Controller::window_learning(const ControllerInput& in) noexcept {
-  if (config_.control.learn_from != ControlConfig::LearnFrom::kWindow) {
-    return;
-  }
-  BinLearning::Outcome outcome;
-  if (const WindowResult* r = in.window_result) {
-    if (r->bin >= 0 && r->bin < bin_count_ &&
-        bins_[static_cast<std::size_t>(r->bin)].finish_window(*r, gains_, &outcome)) {
-      report_learning(r->bin, outcome, in.now_us);
-      return;  // one learning event per tick
-    }
-  }
-  const auto timeout_us =
-      static_cast<std::int64_t>(std::llround(config_.control.window_timeout_s * 1e6));
-  for (int b = 0; b < bin_count_; ++b) {
-    if (bins_[static_cast<std::size_t>(b)].expire_window(in.now_us, timeout_us, gains_, &outcome)) {
-      report_learning(b, outcome, in.now_us);
-      return;
-    }
-  }
 }
 
 const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
@@ -489,60 +369,6 @@ void Controller::control_law(const ControllerInput& in, TickState& t) noexcept {
   const double u_max = config_.control.max_steering_rad;
   t.u_rad = std::clamp(u, -u_max, u_max);
   out_.u_request_rad = t.u_rad;
-}
-
-// Data storing and learning (Algorithm 2 / 4, steps 1-4): the previous tick's sample completes
-// with this tick's state, and the bin learns once it has enough.
-void Controller::store_sample(const ControllerInput& in, const TickState& t) noexcept {
-  const int target_lane = out_.manoeuvre.target_lane;
-  const auto bin = static_cast<std::size_t>(out_.speed_bin);
-  Eigen::Vector4d x_learn = t.lateral.x;
-  if (config_.learning_state == Config::LearningState::kSupplied && in.reference_valid &&
-      config_.lane.convention == estimation::LateralConvention::kModelYLeft) {
-    x_learn = in.reference_x;
-    x_learn(0) -= out_.lane_centre_y_m;
-  }
-  const bool consecutive = pending_.valid && t.collecting && pending_.bin == out_.speed_bin &&
-                           pending_.lane == target_lane;
-  BinLearning& unit = bins_[bin];
-  bool enough = false;
-  if (output_mode_ && t.collecting) {
-    if (consecutive) {
-      // Row k−1 of Algorithm 4's record: u_{k−1} applied, y_{k−1} = (x1, x3) measured.
-      enough = unit.add_output_row(pending_.u_rad, Eigen::Vector2d(pending_.x(0), pending_.x(2)));
-    } else {
-      unit.start_episode();  // rows must be consecutive ticks about one lane centre
-    }
-  } else if (!output_mode_ && consecutive) {
-    enough = unit.add_transition(pending_.x, pending_.u_rad, x_learn);
-  }
-  record_window(in, t);
-  if (enough) {
-    learn_bin(out_.speed_bin, in.now_us);  // Algorithm 2 / 4 once the bin has enough data
-  }
-  pending_.valid = t.collecting && unit.collecting();
-  pending_.bin = out_.speed_bin;
-  pending_.lane = target_lane;
-  pending_.x = x_learn;
-  pending_.u_rad = t.u_rad;  // replaced by set_applied_steering once the shell has written it
-}
-
-// The raw window of the collecting bin: one contiguous run of collecting ticks about one lane
-// centre (a gap or a change of bin or lane starts a new one); u and v of each tick here, fixes
-// and gyro samples as they reach the filter (add_fix, add_imu).
-void Controller::record_window(const ControllerInput& in, const TickState& t) noexcept {
-  const int bin = out_.speed_bin;
-  if (!t.collecting || !bins_[static_cast<std::size_t>(bin)].collecting()) {
-    window_.stop();
-    return;
-  }
-  if (!window_.active() || window_.bin() != bin ||
-      window_.lane_centre_y_m() != out_.lane_centre_y_m) {
-    window_.start(bin, out_.lane_centre_y_m, in.now_us);
-  }
-  window_.add_steering(in.now_us, t.u_rad);  // replaced by set_applied_steering
-  window_.add_speed(in.now_us, out_.pose.speed_mps);
-  window_u_pushed_ = true;
 }
 
 // Faults first (neutral), then manual, disengaged (neutral) or the driving type's command.

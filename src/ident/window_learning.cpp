@@ -7,20 +7,15 @@
 #include <cmath>
 #include <limits>
 #include <optional>
-#include <sstream>
 #include <stdexcept>
 
 #include "adpilot/math/lqr.hpp"
+#include "ident_detail.hpp"
 
 namespace adpilot::ident {
 namespace {
 
-std::string number(double v) {
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
+using detail::number;
 
 // Gain of the Riccati difference equation iterated from P = Q until it settles (value
 // iteration): a stabilising start for Hewer's iteration when K0 does not stabilise the identified

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "adpilot/math/expm.hpp"
+
 namespace adpilot::model {
 
 bool parse_discretisation(const std::string& text, Discretisation* out) {
@@ -85,7 +87,7 @@ LateralModel zoh_lateral_model(const LateralParams& p) {
   Eigen::MatrixXd aug = Eigen::MatrixXd::Zero(5, 5);
   aug.topLeftCorner(4, 4) = c.a;
   aug.topRightCorner(4, 1) = c.b;
-  const Eigen::MatrixXd e = expm(aug * p.sample_time_s);
+  const Eigen::MatrixXd e = math::expm(aug * p.sample_time_s);
   LateralModel d;
   d.a = e.topLeftCorner(4, 4);
   d.b = e.topRightCorner(4, 1);
@@ -94,27 +96,6 @@ LateralModel zoh_lateral_model(const LateralParams& p) {
 
 LateralModel discrete_lateral_model(const LateralParams& p, Discretisation d) {
   return d == Discretisation::kEuler ? euler_lateral_model(p) : zoh_lateral_model(p);
-}
-
-Eigen::MatrixXd expm(const Eigen::MatrixXd& m) {
-  // Scale so that ‖M/2^s‖₁ ≤ 0.25; then 18 Taylor terms leave a truncation error below
-  // 0.25^19/19! ≈ 1e-28 relative, far under double precision; square s times.
-  const double norm = m.cwiseAbs().colwise().sum().maxCoeff();
-  int s = 0;
-  if (norm > 0.25) {
-    s = static_cast<int>(std::ceil(std::log2(norm / 0.25)));
-  }
-  const Eigen::MatrixXd x = m / std::ldexp(1.0, s);
-  Eigen::MatrixXd term = Eigen::MatrixXd::Identity(m.rows(), m.cols());
-  Eigen::MatrixXd sum = term;
-  for (int k = 1; k <= 18; ++k) {
-    term = term * x / static_cast<double>(k);
-    sum += term;
-  }
-  for (int i = 0; i < s; ++i) {
-    sum = sum * sum;
-  }
-  return sum;
 }
 
 }  // namespace adpilot::model

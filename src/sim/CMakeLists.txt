@@ -2,5 +2,5 @@
 # encoder into a pty, PWM read back from the mock PCA9685, scripted neighbours) and the
 # simulation run. May use every layer below it.
 adpilot_add_layer(sim
-  SOURCES bridge.cpp marvelmind_encoder.cpp run.cpp vehicle.cpp
+  SOURCES bridge.cpp bridge_world.cpp marvelmind_encoder.cpp run.cpp vehicle.cpp
   LAYERS math model adp ident follow safety estimation actuation control hal drivers telemetry runtime)

@@ -5,32 +5,12 @@
 #include <stdexcept>
 #include <string>
 
+#include "adpilot/math/expm.hpp"
+
 namespace adpilot::sim {
 namespace {
 
 using Matrix5d = Eigen::Matrix<double, 5, 5>;
-
-// The scaling-and-squaring Taylor series of model::expm on a fixed-size matrix, so a new
-// (speed, step) pair costs no heap allocation inside the simulated clock's sleep: scale to
-// ‖M/2^s‖₁ <= 0.25, 18 terms (truncation < 1e-28 relative), square s times.
-Matrix5d expm5(const Matrix5d& m) {
-  const double norm = m.cwiseAbs().colwise().sum().maxCoeff();
-  int s = 0;
-  if (norm > 0.25) {
-    s = static_cast<int>(std::ceil(std::log2(norm / 0.25)));
-  }
-  const Matrix5d x = m / std::ldexp(1.0, s);
-  Matrix5d term = Matrix5d::Identity();
-  Matrix5d sum = term;
-  for (int k = 1; k <= 18; ++k) {
-    term = (term * x) / static_cast<double>(k);
-    sum += term;
-  }
-  for (int i = 0; i < s; ++i) {
-    sum = (sum * sum).eval();
-  }
-  return sum;
-}
 
 // Exact ZOH discretisation as model::zoh_lateral_model: exp([[Ac, Bc], [0, 0]]·t_s).
 model::LateralModel zoh_fixed(const model::LateralParams& p) {
@@ -38,7 +18,7 @@ model::LateralModel zoh_fixed(const model::LateralParams& p) {
   Matrix5d aug = Matrix5d::Zero();
   aug.topLeftCorner<4, 4>() = c.a;
   aug.topRightCorner<4, 1>() = c.b;
-  const Matrix5d e = expm5(aug * p.sample_time_s);
+  const Matrix5d e = math::expm(aug * p.sample_time_s);  // fixed size: no heap allocation
   model::LateralModel d;
   d.a = e.topLeftCorner<4, 4>();
   d.b = e.topRightCorner<4, 1>();

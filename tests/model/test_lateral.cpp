@@ -4,6 +4,7 @@
 #include <catch2/catch.hpp>
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "adpilot/math/expm.hpp"
 #include "adpilot/model/lateral.hpp"
 #include "support/default_car.hpp"
 
@@ -72,9 +73,13 @@ TEST_CASE("expm agrees with Eigen's Pade-based MatrixExponential") {
       0.5, -2.0, 3.0, -9.0, 4.0,   //
       0.0, 0.0, 0.0, 0.0, 0.0;
   for (double scale : {0.01, 0.083, 1.0}) {
-    const Eigen::MatrixXd ours = expm(m * scale);
+    const Eigen::MatrixXd ours = adpilot::math::expm(m * scale);
     const Eigen::MatrixXd pade = (m * scale).exp();
     CHECK((ours - pade).norm() / pade.norm() < 1e-13);
+    // The fixed-size instantiation (the simulated plant's and the identification's) too.
+    const Eigen::Matrix<double, 5, 5> fixed =
+        adpilot::math::expm(Eigen::Matrix<double, 5, 5>(m * scale));
+    CHECK((fixed - pade).norm() / pade.norm() < 1e-13);
   }
 }
 

@@ -51,8 +51,4 @@ LateralModel zoh_lateral_model(const LateralParams& p);
 
 LateralModel discrete_lateral_model(const LateralParams& p, Discretisation d);
 
-// Matrix exponential by scaling and squaring of a Taylor series (accurate to ~1e-15 relative for
-// the small, well-scaled matrices here). Used by zoh_lateral_model.
-Eigen::MatrixXd expm(const Eigen::MatrixXd& m);
-
 }  // namespace adpilot::model

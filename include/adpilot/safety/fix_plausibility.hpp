@@ -13,7 +13,7 @@
 // An implausible fix is dropped (never given to the filter) and starts the fault: the fault
 // stays active until no implausible fix has been seen for hold_us. The controller neutralises
 // the outputs while it is active (FAULT_IMPLAUSIBLE_POSITION) and a filter re-initialisation
-// never re-engages by itself (runtime/controller.cpp).
+// never re-engages by itself (control/controller.cpp).
 //
 // Real-time safe: no allocation, no exceptions, no I/O.
 #pragma once
