@@ -6,56 +6,30 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
-
-#include <Eigen/SVD>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
-#include "adpilot/adp/detail/equilibrated_solve.hpp"
 
+#include "adpilot/adp/detail/equilibrated_solve.hpp"
+#include "adpilot/adp/detail/learner_common.hpp"
 #include "adpilot/adp/output_feedback_learner.hpp"
 
 namespace adpilot::adp {
-namespace ofb_detail {
-
-// vecs(½(S + Sᵀ)): the coefficients c with vᵀSv = vecv(v)ᵀc.
-template <int K>
-Eigen::Matrix<double, math::tri(K), 1> quadratic_coefficients(
-    const Eigen::Matrix<double, K, K>& s) {
-  const Eigen::Matrix<double, K, K> sym = 0.5 * (s + s.transpose());
-  return math::vecs<K>(sym);
-}
+namespace detail {
 
 // Relative tolerance of the P̃ ⪰ 0 test: the n − p1 zero eigenvalues of ΘᵀPΘ come out of the
 // least squares as ±(rounding × cond), far below this.
 constexpr double kSemidefiniteTolerance = 1e-7;
 
-}  // namespace ofb_detail
+}  // namespace detail
 
 template <int M, int R, int Nobs>
 OutputFeedbackLearner<M, R, Nobs>::OutputFeedbackLearner(const OutputMatrix& q,
                                                          const InputMatrix& r,
                                                          const LearnerOptions& options)
     : q_(q), r_(r), options_(options) {
-  if (!q.allFinite() || !(q - q.transpose()).isZero(0.0) ||
-      q.ldlt().vectorD().minCoeff() < -1e-12 * (1.0 + q.norm())) {
-    throw std::invalid_argument("Q (on y) must be finite, symmetric and positive semidefinite");
-  }
-  Eigen::LLT<InputMatrix> llt(r);
-  if (!r.allFinite() || !(r - r.transpose()).isZero(0.0) || llt.info() != Eigen::Success) {
-    throw std::invalid_argument("R must be finite, symmetric and positive definite");
-  }
-  if (!(options.epsilon > 0.0) || !std::isfinite(options.epsilon)) {
-    throw std::invalid_argument("epsilon must be finite and > 0");
-  }
-  if (options.max_iterations < 1 || options.max_iterations > kMaxIterations) {
-    throw std::invalid_argument("max_iterations must be in [1, " + std::to_string(kMaxIterations) +
-                                "]");
-  }
-  if (!(options.rank_tolerance > 0.0) || !(options.rank_tolerance < 1.0)) {
-    throw std::invalid_argument("rank_tolerance must be in (0, 1)");
-  }
+  detail::check_weights(q, r, options, kMaxIterations, "Q (on y)");
   reset();
 }
 
@@ -110,40 +84,9 @@ bool OutputFeedbackLearner<M, R, Nobs>::add_transition(const Z& z, const Input& 
 
 template <int M, int R, int Nobs>
 RankReport OutputFeedbackLearner<M, R, Nobs>::rank() const noexcept {
-  RankReport report;
-  report.required = kUnknowns;
-  // I_z, I_{z,u}, I_u are the columns kDz … kDz + kUnknowns − 1 of Φ; R has the same column
-  // norms and singular values as Φ.
-  Transform cols = r_factor_.template block<kFeatures, kUnknowns>(0, kDz);
-  for (int c = 0; c < kUnknowns; ++c) {
-    const double norm = cols.col(c).norm();
-    if (norm > 0.0) {
-      cols.col(c) /= norm;
-    }
-  }
-// GCC 12 reports a false -Wmaybe-uninitialized inside Eigen's fixed-size JacobiSVD.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
-  const Eigen::JacobiSVD<Transform> svd(cols);
-  // A copy (a fixed-size vector, no allocation): through a reference GCC 12's maybe-uninitialized
-  // analysis loses track of the SVD's storage.
-  // NOLINTNEXTLINE(performance-unnecessary-copy-initialization)
-  const Unknowns sigma = svd.singularValues();
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
-  const double smax = sigma(0);
-  report.rank = 0;
-  for (int i = 0; i < sigma.size(); ++i) {
-    if (smax > 0.0 && sigma(i) > options_.rank_tolerance * smax) {
-      ++report.rank;
-    }
-  }
-  const double smin = sigma(sigma.size() - 1);
-  report.condition = smin > 0.0 ? smax / smin : std::numeric_limits<double>::infinity();
-  return report;
+  // I_z, I_{z,u}, I_u are the columns kDz … kDz + kUnknowns − 1 of Φ.
+  return detail::column_rank(Transform(r_factor_.template block<kFeatures, kUnknowns>(0, kDz)),
+                             options_.rank_tolerance);
 }
 
 template <int M, int R, int Nobs>
@@ -154,7 +97,7 @@ bool OutputFeedbackLearner<M, R, Nobs>::positive_semidefinite(const ZMatrix& p) 
   }
   const auto& lambda = eig.eigenvalues();  // ascending
   const double largest = lambda(kZ - 1);
-  return largest > 0.0 && lambda(0) >= -ofb_detail::kSemidefiniteTolerance * largest;
+  return largest > 0.0 && lambda(0) >= -detail::kSemidefiniteTolerance * largest;
 }
 
 template <int M, int R, int Nobs>
@@ -235,23 +178,7 @@ typename OutputFeedbackLearner<M, R, Nobs>::Result OutputFeedbackLearner<M, R, N
 
 template <int M, int R, int Nobs>
 void OutputFeedbackLearner<M, R, Nobs>::givens_update(Feature phi) noexcept {
-  // Appends row φ to Φ by rotating it into the triangular factor (Golub & Van Loan §5.1.8).
-  for (int i = 0; i < kFeatures; ++i) {
-    const double f = phi(i);
-    if (f == 0.0) {
-      continue;
-    }
-    const double d = r_factor_(i, i);
-    const double rho = std::sqrt(d * d + f * f);
-    const double c = d / rho;
-    const double s = f / rho;
-    r_factor_(i, i) = rho;
-    for (int j = i + 1; j < kFeatures; ++j) {
-      const double rij = r_factor_(i, j);
-      r_factor_(i, j) = c * rij + s * phi(j);
-      phi(j) = -s * rij + c * phi(j);
-    }
-  }
+  detail::givens_update<kFeatures>(r_factor_, phi);
 }
 
 template <int M, int R, int Nobs>
@@ -272,7 +199,7 @@ void OutputFeedbackLearner<M, R, Nobs>::build_transform(const Gain& k, Transform
       (*t)(kRowZu + i * M + a, col) = -2.0;
       ZMatrix outer = ZMatrix::Zero();
       outer.row(i) = k.row(a);
-      t->template block<kDz, 1>(kRowZz, col) = -2.0 * ofb_detail::quadratic_coefficients<kZ>(outer);
+      t->template block<kDz, 1>(kRowZz, col) = -2.0 * detail::quadratic_coefficients<kZ>(outer);
     }
   }
   // (vecv(K̃_jz) − vecv(u))·vecs(Γ2); entry (a, b) of vecv(K̃_jz) is zᵀK̃_aᵀK̃_b z.
@@ -280,7 +207,7 @@ void OutputFeedbackLearner<M, R, Nobs>::build_transform(const Gain& k, Transform
   for (int a = 0; a < M; ++a) {
     for (int b = a; b < M; ++b) {
       const ZMatrix outer = k.row(a).transpose() * k.row(b);
-      t->template block<kDz, 1>(kRowZz, kColG2 + h) = ofb_detail::quadratic_coefficients<kZ>(outer);
+      t->template block<kDz, 1>(kRowZz, kColG2 + h) = detail::quadratic_coefficients<kZ>(outer);
       (*t)(kRowUu + h, kColG2 + h) = -1.0;
       ++h;
     }

@@ -4,43 +4,15 @@
 #pragma once
 
 #include "adpilot/adp/detail/equilibrated_solve.hpp"
+#include "adpilot/adp/detail/learner_common.hpp"
 #include "adpilot/adp/state_feedback_learner.hpp"
 
 namespace adpilot::adp {
-namespace detail {
-
-// vecs(½(S + Sᵀ)) for any square S: the coefficients c with xᵀSx = vecv(x)ᵀc.
-template <int K>
-Eigen::Matrix<double, math::tri(K), 1> quadratic_coefficients(
-    const Eigen::Matrix<double, K, K>& s) {
-  const Eigen::Matrix<double, K, K> sym = 0.5 * (s + s.transpose());
-  return math::vecs<K>(sym);
-}
-
-}  // namespace detail
-
 template <int N, int M>
 StateFeedbackLearner<N, M>::StateFeedbackLearner(const StateMatrix& q, const InputMatrix& r,
                                                  const LearnerOptions& options)
     : q_(q), r_(r), options_(options) {
-  if (!q.allFinite() || !(q - q.transpose()).isZero(0.0) ||
-      q.ldlt().vectorD().minCoeff() < -1e-12 * (1.0 + q.norm())) {
-    throw std::invalid_argument("Q must be finite, symmetric and positive semidefinite");
-  }
-  Eigen::LLT<InputMatrix> llt(r);
-  if (!r.allFinite() || !(r - r.transpose()).isZero(0.0) || llt.info() != Eigen::Success) {
-    throw std::invalid_argument("R must be finite, symmetric and positive definite");
-  }
-  if (!(options.epsilon > 0.0) || !std::isfinite(options.epsilon)) {
-    throw std::invalid_argument("epsilon must be finite and > 0");
-  }
-  if (options.max_iterations < 1 || options.max_iterations > kMaxIterations) {
-    throw std::invalid_argument("max_iterations must be in [1, " + std::to_string(kMaxIterations) +
-                                "]");
-  }
-  if (!(options.rank_tolerance > 0.0) || !(options.rank_tolerance < 1.0)) {
-    throw std::invalid_argument("rank_tolerance must be in (0, 1)");
-  }
+  detail::check_weights(q, r, options, kMaxIterations, "Q");
   reset();
 }
 
@@ -64,40 +36,9 @@ bool StateFeedbackLearner<N, M>::add_sample(const State& x, const Input& u,
 
 template <int N, int M>
 RankReport StateFeedbackLearner<N, M>::rank() const noexcept {
-  RankReport report;
-  report.required = kUnknowns;
-  // Columns of Φ for vecv(x), x⊗u, vecv(u) are the last kUnknowns columns; R has the same
-  // column norms and singular values as Φ.
-  Regression cols = r_factor_.template rightCols<kUnknowns>();
-  for (int c = 0; c < kUnknowns; ++c) {
-    const double norm = cols.col(c).norm();
-    if (norm > 0.0) {
-      cols.col(c) /= norm;
-    }
-  }
-// GCC 12 reports a false -Wmaybe-uninitialized inside Eigen's fixed-size JacobiSVD.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
-  const Eigen::JacobiSVD<Regression> svd(cols);
-  // A copy (a fixed-size vector, no allocation): through a reference GCC 12's maybe-uninitialized
-  // analysis loses track of the SVD's storage.
-  // NOLINTNEXTLINE(performance-unnecessary-copy-initialization)
-  const Unknowns sigma = svd.singularValues();
-  const double smax = sigma(0);
-  report.rank = 0;
-  for (int i = 0; i < sigma.size(); ++i) {
-    if (smax > 0.0 && sigma(i) > options_.rank_tolerance * smax) {
-      ++report.rank;
-    }
-  }
-  const double smin = sigma(sigma.size() - 1);
-  report.condition = smin > 0.0 ? smax / smin : std::numeric_limits<double>::infinity();
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
-  return report;
+  // Columns of Φ for vecv(x), x⊗u, vecv(u) are the last kUnknowns columns.
+  return detail::column_rank(Regression(r_factor_.template rightCols<kUnknowns>()),
+                             options_.rank_tolerance);
 }
 
 template <int N, int M>
@@ -180,22 +121,7 @@ typename StateFeedbackLearner<N, M>::Result StateFeedbackLearner<N, M>::learn(
 
 template <int N, int M>
 void StateFeedbackLearner<N, M>::givens_update(Feature phi) noexcept {
-  for (int i = 0; i < kFeatures; ++i) {
-    const double f = phi(i);
-    if (f == 0.0) {
-      continue;
-    }
-    const double d = r_factor_(i, i);
-    const double rho = std::sqrt(d * d + f * f);  // |d|, |f| far from overflow here
-    const double c = d / rho;
-    const double s = f / rho;
-    r_factor_(i, i) = rho;
-    for (int j = i + 1; j < kFeatures; ++j) {
-      const double rij = r_factor_(i, j);
-      r_factor_(i, j) = c * rij + s * phi(j);
-      phi(j) = -s * rij + c * phi(j);
-    }
-  }
+  detail::givens_update<kFeatures>(r_factor_, phi);
 }
 
 template <int N, int M>
