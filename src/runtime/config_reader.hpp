@@ -113,18 +113,7 @@ class Reader {
 
   void check_keys(const YAML::Node& node, const std::string& path,
                   std::initializer_list<const char*> allowed) const {
-    for (const auto& item : node) {
-      const std::string key = item.first.as<std::string>();
-      bool known = false;
-      std::string list;
-      for (const char* a : allowed) {
-        known = known || key == a;
-        list += (list.empty() ? "" : ", ") + std::string(a);
-      }
-      if (!known) {
-        y_.fail(item.first, join(path, key), "unknown key (known: " + list + ")");
-      }
-    }
+    y_.check_keys(node, path.empty() ? path : path + ".", allowed);
   }
 
   YAML::Node value(const YAML::Node& map, const std::string& path, const std::string& key) const {

@@ -10,8 +10,9 @@ set(ADPILOT_MARVELMIND_FUZZ_SOURCES
   ${PROJECT_SOURCE_DIR}/src/drivers/marvelmind.cpp
   ${PROJECT_SOURCE_DIR}/src/drivers/crc16_modbus.cpp)
 
-# With any compiler: replay the committed seed corpus through the harness's checks.
-add_executable(marvelmind_fuzz_replay ${CMAKE_CURRENT_SOURCE_DIR}/marvelmind_fuzz_replay.cpp
+# With any compiler: replay the committed seed corpus through the harness's checks (the replay
+# driver every fuzz harness uses, tests/fuzz/fuzz_replay.cpp).
+add_executable(marvelmind_fuzz_replay ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_replay.cpp
                                       ${ADPILOT_MARVELMIND_FUZZ_SOURCES})
 target_include_directories(marvelmind_fuzz_replay PRIVATE ${PROJECT_BINARY_DIR}/layers/drivers
                                                      ${PROJECT_BINARY_DIR}/layers/hal ${PROJECT_BINARY_DIR}/layers/math)

@@ -4,7 +4,8 @@
 //  - any split of the input gives the same frames and samples as feeding it whole;
 //  - every input byte is accounted for (in a frame, skipped, or still buffered);
 //  - decoded numbers are finite and invalid positions are never reported as fixes.
-// The same function runs under GCC over the committed corpus (marvelmind_fuzz_replay.cpp).
+// The same function runs under GCC over the committed corpus (marvelmind_fuzz_replay:
+// tests/fuzz/fuzz_replay.cpp).
 #include <cmath>
 #include <cstddef>
 #include <cstdint>

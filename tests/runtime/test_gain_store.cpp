@@ -3,7 +3,6 @@
 // replacement.
 #include <catch2/catch.hpp>
 
-#include <dirent.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -35,20 +34,6 @@ const std::vector<double> kK0{1.0, 2.0, 3.0, 4.0};
 
 void write_raw(const std::string& path, const std::string& text) {
   std::ofstream(path, std::ios::binary | std::ios::trunc) << text;
-}
-
-std::vector<std::string> list_dir(const std::string& dir) {
-  std::vector<std::string> names;
-  if (DIR* d = opendir(dir.c_str())) {
-    while (dirent* e = readdir(d)) {
-      const std::string name = e->d_name;
-      if (name != "." && name != "..") {
-        names.push_back(name);
-      }
-    }
-    closedir(d);
-  }
-  return names;
 }
 
 // A file with a valid checksum around any body (for content errors behind a good CRC).
@@ -140,7 +125,7 @@ TEST_CASE("Gains survive a restart: a new store reads back exactly what was save
   CHECK(after.gain_for_bin(0) == std::vector<double>{0.1, -0.2, 1.0 / 3.0, 1e-300});  // bitwise
   CHECK(after.gain_for_bin(1) == kK0);
   CHECK(after.gain_for_bin(2) == std::vector<double>{-5.5, 6.25, 7.0, 8.125});
-  CHECK(list_dir(dir.path()) == std::vector<std::string>{"gains.txt"});  // no temp file left
+  CHECK(TempDir::list(dir.path()) == std::vector<std::string>{"gains.txt"});  // no temp file left
   CHECK_THAT(adpilot::test::file_text(path), Contains("adpilot-gains\nversion=1\n"));
 }
 
@@ -258,7 +243,7 @@ TEST_CASE("A failing save leaves the previous file intact and no temp file behin
     INFO(message);
     CHECK_THAT(message, Contains(path) && Contains(c.what) && Contains(std::strerror(c.error)));
     CHECK(adpilot::test::file_text(path) == before);
-    CHECK(list_dir(dir.path()) == std::vector<std::string>{"gains.txt"});
+    CHECK(TempDir::list(dir.path()) == std::vector<std::string>{"gains.txt"});
     GainStore reloaded(path, kEdges, kK0);
     CHECK(reloaded.load().status == Status::kLoaded);
     CHECK_FALSE(reloaded.is_learned(1));
@@ -299,7 +284,7 @@ TEST_CASE("A real write failure (file-size limit, effective even for root) keeps
   REQUIRE(WIFEXITED(status));
   CHECK(WEXITSTATUS(status) == 0);
   CHECK(adpilot::test::file_text(path) == before);
-  CHECK(list_dir(dir.path()) == std::vector<std::string>{"gains.txt"});
+  CHECK(TempDir::list(dir.path()) == std::vector<std::string>{"gains.txt"});
 }
 
 TEST_CASE("An unwritable directory keeps the old file (only checkable without root)") {

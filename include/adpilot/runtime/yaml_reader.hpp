@@ -29,6 +29,10 @@ class YamlReader {
   YAML::Node section(const std::string& name, std::initializer_list<const char*> allowed) const;
   // Checks that the root has only the given top-level sections.
   void check_sections(std::initializer_list<const char*> allowed) const;
+  // Checks that every key of the mapping `map` is in `allowed`; `prefix` is the mapping's dotted
+  // path with a trailing '.' ("" for the root, whose keys are sections).
+  void check_keys(const YAML::Node& map, const std::string& prefix,
+                  std::initializer_list<const char*> allowed) const;
 
   double number(const YAML::Node& section, const std::string& section_name, const std::string& key,
                 double lo, double hi) const;
@@ -48,8 +52,6 @@ class YamlReader {
                          const std::string& message) const;
 
  private:
-  void check_keys(const YAML::Node& map, const std::string& prefix,
-                  std::initializer_list<const char*> allowed) const;
   YAML::Node require(const YAML::Node& section, const std::string& section_name,
                      const std::string& key) const;
   std::string path_;
