@@ -40,6 +40,24 @@ std::string at(const std::string& path, int line, int column) {
   return path + ":" + std::to_string(line) + ":" + std::to_string(column) + ": ";
 }
 
+// Column name → index.
+std::map<std::string, int> column_index(const CsvTable& table) {
+  std::map<std::string, int> column;
+  for (std::size_t c = 0; c < table.header.size(); ++c) {
+    column[table.header[c]] = static_cast<int>(c);
+  }
+  return column;
+}
+
+// How many of the columns <prefix>1, <prefix>2, … are present, counted from 1 without a gap.
+int numbered_columns(const std::map<std::string, int>& column, const char* prefix) {
+  int n = 0;
+  while (column.count(prefix + std::to_string(n + 1)) != 0) {
+    ++n;
+  }
+  return n;
+}
+
 }  // namespace
 
 CsvTable read_numeric_csv(const std::string& path) {
@@ -102,17 +120,10 @@ CsvTable read_numeric_csv(const std::string& path) {
 }
 
 StateSamples state_samples_from_csv(const CsvTable& table, const std::string& path) {
-  std::map<std::string, int> column;
-  for (std::size_t c = 0; c < table.header.size(); ++c) {
-    column[table.header[c]] = static_cast<int>(c);
-  }
+  std::map<std::string, int> column = column_index(table);
   StateSamples s;
-  while (column.count("x" + std::to_string(s.n + 1)) != 0) {
-    ++s.n;
-  }
-  while (column.count("u" + std::to_string(s.m + 1)) != 0) {
-    ++s.m;
-  }
+  s.n = numbered_columns(column, "x");
+  s.m = numbered_columns(column, "u");
   if (column.count("k") == 0) {
     throw CsvError(path + ":1: missing column 'k' (header must be k,x1..xn,u1..um[,episode])");
   }
@@ -167,17 +178,10 @@ StateSamples state_samples_from_csv(const CsvTable& table, const std::string& pa
 
 IoSamples io_samples_from_csv(const CsvTable& table, const std::string& path) {
   static const char* kLayout = "k,u1..um,y1..yr[,episode]";
-  std::map<std::string, int> column;
-  for (std::size_t c = 0; c < table.header.size(); ++c) {
-    column[table.header[c]] = static_cast<int>(c);
-  }
+  std::map<std::string, int> column = column_index(table);
   IoSamples s;
-  while (column.count("u" + std::to_string(s.m + 1)) != 0) {
-    ++s.m;
-  }
-  while (column.count("y" + std::to_string(s.r + 1)) != 0) {
-    ++s.r;
-  }
+  s.m = numbered_columns(column, "u");
+  s.r = numbered_columns(column, "y");
   if (column.count("k") == 0) {
     throw CsvError(path + ":1: missing column 'k' (header must be " + kLayout + ")");
   }
