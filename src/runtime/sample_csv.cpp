@@ -40,22 +40,84 @@ std::string at(const std::string& path, int line, int column) {
   return path + ":" + std::to_string(line) + ":" + std::to_string(column) + ": ";
 }
 
-// Column name → index.
-std::map<std::string, int> column_index(const CsvTable& table) {
-  std::map<std::string, int> column;
-  for (std::size_t c = 0; c < table.header.size(); ++c) {
-    column[table.header[c]] = static_cast<int>(c);
+// The columns of a sample table: k, <a>1..<a>A, <b>1..<b>B and an optional episode, in any order
+// (x, u for state samples; u, y for input/output samples).
+struct Columns {
+  std::map<std::string, int> index;
+  int a = 0, b = 0;  // how many <a>i and <b>i columns
+  int k = -1, episode = -1;
+
+  std::vector<double> pick(const std::vector<double>& row, char prefix, int count) const {
+    std::vector<double> v(static_cast<std::size_t>(count));
+    for (int i = 0; i < count; ++i) {
+      v[static_cast<std::size_t>(i)] =
+          row[static_cast<std::size_t>(index.at(std::string(1, prefix) + std::to_string(i + 1)))];
+    }
+    return v;
   }
-  return column;
-}
+
+  enum class Link { kContinues, kNewEpisode, kGap };
+  // How row r follows row r − 1: same episode and k + 1, a new episode (or the first row), or a
+  // gap in k.
+  Link link(const CsvTable& table, std::size_t r) const {
+    const auto& row = table.rows[r];
+    if (r == 0 || (episode >= 0 && row[static_cast<std::size_t>(episode)] !=
+                                       table.rows[r - 1][static_cast<std::size_t>(episode)])) {
+      return Link::kNewEpisode;
+    }
+    const auto ck = static_cast<std::size_t>(k);
+    return row[ck] != table.rows[r - 1][ck] + 1.0 ? Link::kGap : Link::kContinues;
+  }
+};
 
 // How many of the columns <prefix>1, <prefix>2, … are present, counted from 1 without a gap.
-int numbered_columns(const std::map<std::string, int>& column, const char* prefix) {
+int numbered_columns(const std::map<std::string, int>& column, char prefix) {
   int n = 0;
-  while (column.count(prefix + std::to_string(n + 1)) != 0) {
+  while (column.count(std::string(1, prefix) + std::to_string(n + 1)) != 0) {
     ++n;
   }
   return n;
+}
+
+// Reads and checks the header for the layout k,<a>1..<a><an>,<b>1..<b><bn>[,episode]
+// (an, bn: the letters naming the dimensions in messages). Throws CsvError naming the file and
+// the missing or unexpected column.
+Columns read_columns(const CsvTable& table, const std::string& path, char a, char an, char b,
+                     char bn) {
+  const auto range = [](char c, char n) {
+    return std::string(1, c) + "1.." + std::string(1, c) + std::string(1, n);
+  };
+  const std::string layout = "k," + range(a, an) + "," + range(b, bn) + "[,episode]";
+  Columns c;
+  for (std::size_t i = 0; i < table.header.size(); ++i) {
+    c.index[table.header[i]] = static_cast<int>(i);
+  }
+  c.a = numbered_columns(c.index, a);
+  c.b = numbered_columns(c.index, b);
+  if (c.index.count("k") == 0) {
+    throw CsvError(path + ":1: missing column 'k' (header must be " + layout + ")");
+  }
+  if (c.a == 0 || c.b == 0) {
+    throw CsvError(path + ":1: need columns " + range(a, an) + " and " + range(b, bn) +
+                   " (header must be " + layout + ")");
+  }
+  for (std::size_t i = 0; i < table.header.size(); ++i) {
+    const std::string& h = table.header[i];
+    bool known = h == "k" || h == "episode";
+    for (int j = 1; j <= c.a; ++j) {
+      known = known || h == std::string(1, a) + std::to_string(j);
+    }
+    for (int j = 1; j <= c.b; ++j) {
+      known = known || h == std::string(1, b) + std::to_string(j);
+    }
+    if (!known) {
+      throw CsvError(path + ":1:" + std::to_string(i + 1) + ": unexpected column '" + h +
+                     "' (header must be " + layout + ")");
+    }
+  }
+  c.k = c.index.at("k");
+  c.episode = c.index.count("episode") != 0 ? c.index.at("episode") : -1;
+  return c;
 }
 
 }  // namespace
@@ -120,107 +182,49 @@ CsvTable read_numeric_csv(const std::string& path) {
 }
 
 StateSamples state_samples_from_csv(const CsvTable& table, const std::string& path) {
-  std::map<std::string, int> column = column_index(table);
+  const Columns c = read_columns(table, path, 'x', 'n', 'u', 'm');
   StateSamples s;
-  s.n = numbered_columns(column, "x");
-  s.m = numbered_columns(column, "u");
-  if (column.count("k") == 0) {
-    throw CsvError(path + ":1: missing column 'k' (header must be k,x1..xn,u1..um[,episode])");
-  }
-  if (s.n == 0 || s.m == 0) {
-    throw CsvError(path + ":1: need columns x1..xn and u1..um (header must be " +
-                   "k,x1..xn,u1..um[,episode])");
-  }
-  const bool has_episode = column.count("episode") != 0;
-  const std::size_t expected = 1 + s.n + s.m + (has_episode ? 1 : 0);
-  if (table.header.size() != expected) {
-    for (std::size_t c = 0; c < table.header.size(); ++c) {
-      const std::string& h = table.header[c];
-      bool known = h == "k" || h == "episode";
-      for (int i = 1; i <= s.n; ++i) {
-        known = known || h == "x" + std::to_string(i);
-      }
-      for (int i = 1; i <= s.m; ++i) {
-        known = known || h == "u" + std::to_string(i);
-      }
-      if (!known) {
-        throw CsvError(path + ":1:" + std::to_string(c + 1) + ": unexpected column '" + h +
-                       "' (header must be k,x1..xn,u1..um[,episode])");
-      }
-    }
-  }
-  const int ck = column["k"];
-  const int ce = has_episode ? column["episode"] : -1;
+  s.n = c.a;
+  s.m = c.b;
   s.rows = static_cast<int>(table.rows.size());
-  auto pick = [&](const std::vector<double>& row, char prefix, int count) {
-    std::vector<double> v(count);
-    for (int i = 0; i < count; ++i) {
-      v[i] = row[column[std::string(1, prefix) + std::to_string(i + 1)]];
-    }
-    return v;
-  };
   for (std::size_t r = 0; r < table.rows.size(); ++r) {
-    const auto& row = table.rows[r];
-    const bool new_episode = r == 0 || (has_episode && row[ce] != table.rows[r - 1][ce]);
-    if (new_episode) {
-      ++s.episodes;
-      continue;
+    switch (c.link(table, r)) {
+      case Columns::Link::kNewEpisode:
+        ++s.episodes;
+        break;
+      case Columns::Link::kGap:
+        ++s.gaps;
+        break;
+      case Columns::Link::kContinues: {
+        const auto& prev = table.rows[r - 1];
+        s.transitions.push_back(
+            {c.pick(prev, 'x', s.n), c.pick(prev, 'u', s.m), c.pick(table.rows[r], 'x', s.n)});
+        break;
+      }
     }
-    const auto& prev = table.rows[r - 1];
-    if (row[ck] != prev[ck] + 1.0) {
-      ++s.gaps;
-      continue;
-    }
-    s.transitions.push_back({pick(prev, 'x', s.n), pick(prev, 'u', s.m), pick(row, 'x', s.n)});
   }
   return s;
 }
 
 IoSamples io_samples_from_csv(const CsvTable& table, const std::string& path) {
-  static const char* kLayout = "k,u1..um,y1..yr[,episode]";
-  std::map<std::string, int> column = column_index(table);
+  const Columns c = read_columns(table, path, 'u', 'm', 'y', 'r');
   IoSamples s;
-  s.m = numbered_columns(column, "u");
-  s.r = numbered_columns(column, "y");
-  if (column.count("k") == 0) {
-    throw CsvError(path + ":1: missing column 'k' (header must be " + kLayout + ")");
-  }
-  if (s.m == 0 || s.r == 0) {
-    throw CsvError(path + ":1: need columns u1..um and y1..yr (header must be " + kLayout + ")");
-  }
-  const bool has_episode = column.count("episode") != 0;
-  for (std::size_t c = 0; c < table.header.size(); ++c) {
-    const std::string& h = table.header[c];
-    bool known = h == "k" || h == "episode";
-    for (int i = 1; i <= s.m; ++i) {
-      known = known || h == "u" + std::to_string(i);
-    }
-    for (int i = 1; i <= s.r; ++i) {
-      known = known || h == "y" + std::to_string(i);
-    }
-    if (!known) {
-      throw CsvError(path + ":1:" + std::to_string(c + 1) + ": unexpected column '" + h +
-                     "' (header must be " + kLayout + ")");
-    }
-  }
-  const int ck = column["k"];
-  const int ce = has_episode ? column["episode"] : -1;
-  auto pick = [&](const std::vector<double>& row, char prefix, int count) {
-    std::vector<double> v(count);
-    for (int i = 0; i < count; ++i) {
-      v[i] = row[column[std::string(1, prefix) + std::to_string(i + 1)]];
-    }
-    return v;
-  };
+  s.m = c.a;
+  s.r = c.b;
   for (std::size_t r = 0; r < table.rows.size(); ++r) {
     const auto& row = table.rows[r];
-    IoSamples::Row out{pick(row, 'u', s.m), pick(row, 'y', s.r), false};
-    if (r == 0 || (has_episode && row[ce] != table.rows[r - 1][ce])) {
-      ++s.episodes;
-      out.restart = true;
-    } else if (row[ck] != table.rows[r - 1][ck] + 1.0) {
-      ++s.gaps;
-      out.restart = true;
+    IoSamples::Row out{c.pick(row, 'u', s.m), c.pick(row, 'y', s.r), false};
+    switch (c.link(table, r)) {
+      case Columns::Link::kNewEpisode:
+        ++s.episodes;
+        out.restart = true;
+        break;
+      case Columns::Link::kGap:
+        ++s.gaps;
+        out.restart = true;
+        break;
+      case Columns::Link::kContinues:
+        break;
     }
     s.rows.push_back(std::move(out));
   }
