@@ -18,6 +18,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "bounded_read.hpp"
+
 namespace adpilot::runtime {
 
 namespace {
@@ -208,23 +210,12 @@ GainLoadResult GainStore::load() {
     error = too_large(static_cast<std::uint64_t>(st.st_size), limit);
   } else {
     // Never more than limit + 1 bytes, even if the file grows while it is read.
-    text.resize(limit + 1);
-    std::size_t got = 0;
-    while (got < text.size()) {
-      const ssize_t n = ::read(fd, &text[got], text.size() - got);
-      if (n < 0 && errno == EINTR) {
-        continue;
-      }
-      if (n < 0) {
-        error = "cannot read: " + errno_text(errno);
-        break;
-      }
-      if (n == 0) {
-        break;
-      }
-      got += static_cast<std::size_t>(n);
+    detail::BoundedRead read =
+        detail::read_bounded(fd, static_cast<std::size_t>(st.st_size), limit);
+    if (read.error != 0) {
+      error = "cannot read: " + errno_text(read.error);
     }
-    text.resize(got);
+    text = std::move(read.text);
   }
   ::close(fd);
   if (!error.empty()) {

@@ -12,6 +12,8 @@
 #include <map>
 #include <sstream>
 
+#include "bounded_read.hpp"
+
 namespace adpilot::runtime {
 
 namespace {
@@ -101,31 +103,15 @@ std::string read_file(const std::string& path) {
     error = "the configuration file is " + std::to_string(st.st_size) + " bytes, more than " +
             std::to_string(kMaxFileBytes);
   } else {
-    // Sized from fstat (plus one byte to see EOF), grown only if the file grows while it is
-    // read, never beyond kMaxFileBytes + 1: a 5 KB file costs a 5 KB buffer, not 1 MiB.
-    text.resize(static_cast<std::size_t>(st.st_size) + 1);
-    std::size_t got = 0;
-    while (got < text.size()) {
-      const ssize_t n = ::read(fd, &text[got], text.size() - got);
-      if (n < 0 && errno == EINTR) {
-        continue;
-      }
-      if (n < 0) {
-        error = std::string("cannot read the configuration file: ") + std::strerror(errno);
-        break;
-      }
-      if (n == 0) {
-        break;
-      }
-      got += static_cast<std::size_t>(n);
-      if (got == text.size() && text.size() <= kMaxFileBytes) {
-        text.resize(std::min(2 * text.size(), kMaxFileBytes + 1));
-      }
-    }
-    text.resize(got);
-    if (error.empty() && got > kMaxFileBytes) {
+    // Sized from fstat: a 5 KB file costs a 5 KB buffer, not 1 MiB.
+    detail::BoundedRead read =
+        detail::read_bounded(fd, static_cast<std::size_t>(st.st_size), kMaxFileBytes);
+    if (read.error != 0) {
+      error = std::string("cannot read the configuration file: ") + std::strerror(read.error);
+    } else if (read.over_limit) {
       error = "the configuration file is more than " + std::to_string(kMaxFileBytes) + " bytes";
     }
+    text = std::move(read.text);
   }
   ::close(fd);
   if (!error.empty()) {

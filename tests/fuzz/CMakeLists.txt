@@ -67,8 +67,9 @@ endforeach()
 adpilot_add_fuzz(gain_file HARNESS ${adpilot_fuzz_dir}/gain_file_fuzz.cpp
                  SOURCES ${adpilot_src}/runtime/gain_file_format.cpp
                          ${adpilot_src}/runtime/gain_store.cpp
+                         ${adpilot_src}/runtime/bounded_read.cpp
                          ${adpilot_src}/control/gain_schedule.cpp LAYER runtime)
-set(adpilot_yaml_sources runtime/yaml_reader.cpp runtime/daemon_config.cpp
+set(adpilot_yaml_sources runtime/yaml_reader.cpp runtime/bounded_read.cpp runtime/daemon_config.cpp
     runtime/config_hardware.cpp runtime/config_control.cpp runtime/config_io.cpp
     runtime/config_scenario.cpp runtime/config_describe.cpp)
 set(adpilot_yaml_support runtime/gain_file_format.cpp runtime/gain_store.cpp control/config.cpp control/gain_schedule.cpp
