@@ -104,6 +104,12 @@ control:                       # u = −K(speed)·x, learning by Algorithm 2
   #                            # then Algorithm 2 on the smoothed states (helper thread);
   #                            # states: Algorithm 2 on the estimator's states (the report's)
   window_timeout_s: 10.0       # a window's learning must finish within this; [0.1, 600]
+  trial:                       # every gain through the model checks then drives lane keeping under
+    #                          # watch; a breach reverts to the previous gain at once (logged)
+    duration_s: 10.0           # lane-keeping time watched; 0 = accept after the model checks; [0, 600]
+    max_offset_m: 0.1          # |x1| about the lane centre; [0.001, lane.width_m / 2)
+    max_heading_rad: 0.2       # |x3|; [0.001, pi/2]
+    cost_factor: 3.0           # measured cost <= factor x the previous gain's per tick; [1, 1e6]
   cruise_speed_mps: 0.3        # driving type 1 (Table 1); [0.01, pwm.esc.forward_max_speed_mps]
   follow_speed_mps: 0.5        # driving type 2 (Table 1); [0.01, pwm.esc.forward_max_speed_mps]
   max_steering_rad: 0.5235987755982988  # |u| clamp; [0.001, pwm.steering.limit_deg in rad]

@@ -1,6 +1,7 @@
 // One speed bin's learning and its acceptance gate (control/bin_learning.hpp).
 #include "adpilot/control/bin_learning.hpp"
 
+#include <cmath>
 #include <cstddef>
 #include <limits>
 
@@ -14,7 +15,10 @@ BinLearning::BinLearning(const Config& config, int bin, bool learned)
       output_mode_(config.control.feedback == ControlConfig::Feedback::kOutput),
       gain_size_(output_mode_ ? OutputFeedbackConfig::kGainSize : 4),
       learning_samples_(config.control.learning_samples),
-      learns_(config.control.learn && !learned) {
+      learns_(config.control.learn && !learned),
+      trial_config_(config.control.trial),
+      trial_ticks_(static_cast<int>(
+          std::ceil(config.control.trial.duration_s / config.control.sample_time_s - 1e-9))) {
   Eigen::Matrix<double, 1, 1> r;
   r(0, 0) = config.control.r;
   if (output_mode_) {
@@ -140,6 +144,19 @@ BinLearning::Outcome BinLearning::conclude(bool ok, const ScheduleGain& k, const
   st.closed_loop_rho = nominal_closed_loop_rho(k);  // inf for a non-finite gain or wrong size
   const bool stabilising = st.closed_loop_rho <= kMaxClosedLoopRho;
   Outcome outcome;
+  st.trial_breached = false;
+  if (ok && finite_k && stabilising && trial_ticks_ > 0) {
+    // Through the gate: the guarded trial decides (observe_trial).
+    trial_k_ = k;
+    trial_.start(
+        trial_config_, trial_ticks_,
+        reference_ticks_ > 0 ? reference_cost_ / static_cast<double>(reference_ticks_) : 0.0);
+    st.message = "on trial: drives lane keeping under watch";
+    learns_ = false;
+    outcome.trial = true;
+    st.samples = sample_count();
+    return outcome;
+  }
   if (ok && finite_k && stabilising &&
       gains.set_learned(static_cast<std::size_t>(bin_), k.data(),
                         static_cast<std::size_t>(gain_size_))) {
@@ -158,15 +175,57 @@ BinLearning::Outcome BinLearning::conclude(bool ok, const ScheduleGain& k, const
         "refused: the gain does not stabilise the nominal model (closed-loop spectral radius "
         "above 0.995)";
   }
-  reset_learner();  // the rejected count stays that of the attempt
-  if (st.attempts >= kMaxAttempts) {
-    st.phase = LearnPhase::kFailed;
-    learns_ = false;  // stop exploring here; the fallback gain stays in use
-    outcome.finished = true;
-  } else {
-    st.phase = LearnPhase::kExploring;
-  }
+  refuse(&outcome);
   return outcome;
+}
+
+void BinLearning::refuse(Outcome* outcome) noexcept {
+  reset_learner();  // the rejected count stays that of the attempt
+  if (status_.attempts >= kMaxAttempts) {
+    status_.phase = LearnPhase::kFailed;
+    learns_ = false;  // stop exploring here; the fallback gain stays in use
+    outcome->finished = true;
+  } else {
+    status_.phase = LearnPhase::kExploring;
+    learns_ = true;
+  }
+}
+
+void BinLearning::add_reference_cost(double stage_cost) noexcept {
+  if (std::isfinite(stage_cost)) {
+    reference_cost_ += stage_cost;
+    ++reference_ticks_;
+  }
+}
+
+bool BinLearning::observe_trial(double x1_m, double x3_rad, double stage_cost, GainSchedule& gains,
+                                Outcome* outcome) noexcept {
+  if (!trial_.active()) {
+    return false;
+  }
+  const TrialVerdict v = trial_.observe(x1_m, x3_rad, stage_cost);
+  if (v == TrialVerdict::kRunning) {
+    return false;
+  }
+  *outcome = Outcome{};
+  trial_message_.clear();
+  trial_message_.text(v == TrialVerdict::kPassed ? "trial passed: " : "trial breached (")
+      .text(v == TrialVerdict::kPassed ? "" : to_string(v))
+      .text(v == TrialVerdict::kPassed ? "" : "): ")
+      .text(trial_.reason());
+  status_.message = trial_message_.c_str();
+  if (v == TrialVerdict::kPassed &&
+      gains.set_learned(static_cast<std::size_t>(bin_), trial_k_.data(),
+                        static_cast<std::size_t>(gain_size_))) {
+    status_.phase = LearnPhase::kApplied;
+    outcome->accepted = true;
+    outcome->finished = true;
+    return true;
+  }
+  status_.trial_breached = true;
+  status_.last_status = adp::LearnStatus::kNotStabilising;
+  refuse(outcome);
+  return true;
 }
 
 void BinLearning::reset_learner() noexcept {

@@ -185,6 +185,8 @@ void Controller::begin_tick(const ControllerInput& in) noexcept {
   out_.now_us = in.now_us;
   out_.learning_event = false;
   out_.gain_accepted = false;
+  out_.trial_started = false;
+  out_.trial_ended = false;
   out_.learned_bin = -1;
   out_.window_ready = false;
   window_u_pushed_ = false;
@@ -336,11 +338,15 @@ void Controller::platoon_step(const ControllerInput& in, const TickState& t) noe
 
 // u = −K(speed)·x (or u = −K̃·z, eq. (25)) plus the exploration while the bin collects.
 void Controller::control_law(const ControllerInput& in, TickState& t) noexcept {
-  const safety::ManoeuvreOutput& man = out_.manoeuvre;
   out_.speed_bin = static_cast<int>(gains_.bin_of(t.v_target));
   out_.speed_bin_mps = t.v_target;
   const auto bin = static_cast<std::size_t>(out_.speed_bin);
+  trial_step(in, t);
   out_.k = gain_for_bin(out_.speed_bin, &out_.k_learned);
+  if (out_.on_trial) {
+    out_.k = bins_[bin].trial_gain();
+    out_.k_learned = true;
+  }
   if (output_mode_) {
     // u_k = −K̃·z_k from the history of ticks k−1, k−2 (eq. (25)); no velocity estimate.
     out_.history_ready = history_.count >= OutputFeedbackConfig::kObservations;
@@ -350,16 +356,12 @@ void Controller::control_law(const ControllerInput& in, TickState& t) noexcept {
     out_.history_ready = true;
     out_.u_feedback_rad = -(out_.k * t.lateral.x)(0, 0);
   }
-  const bool holding_lane =
-      man.phase == safety::Phase::kKeepLane || man.phase == safety::Phase::kFollowLane;
   const bool steady =
       speed_settled_since_us_ >= 0 &&
       in.now_us - speed_settled_since_us_ >= static_cast<std::int64_t>(kSpeedSettleS * 1e6) &&
       std::abs(settled_speed_mps_ - t.v_target) < 1e-9;
-  t.collecting = bins_[bin].collecting() && engagement_.engaged() && !out_.manual &&
-                 t.faults == 0 && holding_lane && !man.transitioned() &&
-                 t.previous_manoeuvre.target_lane == man.target_lane && steady &&
-                 out_.lateral_valid && out_.history_ready && !out_.platooning;
+  t.collecting =
+      bins_[bin].collecting() && t.autonomous_lane_keeping && steady && out_.history_ready;
   out_.exploration_rad =
       t.collecting ? exploration_.value(0, bins_[bin].next_exploration_step()) : 0.0;
   double u = out_.u_feedback_rad + out_.exploration_rad;

@@ -107,9 +107,49 @@ void Controller::report_learning(int bin, const BinLearning::Outcome& outcome,
   out_.learning_event = true;
   out_.learned_bin = bin;
   out_.gain_accepted = outcome.accepted;
-  if (outcome.finished) {
+  out_.trial_started = outcome.trial;
+  // A schedule's after_learning requests count from the decision: the model checks' verdict.
+  if (outcome.finished || outcome.trial) {
     settle(now_us);
   }
+}
+
+double Controller::stage_cost(const Eigen::Vector4d& x) const noexcept {
+  // The last applied steering (the chip's, set_applied_steering's source) and x now.
+  const double u =
+      actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;
+  const Eigen::Vector4d& q = config_.control.q_diag;
+  double c = q(0) * x(0) * x(0) + q(2) * x(2) * x(2) + config_.control.r * u * u;
+  if (!output_mode_) {  // output feedback: the cost on y = (x1, x3) only
+    c += q(1) * x(1) * x(1) + q(3) * x(3) * x(3);
+  }
+  return c;
+}
+
+// The guarded trial (gain_trial.hpp): only on ticks of autonomous lane keeping in the trial's
+// speed bin does the trial gain drive and is it watched; a breach ends it before this tick's
+// gain is chosen, so the previous gain drives this very tick.
+void Controller::trial_step(const ControllerInput& in, TickState& t) noexcept {
+  const safety::ManoeuvreOutput& man = out_.manoeuvre;
+  const bool holding_lane =
+      man.phase == safety::Phase::kKeepLane || man.phase == safety::Phase::kFollowLane;
+  t.autonomous_lane_keeping = engagement_.engaged() && !out_.manual && t.faults == 0 &&
+                              holding_lane && !man.transitioned() &&
+                              t.previous_manoeuvre.target_lane == man.target_lane &&
+                              out_.lateral_valid && !out_.platooning;
+  out_.stage_cost = out_.lateral_valid ? stage_cost(t.lateral.x) : 0.0;
+  out_.on_trial = false;
+  BinLearning& unit = bins_[static_cast<std::size_t>(out_.speed_bin)];
+  if (!unit.on_trial() || !t.autonomous_lane_keeping || out_.learning_event) {
+    return;  // (one learning event per tick: a window result came first)
+  }
+  BinLearning::Outcome outcome;
+  if (unit.observe_trial(t.lateral.x(0), t.lateral.x(2), out_.stage_cost, gains_, &outcome)) {
+    report_learning(out_.speed_bin, outcome, in.now_us);
+    out_.trial_ended = true;
+    return;
+  }
+  out_.on_trial = true;
 }
 
 void Controller::window_learning(const ControllerInput& in) noexcept {
@@ -158,6 +198,9 @@ void Controller::store_sample(const ControllerInput& in, const TickState& t) noe
     }
   } else if (!output_mode_ && consecutive) {
     enough = unit.add_transition(pending_.x, pending_.u_rad, x_learn);
+  }
+  if (t.collecting) {
+    unit.add_reference_cost(out_.stage_cost);  // the trial's reference: the current gain's cost
   }
   record_window(in, t);
   if (enough) {

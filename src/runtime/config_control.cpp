@@ -106,6 +106,26 @@ void read_exploration(const Reader& r, const YAML::Node& ctl, ControlConfig& k) 
   check_message(r, adp::validate(x, k.sample_time_s), xf, ex, ep);
 }
 
+// control.trial: the guarded trial of every learned gain (control/gain_trial.hpp).
+void read_trial(const Reader& r, const YAML::Node& ctl, DaemonConfig& c) {
+  const std::string tp = "control.trial";
+  const YAML::Node n =
+      r.map(ctl, "control", "trial",
+            {"duration_s", "max_offset_m", "max_heading_rad", "cost_factor"}, false);
+  control::TrialConfig& t = c.control.trial;
+  t.duration_s = r.real_or(n, tp, "duration_s", 0.0, 600.0, t.duration_s);
+  const double half_lane = 0.5 * c.lane.width_m;
+  t.max_offset_m =
+      r.real_or(n, tp, "max_offset_m", 1e-3, 10.0, std::min(t.max_offset_m, half_lane));
+  if (!(t.max_offset_m < half_lane) && has(n, "max_offset_m")) {
+    r.fail_key(n, tp, "max_offset_m",
+               "must be below half the lane width (" + std::to_string(half_lane) +
+                   " m): beyond it the car is out of its lane");
+  }
+  t.max_heading_rad = r.real_or(n, tp, "max_heading_rad", 1e-3, kPi / 2, t.max_heading_rad);
+  t.cost_factor = r.real_or(n, tp, "cost_factor", 1.0, 1e6, t.cost_factor);
+}
+
 }  // namespace
 
 void read_control(const Reader& r, DaemonConfig& c, const YAML::Node& vehicle_node) {
@@ -134,6 +154,7 @@ void read_control(const Reader& r, DaemonConfig& c, const YAML::Node& vehicle_no
                      ? ControlConfig::LearnFrom::kStates
                      : ControlConfig::LearnFrom::kWindow;
   k.window_timeout_s = r.real_or(ctl, p, "window_timeout_s", 0.1, 600.0, k.window_timeout_s);
+  read_trial(r, ctl, c);
   const double top = c.pwm.actuation.esc.forward_max_speed_mps;
   k.cruise_speed_mps = r.real_or(ctl, p, "cruise_speed_mps", 0.01, top, k.cruise_speed_mps);
   k.follow_speed_mps = r.real_or(ctl, p, "follow_speed_mps", 0.01, top, k.follow_speed_mps);

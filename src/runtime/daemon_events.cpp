@@ -67,12 +67,20 @@ std::string to_string(const DaemonEvent& e) {
       break;
     case K::kLearned: {
       os.precision(6);
-      os << "learning in speed bin " << e.bin << ": " << adp::to_string(e.learn_status) << ", "
-         << e.iterations << " iterations, " << (e.n == 4 ? "K" : "K~ (on z)") << " = [";
+      os << "learning in speed bin " << e.bin << ": ";
+      if (!e.trial_ended) {
+        os << adp::to_string(e.learn_status) << ", " << e.iterations << " iterations, ";
+      }
+      os << (e.n == 4 ? "K" : "K~ (on z)") << " = [";
       for (int i = 0; i < e.n && i < control::kMaxGainSize; ++i) {
         os << (i > 0 ? ", " : "") << e.value[static_cast<std::size_t>(i)];
       }
-      os << "] " << (e.accepted ? "accepted" : "rejected") << " (" << e.text << ")";
+      os << "] "
+         << (e.accepted        ? "accepted"
+             : e.trial_started ? "on trial"
+             : e.trial_ended   ? "REVERTED to the previous gain"
+                               : "rejected")
+         << " (" << e.text << ")";
       break;
     }
     case K::kPlatoon:
@@ -189,6 +197,8 @@ void Daemon::log_events_of_tick(std::int64_t epoch_us) noexcept {
     e.bin = o.learned_bin;
     e.learn_status = b.last_status;
     e.accepted = o.gain_accepted;
+    e.trial_started = o.trial_started;
+    e.trial_ended = o.trial_ended;
     e.iterations = b.iterations;
     e.n = controller_->gain_size();
     for (int i = 0; i < e.n; ++i) {

@@ -5,3 +5,4 @@ adpilot_add_test(test_gain_schedule LAYERS control SOURCES test_gain_schedule.cp
 adpilot_add_test(test_operator_rules LAYERS control SOURCES test_operator_rules.cpp)
 adpilot_add_test(test_bin_learning LAYERS control runtime SOURCES test_bin_learning.cpp)
 adpilot_add_test(test_window_recorder LAYERS control SOURCES test_window_recorder.cpp)
+adpilot_add_test(test_gain_trial LAYERS control SOURCES test_gain_trial.cpp)

@@ -23,6 +23,15 @@ control::Config shipped_config() {
       runtime::load_daemon_config(std::string(ADPILOT_SOURCE_DIR) + "/config/sim.yaml"));
 }
 
+// The gate alone: no guarded trial (control.trial.duration_s: 0), the gain is installed at once.
+control::Config without_trial(control::Config c) {
+  c.control.trial.duration_s = 0.0;
+  return c;
+}
+
+// A window result that passes the gate: K* of the bin (the report's K0 does not: ρ = 0.99994).
+control::WindowResult passing_result(const control::Config& c, int bin, int attempt);
+
 std::vector<double> k0_of(const control::Config& c) {
   return std::vector<double>(c.control.k0.data(), c.control.k0.data() + 4);
 }
@@ -45,10 +54,25 @@ Eigen::RowVector4d k_star_of(const control::Config& c, int bin) {
   return Eigen::RowVector4d(math::policy_iteration(m.a, m.b, q, r, c.control.k0, pio).k);
 }
 
+control::WindowResult passing_result(const control::Config& c, int bin, int attempt) {
+  control::WindowResult r;
+  r.bin = bin;
+  r.attempt = attempt;
+  r.ok = true;
+  r.k = k_star_of(c, bin);
+  r.reason = "accepted";
+  return r;
+}
+
+// The trial's length in ticks: control.trial.duration_s at the sample time, rounded up.
+int trial_ticks(const control::Config& c) {
+  return static_cast<int>(std::ceil(c.control.trial.duration_s / c.control.sample_time_s));
+}
+
 }  // namespace
 
 TEST_CASE("a bin learns K* from exact transitions of its nominal model and installs it") {
-  const control::Config c = shipped_config();
+  const control::Config c = without_trial(shipped_config());
   control::GainSchedule gains(c.control.speed_bin_edges_mps, k0_of(c));
   const int bin = 0;
   BinLearning unit(c, bin, false);
@@ -119,7 +143,7 @@ TEST_CASE("a bin whose gain is in the file, or with learning off, never collects
 }
 
 TEST_CASE("a window result is taken only for the awaited attempt, and a silent helper times out") {
-  const control::Config c = shipped_config();
+  const control::Config c = without_trial(shipped_config());
   control::GainSchedule gains(c.control.speed_bin_edges_mps, k0_of(c));
   BinLearning unit(c, 0, false);
   BinLearning::Outcome out;
@@ -164,4 +188,94 @@ TEST_CASE("a window result is taken only for the awaited attempt, and a silent h
   CHECK(bin1.status().attempts == 2);
   CHECK(std::string(bin1.status().message).find("window_timeout_s") != std::string::npos);
   CHECK_FALSE(gains.is_learned(1));
+}
+
+TEST_CASE("a gain through the gate drives a guarded trial and is installed only when it passes") {
+  const control::Config c = shipped_config();
+  REQUIRE(c.control.trial.duration_s == 1.5);  // config/sim.yaml
+  const int n = trial_ticks(c);
+  REQUIRE(n == 19);  // 1.5 s / 0.083 s = 18.07
+  control::GainSchedule gains(c.control.speed_bin_edges_mps, k0_of(c));
+  BinLearning unit(c, 0, false);
+  for (int i = 0; i < 100; ++i) {
+    unit.add_reference_cost(0.04);  // the previous gain's cost per tick while collecting
+  }
+  unit.await_window(0);
+  BinLearning::Outcome out;
+  const control::WindowResult r = passing_result(c, 0, 1);
+  REQUIRE(unit.finish_window(r, gains, &out));
+  CHECK(out.trial);
+  CHECK_FALSE(out.accepted);
+  CHECK_FALSE(out.finished);
+  REQUIRE(unit.on_trial());
+  CHECK_FALSE(unit.collecting());
+  CHECK_FALSE(gains.is_learned(0));  // not installed while on trial
+  CHECK(unit.status().phase == LearnPhase::kValidating);
+  CHECK(unit.trial_gain().isApprox(r.k));
+  // Budget: cost_factor × 0.04 per tick × n ticks; ticks well inside it pass.
+  CHECK(unit.trial().cost_budget() == Approx(c.control.trial.cost_factor * 0.04 * n));
+  for (int i = 1; i < n; ++i) {
+    INFO("tick " << i);
+    REQUIRE_FALSE(unit.observe_trial(0.01, 0.01, 0.01, gains, &out));
+  }
+  REQUIRE(unit.observe_trial(0.01, 0.01, 0.01, gains, &out));
+  CHECK(out.accepted);
+  CHECK(out.finished);
+  CHECK_FALSE(unit.on_trial());
+  CHECK(unit.status().phase == LearnPhase::kApplied);
+  REQUIRE(gains.is_learned(0));
+  for (int i = 0; i < 4; ++i) {
+    CHECK(gains.gain_for_bin(0)[static_cast<std::size_t>(i)] == r.k(0, i));
+  }
+  CHECK(std::string(unit.status().message).rfind("trial passed: 19 ticks", 0) == 0);
+}
+
+TEST_CASE("a trial breach refuses the attempt: the bin collects again and installs nothing") {
+  const control::Config c = shipped_config();
+  const int n = trial_ticks(c);
+  control::GainSchedule gains(c.control.speed_bin_edges_mps, k0_of(c));
+  BinLearning unit(c, 0, false);
+  const double reference = 0.05;
+  unit.add_reference_cost(reference);
+  const double budget = c.control.trial.cost_factor * reference * n;
+  struct Breach {
+    const char* what;
+    double x1, x3, cost;
+    int tick;  // the watched tick it breaches on (1-based)
+  };
+  // Offset and heading beyond the bounds on the 3rd tick; a cost of budget/4 + a little per
+  // tick exceeds the budget on the 4th (4 × (budget/4 + ε) > budget, 3 × … < budget).
+  const Breach breaches[] = {
+      {"lateral offset", 0.0, 0.0, 0.0, 3},
+      {"heading", 0.0, 0.0, 0.0, 3},
+      {"cost", 0.0, 0.0, budget / 4 * (1 + 1e-9), 4},
+  };
+  for (int attempt = 1; attempt <= BinLearning::kMaxAttempts; ++attempt) {
+    const Breach& b = breaches[attempt - 1];
+    INFO("attempt " << attempt << ": " << b.what);
+    unit.await_window(0);
+    BinLearning::Outcome out;
+    REQUIRE(unit.finish_window(passing_result(c, 0, attempt), gains, &out));
+    REQUIRE(unit.on_trial());
+    bool ended = false;
+    int tick = 0;
+    while (!ended) {
+      ++tick;
+      REQUIRE(tick <= n);
+      const bool now = tick == b.tick;
+      const double x1 = attempt == 1 && now ? 1.001 * c.control.trial.max_offset_m : 0.0;
+      const double x3 = attempt == 2 && now ? -1.001 * c.control.trial.max_heading_rad : 0.0;
+      ended = unit.observe_trial(x1, x3, b.cost, gains, &out);
+    }
+    CHECK(tick == b.tick);
+    CHECK_FALSE(out.accepted);
+    CHECK_FALSE(unit.on_trial());
+    CHECK(unit.status().trial_breached);
+    CHECK(unit.status().attempts == attempt);
+    CHECK(std::string(unit.status().message).find(b.what) != std::string::npos);
+    CHECK_FALSE(gains.is_learned(0));
+    CHECK(out.finished == (attempt == BinLearning::kMaxAttempts));
+    CHECK(unit.collecting() == (attempt < BinLearning::kMaxAttempts));
+  }
+  CHECK(unit.status().phase == LearnPhase::kFailed);
 }

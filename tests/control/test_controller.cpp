@@ -28,6 +28,7 @@ struct Rig {
   double fix_x_offset_m = 0.0;  // the fix reports the car here (relative to x_m) ...
   double fix_y_m = 0.0;         // ... and at this y
   std::int64_t last_command_us = 0;
+  const control::WindowResult* window_result = nullptr;  // the helper's answer, this tick
 
   Rig() {
     config = runtime::load_daemon_config(std::string(ADPILOT_SOURCE_DIR) + "/config/sim.yaml");
@@ -68,6 +69,7 @@ struct Rig {
       last_command_us = now_us;
     }
     in.last_command_epoch_us = last_command_us;
+    in.window_result = window_result;
     return controller->tick(in);
   }
 };
@@ -439,4 +441,125 @@ TEST_CASE("with output feedback the gate checks the z loop of eq. (25): K*·Θ h
   control::ScheduleGain flipped(1, 6);
   flipped = -k_tilde;
   CHECK(controller.nominal_closed_loop_rho(0, flipped) > 1.0);
+}
+
+namespace {
+
+// K* of bin 0's nominal model (Algorithm 1): a gain that passes the model checks.
+Eigen::RowVector4d bin0_k_star(const runtime::DaemonConfig& c) {
+  model::LateralParams car = c.vehicle;
+  car.speed_mps = runtime::bin_design_speed(c, 0);
+  const model::LateralModel m = model::zoh_lateral_model(car);
+  Eigen::Matrix4d q = Eigen::Matrix4d::Zero();
+  q.diagonal() = c.control.q_diag;
+  Eigen::MatrixXd r(1, 1);
+  r(0, 0) = c.control.r;
+  math::PolicyIterationOptions pio;
+  pio.max_iterations = 200;
+  return math::policy_iteration(m.a, m.b, q, r, c.control.k0, pio).k;
+}
+
+// Drives the rig until bin 0's window is complete, then hands it the helper's answer K*: the
+// tick that starts the trial.
+control::ControllerOutput start_trial(Rig& rig, const control::WindowResult& result) {
+  rig.config.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;  // the window
+  rig.rebuild();
+  REQUIRE(runtime::control_config(rig.config).control.learn_from ==
+          runtime::ControlConfig::LearnFrom::kWindow);
+  int ticks = 0;
+  while (!rig.tick().window_ready) {
+    REQUIRE(++ticks < 400);
+  }
+  rig.window_result = &result;
+  const control::ControllerOutput started = rig.tick();
+  rig.window_result = nullptr;
+  return started;
+}
+
+}  // namespace
+
+TEST_CASE("a learned gain drives lane keeping on trial and is accepted after its full length",
+          "[daemon][controller][trial]") {
+  Rig rig;
+  control::WindowResult r;
+  r.bin = 0;
+  r.attempt = 1;
+  r.ok = true;
+  r.k = bin0_k_star(rig.config);
+  r.reason = "accepted";
+  const control::ControllerOutput started = start_trial(rig, r);
+  REQUIRE(started.learning_event);
+  REQUIRE(started.trial_started);
+  CHECK_FALSE(started.gain_accepted);
+  CHECK_FALSE(rig.gains->schedule().is_learned(0));
+  const int n = static_cast<int>(
+      std::ceil(rig.config.control.trial.duration_s / rig.config.control.sample_time_s));
+  for (int i = 1; i <= n; ++i) {
+    INFO("trial tick " << i);
+    const control::ControllerOutput& o = rig.tick();
+    REQUIRE(o.speed_bin == 0);
+    if (i < n) {
+      REQUIRE(o.on_trial);
+      REQUIRE_FALSE(o.learning_event);
+      CHECK(o.k.isApprox(r.k));  // the trial gain drives
+      CHECK(o.exploration_rad == 0.0);
+    } else {
+      REQUIRE(o.learning_event);
+      CHECK(o.trial_ended);
+      CHECK(o.gain_accepted);
+      CHECK(o.k.isApprox(r.k));  // now the installed gain
+    }
+  }
+  CHECK(rig.controller->bin_status(0).phase == control::LearnPhase::kApplied);
+}
+
+TEST_CASE("a trial breach reverts to the previous gain on the very tick it is seen",
+          "[daemon][controller][trial]") {
+  Rig rig;
+  control::WindowResult r;
+  r.bin = 0;
+  r.attempt = 1;
+  r.ok = true;
+  r.k = bin0_k_star(rig.config);
+  r.reason = "accepted";
+  REQUIRE(start_trial(rig, r).trial_started);
+  // The car drifts off the lane centre by 1 cm per tick (within the plausibility limits): its
+  // measured cost, heading (0.12 m/s sideways at 0.3 m/s) or offset leaves the trial's bounds
+  // within a few ticks.
+  const double bound = rig.config.control.trial.max_offset_m;
+  const double heading_bound = rig.config.control.trial.max_heading_rad;
+  bool breached = false;
+  for (int i = 0; i < 40 && !breached; ++i) {
+    rig.fix_y_m += 0.01;
+    const control::ControllerOutput& o = rig.tick();
+    REQUIRE(o.engaged);
+    if (o.learning_event) {
+      breached = true;
+      CHECK(o.trial_ended);
+      CHECK_FALSE(o.gain_accepted);
+      CHECK_FALSE(o.on_trial);
+      const control::BinStatus& b = rig.controller->bin_status(0);
+      INFO(b.message);
+      const std::string why(b.message);
+      CHECK(b.trial_breached);
+      if (why.find("(heading)") != std::string::npos) {
+        CHECK(std::abs(o.x(2)) > heading_bound);
+      } else if (why.find("(lateral offset)") != std::string::npos) {
+        CHECK(std::abs(o.x(0)) > bound);
+      } else {  // the stage costs of the drift exceed 3x the collection's (K0 and exploration)
+        CHECK(why.find("(cost): measured cost") != std::string::npos);
+      }
+      // This very tick is driven by the previous gain (K0: nothing is learned).
+      CHECK(o.k.isApprox(control::ScheduleGain(rig.config.control.k0)));
+      CHECK(o.u_feedback_rad == Approx(-(rig.config.control.k0 * o.x)(0, 0)));
+    } else {
+      REQUIRE(o.on_trial);
+      CHECK(std::abs(o.x(0)) <= bound);
+      CHECK(std::abs(o.x(2)) <= heading_bound);
+      CHECK(o.k.isApprox(r.k));
+    }
+  }
+  REQUIRE(breached);
+  CHECK_FALSE(rig.gains->schedule().is_learned(0));
+  CHECK(rig.controller->bin_status(0).attempts == 1);
 }

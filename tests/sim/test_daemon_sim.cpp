@@ -369,13 +369,13 @@ TEST_CASE("learned gains survive a restart, and the next run starts with them",
   const std::string gains = dir.path() + "/gains.txt";
   const DaemonConfig c = sim_config(gains, "learn_and_change.yaml");
   SimRunOptions first_run;
-  first_run.max_ticks = 160;  // learning in bin 0 ends at tick 142
+  first_run.max_ticks = 170;  // learning in bin 0 at tick 142, its 1.5 s trial by 161
   const SimRunResult a = sim::run_simulation(c, first_run);
   REQUIRE(a.bins[0].learned);
   REQUIRE(a.counters.gains_saved >= 1);
 
   SimRunOptions second_run;
-  second_run.max_ticks = 160;
+  second_run.max_ticks = 170;  // learning at tick ~142, then the 1.5 s trial
   const SimRunResult b = sim::run_simulation(c, second_run);
   INFO(sim::format_summary(b));
   REQUIRE(log_has(b, "gains loaded from " + gains + " (1 learned bins)"));
@@ -424,7 +424,7 @@ TEST_CASE("a corrupt gain file is reported and ignored, then replaced by a valid
   }
   const DaemonConfig c = sim_config(gains, "learn_and_change.yaml");
   SimRunOptions o;
-  o.max_ticks = 160;
+  o.max_ticks = 170;  // learning at tick ~142, then the 1.5 s trial
   const SimRunResult r = sim::run_simulation(c, o);
   REQUIRE(log_has(r, "gain file IGNORED, using K0: " + gains));
   REQUIRE(r.bins[0].learned);  // learnt from scratch
@@ -978,7 +978,7 @@ TEST_CASE("from ±2 cm fixes the daemon learns K* of the car from its raw window
   DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
   on_car_sensors(c);
   SimRunOptions o;
-  o.max_ticks = 150;  // one attempt in bin 0 (100 samples after the 2 s speed settling)
+  o.max_ticks = 170;  // one attempt in bin 0 (100 samples after 2 s of settling), its trial
   const SimRunResult r = sim::run_simulation(c, o);
   INFO(sim::format_summary(r));
   REQUIRE(r.daemon.exit_code == 0);
@@ -1048,7 +1048,7 @@ TEST_CASE("with output feedback the window gives K~ = K Theta of the identified 
   c.control.feedback = runtime::ControlConfig::Feedback::kOutput;
   c.storage.output_gains_path = dir.path() + "/gains-output.txt";
   SimRunOptions o;
-  o.max_ticks = 160;
+  o.max_ticks = 170;  // learning at tick ~142, then the 1.5 s trial
   const SimRunResult r = sim::run_simulation(c, o);
   INFO(sim::format_summary(r));
   REQUIRE(r.bins.size() >= 1);
@@ -1068,7 +1068,7 @@ TEST_CASE("a window that cannot be written is reported and counted, and the run 
   DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
   c.storage.windows_dir = dir.write("not-a-directory", "x") + "/windows";
   SimRunOptions o;
-  o.max_ticks = 150;
+  o.max_ticks = 170;  // learning at tick ~142, then the 1.5 s trial
   const SimRunResult r = sim::run_simulation(c, o);
   REQUIRE(r.daemon.exit_code == 0);
   CHECK(r.counters.windows_written == 0);

@@ -7,8 +7,10 @@
 // ρ(A − BK) ≤ kMaxClosedLoopRho for K, or ρ of the z loop of eq. (25) for K̃, the model being
 // eqs. (1)-(2) of the configured vehicle at the bin's design speed (zero-order hold at the
 // sample time). Positive definiteness of P or convergence of the iteration is not a stability
-// test. Otherwise the bin's data are cleared and it collects again, at most kMaxAttempts
-// times; then it stops exploring and keeps its fallback gain.
+// test. A gain through that gate then drives a guarded trial (gain_trial.hpp, unless
+// control.trial.duration_s is 0) and is installed only when the trial passes. Otherwise — gate
+// or trial — the bin's data are cleared and it collects again, at most kMaxAttempts times; then
+// it stops exploring and keeps its fallback gain.
 // Setup allocates (the learner); everything after it is RT-safe.
 #pragma once
 
@@ -57,6 +59,7 @@ struct BinStatus {
   // ρ of the last result's closed loop on the nominal model (A − BK, or the z loop of K̃); a gain
   // is accepted only when it is <= BinLearning::kMaxClosedLoopRho.
   double closed_loop_rho = 0.0;
+  bool trial_breached = false;  // the last attempt's gain failed its guarded trial
 };
 
 // The result of learning from a bin's raw window (control.learn_from: window), computed off the
@@ -105,6 +108,7 @@ class BinLearning {
   struct Outcome {
     bool accepted = false;  // the gain is installed in `gains`
     bool finished = false;  // accepted, or the last attempt was refused (the bin stops learning)
+    bool trial = false;     // the gain passed the gate and starts its guarded trial
   };
   // Steps 2-4 from `k_init` and the acceptance gate above; an accepted gain is installed in
   // `gains`. RT-safe (the learner's fixed-size least squares).
@@ -123,6 +127,21 @@ class BinLearning {
   bool expire_window(std::int64_t now_us, std::int64_t timeout_us, GainSchedule& gains,
                      Outcome* outcome) noexcept;
 
+  // The guarded trial (gain_trial.hpp). While on trial the bin neither collects nor installs;
+  // the controller drives lane keeping with trial_gain() and reports each tick to
+  // observe_trial(), which installs the gain in `gains` when the trial passes and refuses the
+  // attempt on a breach (the gain is dropped: the fallback drives from that tick on).
+  bool on_trial() const noexcept { return trial_.active(); }
+  const ScheduleGain& trial_gain() const noexcept { return trial_k_; }
+  const GainTrial& trial() const noexcept { return trial_; }
+  // The measured stage cost of one collecting tick under the bin's current gain: the trial's
+  // reference.
+  void add_reference_cost(double stage_cost) noexcept;
+  // One tick the trial gain drove. Returns true when the trial ended (passed or breached) and
+  // fills `outcome`.
+  bool observe_trial(double x1_m, double x3_rad, double stage_cost, GainSchedule& gains,
+                     Outcome* outcome) noexcept;
+
   // ρ of the closed loop of gain k (4 entries, or 6 with output feedback) on the nominal model;
   // +inf for a gain of the wrong size or a non-finite one. Allocation-free.
   double nominal_closed_loop_rho(const ScheduleGain& k) const noexcept;
@@ -134,6 +153,8 @@ class BinLearning {
   Outcome conclude(bool ok, const ScheduleGain& k, const char* message,
                    GainSchedule& gains) noexcept;
   void reset_learner() noexcept;
+  // After a refused attempt (gate or trial): collect again, or give up after kMaxAttempts.
+  void refuse(Outcome* outcome) noexcept;
   int sample_count() const noexcept;  // of the mode's learner
   void count(int samples, int rejected) noexcept;
 
@@ -151,6 +172,13 @@ class BinLearning {
   Eigen::Matrix4d nominal_a_ = Eigen::Matrix4d::Zero();
   Eigen::Vector4d nominal_b_ = Eigen::Vector4d::Zero();
   Eigen::Matrix<double, 6, 6> nominal_z_loop_ = Eigen::Matrix<double, 6, 6>::Zero();
+  TrialConfig trial_config_;
+  int trial_ticks_ = 0;  // control.trial.duration_s in ticks; 0 = no trial
+  GainTrial trial_;
+  ScheduleGain trial_k_ = ScheduleGain::Zero(1, 4);
+  double reference_cost_ = 0.0;  // Σ stage cost of the collecting ticks
+  long reference_ticks_ = 0;
+  TextBuffer<192> trial_message_;                      // BinStatus::message after a trial
   ScheduleGain initial_k_ = ScheduleGain::Zero(1, 4);  // K0, or K̃0 of the bin
   BinStatus status_;
 };

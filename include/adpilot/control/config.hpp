@@ -16,6 +16,7 @@
 #include "adpilot/adp/exploration.hpp"
 #include "adpilot/adp/output_feedback_learner.hpp"
 #include "adpilot/adp/state_feedback_learner.hpp"
+#include "adpilot/control/gain_trial.hpp"
 #include "adpilot/estimation/pose_filter.hpp"
 #include "adpilot/follow/platoon.hpp"
 #include "adpilot/model/lateral.hpp"
@@ -81,8 +82,10 @@ struct ControlConfig {
   // estimator's states in the loop (the report's path; refused from ±2 cm fixes).
   enum class LearnFrom { kWindow, kStates } learn_from = LearnFrom::kWindow;
   double window_timeout_s = 10.0;  // no result from the helper within this: a refused attempt
-  double cruise_speed_mps = 0.3;   // speed in driving type 1 (Table 1: |v| <= 0.3)
-  double follow_speed_mps = 0.5;   // speed in driving type 2 (Table 1: 0.5)
+  // The guarded trial every gain passes before it is accepted and saved (gain_trial.hpp).
+  TrialConfig trial;
+  double cruise_speed_mps = 0.3;                 // speed in driving type 1 (Table 1: |v| <= 0.3)
+  double follow_speed_mps = 0.5;                 // speed in driving type 2 (Table 1: 0.5)
   double max_steering_rad = 0.5235987755982988;  // |u| clamp before actuation (30°)
 };
 

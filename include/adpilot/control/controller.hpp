@@ -177,9 +177,13 @@ struct ControllerOutput {
   actuation::DriveCommand command;
   actuation::ActuatorOutput actuator;
   // Learning.
-  bool learning_event = false;  // learn() ran this tick (see bins[speed_bin])
-  bool gain_accepted = false;   // ... and its gain was installed
+  bool learning_event = false;  // learn() ran, or a guarded trial ended, this tick
+  bool gain_accepted = false;   // ... and its gain was installed (the trial passed)
+  bool trial_started = false;   // ... and its gain passed the gate: the guarded trial starts
+  bool trial_ended = false;     // ... the guarded trial ended (accepted: passed, else breached)
   int learned_bin = -1;         // the bin learn() ran for
+  bool on_trial = false;        // the trial gain of the speed bin drives this tick (out.k)
+  double stage_cost = 0.0;      // xᵀQx + uᵀRu of this tick (x now, u the last applied)
   // The raw learning window of this bin's attempt is complete (Controller::window(), until the
   // next tick; learned_bin names the bin): the shell hands it to a helper thread that writes it
   // (ident/raw_window.hpp) and, with control.learn_from: window, learns from it.
@@ -267,10 +271,11 @@ class Controller {
     safety::ManoeuvreOutput previous_manoeuvre;  // the manoeuvre before this tick's step
     std::uint32_t faults = 0;
     bool pose_ok = false;
-    estimation::LateralEstimate lateral;  // about the target lane's centre, after the decision
-    double v_target = 0.0;                // the lane's speed, m/s
-    bool collecting = false;              // this tick's sample goes to the bin's learner
-    double u_rad = 0.0;                   // feedback + exploration, clamped
+    estimation::LateralEstimate lateral;   // about the target lane's centre, after the decision
+    double v_target = 0.0;                 // the lane's speed, m/s
+    bool collecting = false;               // this tick's sample goes to the bin's learner
+    bool autonomous_lane_keeping = false;  // engaged, autonomous, no fault, holding the lane
+    double u_rad = 0.0;                    // feedback + exploration, clamped
   };
   // The stages of tick(), in order.
   void begin_tick(const ControllerInput& in) noexcept;
@@ -279,6 +284,9 @@ class Controller {
   safety::Request depth_rules(const ControllerInput& in, safety::Request request) noexcept;
   void platoon_step(const ControllerInput& in, const TickState& t) noexcept;
   void control_law(const ControllerInput& in, TickState& t) noexcept;
+  // The guarded trial of the speed bin's gain on this tick (before its gain is chosen).
+  void trial_step(const ControllerInput& in, TickState& t) noexcept;
+  double stage_cost(const Eigen::Vector4d& x) const noexcept;
   void store_sample(const ControllerInput& in, const TickState& t) noexcept;
   void record_window(const ControllerInput& in, const TickState& t) noexcept;
   const ControllerOutput& actuate(const ControllerInput& in, const TickState& t) noexcept;

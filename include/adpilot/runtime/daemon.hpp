@@ -92,6 +92,8 @@ struct DaemonEvent {
   std::int32_t bin = 0;
   adp::LearnStatus learn_status{};
   bool accepted = false;
+  bool trial_started = false;  // kLearned: the gain passed the model checks and is on trial
+  bool trial_ended = false;    // kLearned: its trial ended (accepted: passed, else breached)
   std::int32_t iterations = 0;
   std::int32_t learned_bins = 0;
   std::int32_t exit_code = 0;

@@ -1,0 +1,71 @@
+// The guarded trial of a learned gain (control/gain_trial.hpp).
+#include "adpilot/control/gain_trial.hpp"
+
+#include <cmath>
+
+namespace adpilot::control {
+
+const char* to_string(TrialVerdict v) noexcept {
+  switch (v) {
+    case TrialVerdict::kRunning:
+      return "running";
+    case TrialVerdict::kPassed:
+      return "passed";
+    case TrialVerdict::kOffset:
+      return "lateral offset";
+    case TrialVerdict::kHeading:
+      return "heading";
+    case TrialVerdict::kCost:
+      return "cost";
+  }
+  return "?";
+}
+
+void GainTrial::start(const TrialConfig& config, int ticks,
+                      double reference_cost_per_tick) noexcept {
+  config_ = config;
+  active_ = true;
+  ticks_ = ticks < 1 ? 1 : ticks;
+  done_ = 0;
+  cost_ = 0.0;
+  budget_ = config.cost_factor * reference_cost_per_tick * static_cast<double>(ticks_);
+  reason_.clear();
+}
+
+TrialVerdict GainTrial::observe(double x1_m, double x3_rad, double stage_cost) noexcept {
+  if (!active_) {
+    return TrialVerdict::kRunning;
+  }
+  ++done_;
+  cost_ += stage_cost;
+  TrialVerdict v = TrialVerdict::kRunning;
+  const auto after = [this] {
+    reason_.text(" after ").integer(done_).text(" of ").integer(ticks_).text(" ticks");
+  };
+  if (!(std::abs(x1_m) <= config_.max_offset_m)) {
+    v = TrialVerdict::kOffset;
+    reason_.text("|x1| ").number(std::abs(x1_m)).text(" m > ").number(config_.max_offset_m);
+    reason_.text(" m");
+    after();
+  } else if (!(std::abs(x3_rad) <= config_.max_heading_rad)) {
+    v = TrialVerdict::kHeading;
+    reason_.text("|x3| ").number(std::abs(x3_rad)).text(" rad > ");
+    reason_.number(config_.max_heading_rad).text(" rad");
+    after();
+  } else if (!(cost_ <= budget_)) {
+    v = TrialVerdict::kCost;
+    reason_.text("measured cost ").number(cost_).text(" > ").number(budget_).text(" (");
+    reason_.number(config_.cost_factor).text(" x the previous gain's)");
+    after();
+  } else if (done_ >= ticks_) {
+    v = TrialVerdict::kPassed;
+    reason_.integer(done_).text(" ticks, measured cost ").number(cost_).text(" within ");
+    reason_.number(budget_);
+  }
+  if (v != TrialVerdict::kRunning) {
+    active_ = false;
+  }
+  return v;
+}
+
+}  // namespace adpilot::control
