@@ -35,6 +35,9 @@ std::int8_t result_code(const control::BinStatus& st) noexcept {
   if (!st.has_result) {
     return A::RESULT_NONE;
   }
+  if (st.trial_breached) {
+    return A::RESULT_TRIAL_BREACH;
+  }
   switch (st.last_status) {
     case adp::LearnStatus::kOk:
       return A::RESULT_OK;

@@ -1076,3 +1076,39 @@ TEST_CASE("a window that cannot be written is reported and counted, and the run 
   CHECK(log_has(r, "learning window NOT written: cannot create " + c.storage.windows_dir));
   CHECK(r.bins[0].learned);  // learning itself is unaffected (truth states here)
 }
+
+TEST_CASE("a gain that breaches its guarded trial is dropped, published and never saved",
+          "[daemon][sim][learning][trial]") {
+  test::TempDir dir;
+  const std::string gains = dir.path() + "/gains.txt";
+  DaemonConfig c = sim_config(gains, "learn_and_change.yaml");
+  // K* itself (learned from the true state) against an envelope tighter than the millimetres the
+  // exploration leaves behind at the start of the trial: the trial breaches on the offset.
+  c.control.trial.max_offset_m = 1e-4;
+  SimRunOptions o;
+  std::int8_t last_result = -1;
+  std::int8_t phase_during_trial = -1;
+  o.on_tick = [&](const runtime::Daemon& d, sim::SimBridge&) {
+    const control::ControllerOutput& out = d.controller().output();
+    if (out.trial_started) {
+      phase_during_trial = d.last_adp().phase;
+    }
+    last_result = d.last_adp().result;
+  };
+  const SimRunResult r = sim::run_simulation(c, o);
+  INFO(sim::format_summary(r));
+  REQUIRE(r.daemon.exit_code == 0);
+  REQUIRE(r.bins.size() >= 1);
+  CHECK_FALSE(r.bins[0].learned);
+  // One attempt: the scheduled change (2 s after the decision) then drives with K0, whose very
+  // slow loop (ρ = 0.99994) leaves no steady lane keeping to collect a second window in.
+  CHECK(r.bins[0].attempts == 1);
+  CHECK(log_has(r, "learning in speed bin 0: ok, 12 iterations, K = [0.753518"));
+  CHECK(log_has(r, "on trial (on trial: drives lane keeping under watch)"));
+  CHECK(log_has(r, "REVERTED to the previous gain (trial breached (lateral offset): |x1| "));
+  CHECK_FALSE(log_has(r, "gains saved"));
+  CHECK(phase_during_trial == adpilot::adp_status_t::PHASE_VALIDATING);
+  CHECK(last_result == adpilot::adp_status_t::RESULT_TRIAL_BREACH);
+  std::ifstream file(gains);
+  CHECK_FALSE(file.good());  // nothing was ever accepted: no gain file
+}

@@ -5,9 +5,9 @@
 // it first drives lane keeping for control.trial.duration_s while this monitor watches, each tick
 // the trial gain drives:
 //   - the envelope: |x1| ≤ max_offset_m and |x3| ≤ max_heading_rad about the lane centre;
-//   - the measured cost: Σ (xᵀQx + uᵀRu) over the trial (the report's stage cost, eq. (5); with
-//     output feedback yᵀQy + uᵀRu on y = (x1, x3)) must stay within cost_factor × the cost the
-//     previous gain had per tick (measured while the bin collected its data, exploration
+//   - the measured cost: Σ (xᵀQx + uᵀRu) over the trial (the stage cost of eq. (7); with
+//     output feedback yᵀQy + uᵀRu on y = (x1, x3), eq. (20)) must stay within cost_factor × the
+//     cost the previous gain had per tick (measured while the bin collected its data, exploration
 //     included) × the trial's length.
 // The first breach ends the trial at once — the caller drives the same tick with the previous
 // gain — and names the reason; a trial that runs its full length without a breach passes.
