@@ -68,6 +68,10 @@ TEST_CASE("The car's configuration loads with the values written in it") {
   CHECK(c.estimator.lateral_convention == estimation::LateralConvention::kModelYLeft);
   CHECK(c.control.k0(2) == 2.0002);
   CHECK(c.control.r == 1.0);
+  CHECK(c.control.trial.duration_s == 10.0);
+  CHECK(c.control.trial.max_offset_m == 0.1);
+  CHECK(c.control.trial.max_heading_rad == 0.2);
+  CHECK(c.control.trial.cost_factor == 3.0);
   CHECK(c.control.exploration.omega_max_rad_s == 30.0);
   CHECK(c.control.speed_bin_edges_mps == std::vector<double>{0.0, 0.4, 1.0});
   CHECK(c.schedule.empty());
@@ -229,6 +233,14 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
        "control.speed_bin_edges_mps", "covers cruise_speed_mps and follow_speed_mps", nullptr},
       {"adpilot.yaml", "follow_speed_mps: 0.5 ", "follow_speed_mps: 1.5 ",
        "control.follow_speed_mps", "[0.01, 1]", nullptr},
+      {"adpilot.yaml", "    duration_s: 10.0 ", "    duration_s: 601 ", "control.trial.duration_s",
+       "[0, 600]", nullptr},
+      {"adpilot.yaml", "    max_offset_m: 0.1 ", "    max_offset_m: 0.15 ",
+       "control.trial.max_offset_m", "below half the lane width (0.150000 m)", nullptr},
+      {"adpilot.yaml", "    cost_factor: 3.0 ", "    cost_factor: 0.5 ",
+       "control.trial.cost_factor", "[1, 1e+06]", nullptr},
+      {"adpilot.yaml", "    cost_factor: 3.0 ", "    cost_factor: 3.0\n    length_s: 5 ",
+       "control.trial.length_s", "unknown key (known: duration_s", "length_s: 5"},
       {"adpilot.yaml", "omega_max_rad_s: 30.0 ", "omega_max_rad_s: 40.0 ",
        "exploration.omega_max_rad_s", "pi/t_s = 37.85", nullptr},
       {"adpilot.yaml", "schedule: []", "schedule:\n  - {time_s: 1.0, request: up}",
