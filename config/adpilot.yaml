@@ -90,7 +90,10 @@ lane:                          # straight track along the map's +X axis
 
 control:                       # u = −K(speed)·x, learning by Algorithm 2
   sample_time_s: 0.083         # (required) t_s, the loop period; [0.001, 1]
-  k0: [0.0047, -0.0447, 2.0002, 0.0002]  # (required) initial stabilising gain (Table 2)
+  k0: kinematic                # (required) the initial stabilising gain: `kinematic` = LQR of the
+  #                            # kinematic bicycle model at cruise_speed_mps (needs only l_f + l_r;
+  #                            # rho(A - B K0) 0.986 here), or 4 numbers, e.g. the report's Table 2
+  #                            # [0.0047, -0.0447, 2.0002, 0.0002] (rho 0.99996: barely stable)
   q_diag: [1, 1, 1, 1]         # (required) Q = diag(q); entries [0, 1e9]
   r_diag: [1]                  # (required) R (1x1); [1e-9, 1e9]
   learning_samples: 100        # transitions per speed bin before learning; [1, 1000000]

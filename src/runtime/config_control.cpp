@@ -1,8 +1,10 @@
 // Section readers of the configuration (config_reader.hpp): control, safety, depth, platoon,
 // estimator.
-#include "config_reader.hpp"
+#include <stdexcept>
 
+#include "adpilot/adp/initial_gain.hpp"
 #include "adpilot/math/constants.hpp"
+#include "config_reader.hpp"
 
 using adpilot::math::kPi;
 
@@ -134,8 +136,13 @@ void read_control(const Reader& r, DaemonConfig& c, const YAML::Node& vehicle_no
   const YAML::Node ctl = r.map(root, "", p, config_keys::kControl, true);
   ControlConfig& k = c.control;
   k.sample_time_s = r.real(ctl, p, "sample_time_s", 1e-3, 1.0);
-  const auto k0 = r.reals(ctl, p, "k0", 4, -1e6, 1e6);
-  k.k0 << k0[0], k0[1], k0[2], k0[3];
+  const bool kinematic = has(ctl, "k0") && ctl["k0"].IsScalar();
+  if (kinematic) {  // a word: only `kinematic` (else the error names both forms)
+    r.choice_or(ctl, p, "k0", {"kinematic"}, "kinematic");
+  } else {
+    const auto k0 = r.reals(ctl, p, "k0", 4, -1e6, 1e6);
+    k.k0 << k0[0], k0[1], k0[2], k0[3];
+  }
   const auto q = r.reals(ctl, p, "q_diag", 4, 0.0, 1e9);
   k.q_diag << q[0], q[1], q[2], q[3];
   k.r = r.reals(ctl, p, "r_diag", 1, 1e-9, 1e9)[0];
@@ -168,6 +175,16 @@ void read_control(const Reader& r, DaemonConfig& c, const YAML::Node& vehicle_no
   read_output_feedback(r, ctl, k);
   read_speed_bins(r, ctl, k);
   check_vehicle(r, ctl, vehicle_node, c);
+  if (kinematic) {  // after the vehicle's checks: l_f + l_r is a valid length by now
+    k.k0_source = ControlConfig::K0Source::kKinematic;
+    try {
+      k.k0 = adp::kinematic_initial_gain(c.vehicle.cg_to_front_m + c.vehicle.cg_to_rear_m,
+                                         k.cruise_speed_mps, k.sample_time_s, k.q_diag(0),
+                                         k.q_diag(2), k.r);
+    } catch (const std::invalid_argument& e) {
+      r.fail_key(ctl, p, "k0", e.what());
+    }
+  }
   read_exploration(r, ctl, k);
 }
 

@@ -1,7 +1,9 @@
 // describe(): the configuration as adpilotd --check-config prints it.
 #include <iomanip>
+#include <limits>
 #include <sstream>
 
+#include "adpilot/adp/initial_gain.hpp"
 #include "adpilot/math/constants.hpp"
 #include "adpilot/math/lqr.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
@@ -64,8 +66,11 @@ void describe_control(std::ostringstream& o, const DaemonConfig& c) {
     << (k.learn ? "on (" + std::to_string(k.learning_samples) + " samples per bin)"
                 : std::string("off"))
     << "\n";
-  o << "  K0 = [" << k.k0(0) << ", " << k.k0(1) << ", " << k.k0(2) << ", " << k.k0(3)
-    << "], Q = diag(" << k.q_diag(0) << ", " << k.q_diag(1) << ", " << k.q_diag(2) << ", "
+  o << "  K0 = [" << k.k0(0) << ", " << k.k0(1) << ", " << k.k0(2) << ", " << k.k0(3) << "]";
+  if (k.k0_source == ControlConfig::K0Source::kKinematic) {
+    o << " (kinematic: LQR of the kinematic bicycle model at " << k.cruise_speed_mps << " m/s)";
+  }
+  o << ", Q = diag(" << k.q_diag(0) << ", " << k.q_diag(1) << ", " << k.q_diag(2) << ", "
     << k.q_diag(3) << "), R = " << k.r << "\n";
   o << "  exploration: amplitude " << k.exploration.amplitude << " rad, " << k.exploration.count
     << " sinusoids in [" << k.exploration.omega_min_rad_s << ", " << k.exploration.omega_max_rad_s
@@ -84,9 +89,22 @@ void describe_bins(std::ostringstream& o, const DaemonConfig& c) {
     const model::LateralModel m = model::zoh_lateral_model(p);
     const Eigen::Matrix4d closed = m.a - m.b * k.k0;
     const double rho = math::spectral_radius(closed);
+    // The other choice of K0 beside it: the kinematic one, or the report's Table 2 gain.
+    const bool kinematic = k.k0_source == ControlConfig::K0Source::kKinematic;
+    double rho_other = std::numeric_limits<double>::quiet_NaN();  // no kinematic K0 for q1 = 0
+    if (kinematic || k.q_diag(0) > 0.0) {
+      const Eigen::RowVector4d other =
+          kinematic ? adp::report_table2_k0()
+                    : adp::kinematic_initial_gain(c.vehicle.cg_to_front_m + c.vehicle.cg_to_rear_m,
+                                                  k.cruise_speed_mps, k.sample_time_s, k.q_diag(0),
+                                                  k.q_diag(2), k.r);
+      rho_other = math::spectral_radius(Eigen::Matrix4d(m.a - m.b * other));
+    }
     o << "    bin " << i << " [" << lo << ", " << hi << ") m/s at " << p.speed_mps
       << " m/s: rho(A - B K0) = " << std::setprecision(10) << rho << std::setprecision(6)
-      << (rho < 1.0 ? " (stable)" : " (NOT stable)") << "\n";
+      << (rho < 1.0 ? " (stable)" : " (NOT stable)") << "; "
+      << (kinematic ? "the report's Table 2 K0" : "k0: kinematic") << " would give "
+      << std::setprecision(10) << rho_other << std::setprecision(6) << "\n";
   }
 }
 

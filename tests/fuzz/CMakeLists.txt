@@ -73,7 +73,7 @@ set(adpilot_yaml_sources runtime/yaml_reader.cpp runtime/bounded_read.cpp runtim
     runtime/config_hardware.cpp runtime/config_control.cpp runtime/config_io.cpp
     runtime/config_scenario.cpp runtime/config_describe.cpp)
 set(adpilot_yaml_support runtime/gain_file_format.cpp runtime/gain_store.cpp control/config.cpp control/gain_schedule.cpp
-    adp/exploration.cpp adp/output_feedback_design.cpp math/lqr.cpp math/state_reconstruction.cpp
+    adp/exploration.cpp adp/initial_gain.cpp adp/output_feedback_design.cpp math/lqr.cpp math/state_reconstruction.cpp
     model/lateral.cpp follow/basis.cpp follow/controller.cpp follow/feedforward.cpp
     follow/geometry.cpp follow/platoon.cpp safety/fix_plausibility.cpp safety/gap_checker.cpp
     safety/manoeuvre.cpp estimation/pose_filter.cpp actuation/actuator.cpp hal/i2c_bus.cpp

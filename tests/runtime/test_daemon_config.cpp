@@ -7,6 +7,7 @@
 #include <regex>
 #include <sstream>
 
+#include "adpilot/adp/initial_gain.hpp"
 #include "adpilot/model/lateral.hpp"
 #include "adpilot/runtime/config_error.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
@@ -41,6 +42,11 @@ std::string error_of(const std::string& path) {
   }
   return "no error";
 }
+// config/adpilot.yaml with the report's Table 2 K0 written in (its known answers below).
+std::string with_report_k0() {
+  return replace(adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml"),
+                 "  k0: kinematic ", "  k0: [0.0047, -0.0447, 2.0002, 0.0002] ");
+}
 // The rho(A - B K0) describe() prints for the bin whose centre speed is `speed`.
 double rho_at(const std::string& text, const std::string& speed) {
   const std::regex re("at " + speed + " m/s: rho\\(A - B K0\\) = ([0-9.eE+-]+)");
@@ -66,7 +72,14 @@ TEST_CASE("The car's configuration loads with the values written in it") {
   CHECK(c.lane.count == 2);
   CHECK(c.lane.convention == estimation::LateralConvention::kModelYLeft);
   CHECK(c.estimator.lateral_convention == estimation::LateralConvention::kModelYLeft);
-  CHECK(c.control.k0(2) == 2.0002);
+  // k0: kinematic — the LQR gain of the kinematic bicycle model at the cruise speed, from the
+  // configured wheelbase, sample time and weights (adp::kinematic_initial_gain, tested there).
+  CHECK(c.control.k0_source == runtime::ControlConfig::K0Source::kKinematic);
+  CHECK(c.control.k0 ==
+        adp::kinematic_initial_gain(c.vehicle.cg_to_front_m + c.vehicle.cg_to_rear_m, 0.3, 0.083,
+                                    1.0, 1.0, 1.0));
+  CHECK(c.control.k0(1) == 0.0);
+  CHECK(c.control.k0(3) == 0.0);
   CHECK(c.control.r == 1.0);
   CHECK(c.control.trial.duration_s == 10.0);
   CHECK(c.control.trial.max_offset_m == 0.1);
@@ -401,7 +414,9 @@ TEST_CASE("describe() reports K0's closed-loop spectral radius per speed bin") {
   // with the exact ZOH discretisation at t_s = 0.083 s, computed with SciPy 1.17.1 / NumPy 2.4.6
   // (scipy.linalg.expm of [[Ac, Bc], [0, 0]]·t_s, then max |numpy.linalg.eigvals|):
   //   V = 0.2 m/s: 0.9999608190, 0.3 m/s: 0.9999410958, 0.7 m/s: 0.9998612939.
-  const auto c = runtime::load_daemon_config(adpilot::test::config_dir() + "/adpilot.yaml");
+  test::TempDir report_k0_dir;
+  const auto c = runtime::load_daemon_config(report_k0_dir.write("adpilot.yaml", with_report_k0()));
+  REQUIRE(c.control.k0_source == runtime::ControlConfig::K0Source::kGiven);
   const std::string text = runtime::describe(c);
   CHECK(rho_at(text, "0.2") == Approx(0.9999608190).margin(2e-10));
   CHECK(rho_at(text, "0.7") == Approx(0.9998612939).margin(2e-10));
@@ -410,11 +425,16 @@ TEST_CASE("describe() reports K0's closed-loop spectral radius per speed bin") {
 
   // Bins centred on the cruise speed give the report's-car number at 0.3 m/s.
   test::TempDir dir;
-  const auto edited =
-      replace(adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml"),
-              "speed_bin_edges_mps: [0.0, 0.4, 1.0]", "speed_bin_edges_mps: [0.2, 0.4, 1.0]");
+  const auto edited = replace(with_report_k0(), "speed_bin_edges_mps: [0.0, 0.4, 1.0]",
+                              "speed_bin_edges_mps: [0.2, 0.4, 1.0]");
   const auto c2 = runtime::load_daemon_config(dir.write("bins.yaml", edited));
   CHECK(rho_at(runtime::describe(c2), "0.3") == Approx(0.9999410958).margin(2e-10));
+  // Beside it, what the other choice of K0 gives (here the kinematic one: far from 1).
+  CHECK_THAT(runtime::describe(c2), Contains("; k0: kinematic would give 0.9"));
+  const std::string kin =
+      runtime::describe(runtime::load_daemon_config(adpilot::test::config_dir() + "/adpilot.yaml"));
+  CHECK_THAT(kin, Contains("(kinematic: LQR of the kinematic bicycle model at 0.3 m/s)") &&
+                      Contains("; the report's Table 2 K0 would give 0.99996"));
 
   const auto s = runtime::load_daemon_config(adpilot::test::config_dir() + "/sim.yaml");
   const std::string st = runtime::describe(s);
@@ -472,9 +492,7 @@ TEST_CASE("describe() with output feedback: K~0 = K0 Theta closes the same loop 
   // state loop's known answer at the bin's design speed (cruise 0.3 m/s in bin 0; SciPy value in
   // the test above).
   test::TempDir dir;
-  const auto edited =
-      replace(adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml"),
-              "  feedback: state", "  feedback: output");
+  const auto edited = replace(with_report_k0(), "  feedback: state", "  feedback: output");
   const auto c = runtime::load_daemon_config(dir.write("output.yaml", edited));
   REQUIRE(c.control.feedback == runtime::ControlConfig::Feedback::kOutput);
   REQUIRE_FALSE(c.control.output_feedback.has_k0);

@@ -66,6 +66,10 @@ struct ControlConfig {
   OutputFeedbackConfig output_feedback;
   double sample_time_s = 0.083;                                          // t_s; the loop period
   Eigen::Matrix<double, 1, 4> k0 = Eigen::Matrix<double, 1, 4>::Zero();  // must stabilise
+  // Where K0 came from: written in the configuration (e.g. the report's Table 2), or `k0:
+  // kinematic` — the LQR gain of the kinematic bicycle model at the cruise speed
+  // (adp/initial_gain.hpp), a K0 with margin that needs only the wheelbase.
+  enum class K0Source { kGiven, kKinematic } k0_source = K0Source::kGiven;
   Eigen::Vector4d q_diag = Eigen::Vector4d::Ones();
   double r = 1.0;
   int learning_samples = 100;   // transitions collected per speed bin before learning
