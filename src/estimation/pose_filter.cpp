@@ -165,6 +165,9 @@ std::string validate(const PoseFilterConfig& c) {
   if (c.max_consecutive_gated < 1 || c.max_consecutive_gated > 1000) {
     return field_error("max_consecutive_gated", "in [1, 1000]");
   }
+  if (c.max_gated_gap_us < 0 || c.max_gated_gap_us > 60000000) {
+    return field_error("max_gated_gap_us", "0 (off) or in (0, 60000000] us");
+  }
   if (c.max_sample_lag_us < 0 || c.max_sample_lag_us > 5000000) {
     return field_error("max_sample_lag_us", "in [0, 5000000] µs");
   }
@@ -353,15 +356,17 @@ SampleResult PoseFilter::apply_fix(const PositionFix& fix, bool count) {
   const Eigen::Matrix2d s_inv = s.inverse();
   const double nis = y.dot(s_inv * y);
   if (config_.position_gate_chi2 > 0.0 && !(nis <= config_.position_gate_chi2)) {
-    if (core_.consecutive_gated < config_.max_consecutive_gated) {
+    const bool gap_too_long = config_.max_gated_gap_us > 0 &&
+                              fix.utime_us - core_.last_fix_us >= config_.max_gated_gap_us;
+    if (core_.consecutive_gated < config_.max_consecutive_gated && !gap_too_long) {
       ++core_.consecutive_gated;
       if (count) {
         ++stats_.fixes_gated;
       }
       return SampleResult::kGated;
     }
-    // The gate has refused too many fixes in a row: trust the sensor, keep heading and rates
-    // but re-open their uncertainty.
+    // The gate has refused too many fixes in a row, or for too long: trust the sensor, keep
+    // heading and rates but re-open their uncertainty.
     const double sp = r;
     core_.state(kX) = fix.x_m;
     core_.state(kY) = fix.y_m;

@@ -4,7 +4,7 @@
 # bridge (`adpilot bench-daemon`; it counts allocations, hence alloc). Nothing below it includes
 # it; adpilotd does not link it.
 adpilot_add_layer(experiments
-  SOURCES bench_daemon.cpp follow_runs.cpp follow_simulation.cpp lane_change.cpp
+  SOURCES bench_daemon.cpp follow_runs.cpp follow_simulation.cpp lane_change.cpp learning_study.cpp
           lane_change_config.cpp
   LAYERS alloc math model adp ident follow safety estimation actuation control hal drivers telemetry
          runtime sim

@@ -68,6 +68,10 @@ control::Config control_config(const DaemonConfig& c) {
   k.depth = c.depth;
   k.platoon = c.platoon;
   k.estimator = c.estimator;
+  // The gate gives up (re-initialises from the fix) before the position could go stale.
+  if (k.estimator.max_gated_gap_us == 0) {
+    k.estimator.max_gated_gap_us = c.safety.position_stale_us / 2;
+  }
   k.actuation = c.pwm.actuation;
   return k;
 }

@@ -469,6 +469,34 @@ TEST_CASE("the innovation gate rejects a jump, then re-initialises after repeate
   CHECK(e.y_m == Approx(1.0));
 }
 
+TEST_CASE("the gate also gives up once the last accepted fix is max_gated_gap_us old",
+          "[estimation]") {
+  // Fixes at 16 Hz (62.5 ms), all far off after a jump: with the count alone (5) the sixth is
+  // taken, 375 ms after the last accepted one; with a 150 ms limit the third (187.5 ms) is.
+  for (const std::int64_t gap_us : {std::int64_t{0}, std::int64_t{150000}}) {
+    INFO("max_gated_gap_us " << gap_us);
+    est::PoseFilterConfig cfg;
+    cfg.max_consecutive_gated = 5;
+    cfg.max_gated_gap_us = gap_us;
+    est::PoseFilter f(cfg);
+    std::int64_t t = 0;
+    for (; t <= us(2.0); t += 62500) {
+      REQUIRE(f.add_fix({t, 0.0, 0.0, true}) == est::SampleResult::kAccepted);
+    }
+    const std::int64_t last_accepted = t - 62500;
+    int gated = 0;
+    while (f.add_fix({t, 3.0, 1.0, true}) == est::SampleResult::kGated) {
+      ++gated;
+      t += 62500;
+      REQUIRE(gated < 10);
+    }
+    const int expected = gap_us == 0 ? 5 : static_cast<int>((gap_us + 62500 - 1) / 62500) - 1;
+    CHECK(gated == expected);  // 5 by the count; 2 by the age (the third is 187.5 ms >= 150 ms)
+    CHECK(t - last_accepted == (expected + 1) * 62500);
+    CHECK(f.stats().resets == 1u);
+  }
+}
+
 TEST_CASE("lateral state follows eq. (3) and the chosen convention", "[estimation]") {
   est::PoseEstimate e;
   e.initialised = true;

@@ -1112,3 +1112,22 @@ TEST_CASE("a gain that breaches its guarded trial is dropped, published and neve
   std::ifstream file(gains);
   CHECK_FALSE(file.good());  // nothing was ever accepted: no gain file
 }
+
+TEST_CASE("a run of gated fixes never lets the position go stale: the gate gives up first",
+          "[daemon][sim][estimation]") {
+  // Found by adpilot study learning: with ±2 cm fixes (sim.seed 10) the innovation gate refused
+  // five fixes in a row as the car pulled away; at 16 Hz that is 312 ms without an accepted fix,
+  // beyond safety.position_stale_us (300 ms), so the car stopped with FAULT position stale
+  // before the gate's re-initialisation after max_consecutive_gated could happen.
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  on_car_sensors(c);
+  c.sim->seed = 10;
+  SimRunOptions o;
+  o.max_ticks = 60;  // engaged at tick 14, the fault came at tick 23
+  const SimRunResult r = sim::run_simulation(c, o);
+  INFO(sim::format_summary(r));
+  CHECK(r.daemon.exit_code == 0);
+  CHECK_FALSE(log_has(r, "FAULT position stale"));
+  CHECK(r.daemon.ticks == 60);
+}

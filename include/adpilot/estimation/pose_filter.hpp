@@ -59,6 +59,10 @@ struct PoseFilterConfig {
   // its position from the next fix (a stuck gate must never lock the car out).
   double position_gate_chi2 = 13.8;
   int max_consecutive_gated = 5;
+  // ... or as soon as the last accepted fix is this old (0: the count alone). The daemon sets
+  // it to half of safety.position_stale_us: a run of gated fixes must never outlast the staleness
+  // limit (five gated fixes at 16 Hz are 312 ms, more than the 300 ms default).
+  std::int64_t max_gated_gap_us = 0;
   // Late (out-of-order) samples up to this far behind the newest one are replayed in order;
   // older ones are rejected. Bounded also by the history capacity (kHistoryCapacity samples).
   std::int64_t max_sample_lag_us = 250000;

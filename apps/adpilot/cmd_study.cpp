@@ -1,0 +1,164 @@
+// adpilot study learning: the daemon's learning path from the car's own sensors, once per seed,
+// checked against the simulated car (experiments/learning_study.hpp).
+#include <ftw.h>
+#include <stdlib.h>
+
+#include <cmath>
+#include <cstdio>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
+#include "adpilot/args.hpp"
+#include "adpilot/command.hpp"
+#include "adpilot/experiments/learning_study.hpp"
+#include "adpilot/json.hpp"
+
+namespace adpilot::cli {
+namespace {
+
+ArgParser study_parser() {
+  ArgParser p(
+      "adpilot study", "learning [--seeds N] [--samples N] [--config FILE] [--json] [--keep DIR]",
+      "Runs the daemon's learning path (adpilotd --sim: Marvelmind fixes with their noise, the\n"
+      "gyro, the raw window, the output-error identification, Algorithm 2 on the smoothed\n"
+      "states, the model gate and the guarded trial) once per seed, and checks each result on\n"
+      "the simulated car: accepted or refused, ||K - K*|| / ||K*|| (K* the simulated car's\n"
+      "optimum at the speed it learned at) and rho(A - B K) on its model (>= 1: the accepted\n"
+      "gain would destabilise it).");
+  p.add_option("--seeds", "N", "runs with sim.seed 1..N (default 20)");
+  p.add_option("--first-seed", "N", "the first seed (default 1)");
+  p.add_option("--samples", "N", "control.learning_samples (default 100)");
+  p.add_option("--position-noise", "M", "sigma of the fixes in m (default 0.02)");
+  p.add_option("--gyro-noise", "RADPS", "sigma of the gyro in rad/s (default 0.01)");
+  p.add_option("--config", "FILE", "the simulator configuration (default config/sim.yaml)");
+  p.add_option("--keep", "DIR", "keep each run's gain file and windows under DIR (must exist)");
+  p.add_flag("--json", "one JSON object instead of the table");
+  return p;
+}
+
+// A whole number option.
+long count_option(const ArgParser& p, const std::string& name, const char* fallback) {
+  const double v = parse_double(name, p.value(name).value_or(fallback));
+  if (!(v == std::floor(v)) || !(std::abs(v) < 1e15)) {
+    throw UsageError(name + " must be a whole number");
+  }
+  return static_cast<long>(v);
+}
+
+int remove_entry(const char* path, const struct stat*, int, struct FTW*) {
+  return ::remove(path);
+}
+
+std::string percent(double v) {
+  std::ostringstream s;
+  s << std::setprecision(3) << 100.0 * v << " %";
+  return s.str();
+}
+
+void print_table(const experiments::LearningStudyResult& r,
+                 const experiments::LearningStudyOptions& o) {
+  std::cout << "learning study: " << o.seeds << " seeds, " << o.samples << " samples, fixes sigma "
+            << o.position_noise_m << " m, gyro sigma " << o.gyro_noise_radps << " rad/s\n";
+  std::cout << "seed  result    attempts  speed (m/s)  |K - K*|/|K*|  rho(A - B K)\n";
+  for (const experiments::LearningStudyRun& run : r.runs) {
+    std::cout << std::setw(4) << run.seed << "  " << std::setw(8) << std::left
+              << (run.accepted ? "accepted" : "refused") << std::right << "  " << std::setw(8)
+              << run.attempts << "  " << std::setw(11) << std::setprecision(4) << run.speed_mps
+              << "  " << std::setw(13) << percent(run.error) << "  " << std::setw(12)
+              << std::setprecision(6) << run.rho << (run.destabilising ? "  DESTABILISING" : "")
+              << (run.accepted ? "" : "  (" + run.outcome + ")") << "\n";
+  }
+  std::cout << "accepted " << r.accepted << "/" << r.runs.size() << ", refused " << r.refused
+            << ", destabilising " << r.destabilising << "; accepted: median "
+            << percent(r.median_error) << ", max " << percent(r.max_error) << "\n";
+}
+
+void print_json(const experiments::LearningStudyResult& r,
+                const experiments::LearningStudyOptions& o) {
+  std::string runs = "[";
+  for (const experiments::LearningStudyRun& run : r.runs) {
+    runs += (runs.size() > 1 ? "," : "") + json::Object()
+                                               .num("seed", static_cast<double>(run.seed))
+                                               .boolean("accepted", run.accepted)
+                                               .num("attempts", run.attempts)
+                                               .str("outcome", run.outcome)
+                                               .num("speed_mps", run.speed_mps)
+                                               .num("relative_error", run.error)
+                                               .num("rho", run.rho)
+                                               .boolean("destabilising", run.destabilising)
+                                               .done();
+  }
+  std::cout << json::Object()
+                   .num("seeds", o.seeds)
+                   .num("samples", o.samples)
+                   .num("position_noise_m", o.position_noise_m)
+                   .num("gyro_noise_radps", o.gyro_noise_radps)
+                   .num("accepted", r.accepted)
+                   .num("refused", r.refused)
+                   .num("destabilising", r.destabilising)
+                   .num("median_relative_error", r.median_error)
+                   .num("max_relative_error", r.max_error)
+                   .raw("runs", runs + "]")
+                   .done()
+            << "\n";
+}
+
+int run_study(const std::vector<std::string>& args) {
+  ArgParser p = study_parser();
+  if (!p.parse(args)) {
+    return 0;
+  }
+  if (p.positionals().size() != 1 || p.positionals()[0] != "learning") {
+    throw UsageError("expected the study's name: learning");
+  }
+  experiments::LearningStudyOptions o;
+  const long seeds = count_option(p, "--seeds", "20");
+  const long first = count_option(p, "--first-seed", "1");
+  const long samples = count_option(p, "--samples", "100");
+  if (seeds < 1 || seeds > 10000 || first < 0 || samples < 20 || samples > 100000) {
+    throw UsageError("--seeds in [1, 10000], --first-seed >= 0, --samples in [20, 100000]");
+  }
+  o.seeds = static_cast<int>(seeds);
+  o.first_seed = static_cast<std::uint64_t>(first);
+  o.samples = static_cast<int>(samples);
+  o.position_noise_m =
+      parse_double("--position-noise", p.value("--position-noise").value_or("0.02"));
+  o.gyro_noise_radps = parse_double("--gyro-noise", p.value("--gyro-noise").value_or("0.01"));
+  if (!(o.position_noise_m >= 0.0 && o.position_noise_m <= 1.0) ||
+      !(o.gyro_noise_radps >= 0.0 && o.gyro_noise_radps <= 10.0)) {
+    throw UsageError("--position-noise in [0, 1] m, --gyro-noise in [0, 10] rad/s");
+  }
+  const runtime::DaemonConfig base =
+      runtime::load_daemon_config(p.value("--config").value_or("config/sim.yaml"));
+  char dir_template[] = "/tmp/adpilot-study-XXXXXX";
+  const bool keep = p.has("--keep");
+  if (keep) {
+    o.work_dir = *p.value("--keep");
+  } else if (const char* dir = mkdtemp(dir_template)) {
+    o.work_dir = dir;
+  } else {
+    std::cerr << "adpilot study: cannot create a temporary directory\n";
+    return 1;
+  }
+  if (!p.has("--json")) {
+    std::cerr << "running " << o.seeds << " simulated runs...\n";
+  }
+  const experiments::LearningStudyResult r = experiments::run_learning_study(base, o);
+  if (!keep) {
+    nftw(o.work_dir.c_str(), remove_entry, 16, FTW_DEPTH | FTW_PHYS);
+  }
+  if (p.has("--json")) {
+    print_json(r, o);
+  } else {
+    print_table(r, o);
+  }
+  return r.destabilising == 0 ? 0 : 1;
+}
+
+const Registration kRegistration{
+    "study", "learning study: the daemon's learning path per seed, checked on the simulated car",
+    &run_study};
+
+}  // namespace
+}  // namespace adpilot::cli

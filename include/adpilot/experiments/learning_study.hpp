@@ -1,0 +1,51 @@
+// The learning study: the daemon's learning path on the car's own sensors (the same code:
+// adpilotd --sim with the Marvelmind's noisy fixes and the gyro, the raw window, the
+// identification, Algorithm 2 on the smoothed states, the model gate and the guarded trial), once
+// per seed, each result checked against the simulated car itself: ‖K − K*‖/‖K*‖ with K* the
+// simulated car's optimum at the speed it learned at, and ρ(A − BK) on the simulated car's model
+// (> 1: the accepted gain destabilises it). `adpilot study learning` prints it.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "adpilot/runtime/daemon_config.hpp"
+
+namespace adpilot::experiments {
+
+struct LearningStudyOptions {
+  int seeds = 20;  // runs, seeds first_seed … first_seed + seeds − 1 (sim.seed)
+  std::uint64_t first_seed = 1;
+  int samples = 100;               // control.learning_samples
+  double position_noise_m = 0.02;  // σ of the fixes (sim.position_noise_m)
+  double gyro_noise_radps = 0.01;  // σ of the gyro (sim.gyro_noise_radps)
+  std::string work_dir;  // each run's gain file and windows go to <work_dir>/seed-<n>/ (exists)
+};
+
+struct LearningStudyRun {
+  std::uint64_t seed = 0;
+  bool accepted = false;  // a gain was installed in bin 0 (model checks and trial passed)
+  int attempts = 0;
+  std::string outcome;         // the bin's last message
+  double speed_mps = 0.0;      // the simulated car's speed when it learned
+  double error = 0.0;          // ‖K − K*‖ / ‖K*‖ of the gain in use in bin 0
+  double rho = 0.0;            // ρ(A − BK) on the simulated car's model at that speed
+  bool destabilising = false;  // accepted and ρ ≥ 1
+};
+
+struct LearningStudyResult {
+  std::vector<LearningStudyRun> runs;
+  int accepted = 0, refused = 0, destabilising = 0;
+  double median_error = 0.0, max_error = 0.0;  // over the accepted runs (0 when none)
+};
+
+// Runs the study on `base` (a configuration with a `sim:` section, e.g. config/sim.yaml, whose
+// scenario drives lane keeping in bin 0). Throws std::invalid_argument for options out of range.
+LearningStudyResult run_learning_study(const runtime::DaemonConfig& base,
+                                       const LearningStudyOptions& options);
+
+// The median of the accepted runs' errors (the mean of the two middle ones for an even count).
+double median_error(const std::vector<LearningStudyRun>& runs);
+
+}  // namespace adpilot::experiments
