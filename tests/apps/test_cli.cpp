@@ -73,6 +73,21 @@ TEST_CASE("adpilot sim lane-change --json reports both gains, K* and the costs")
                         Contains("\"iterations\":"));
 }
 
+TEST_CASE("adpilot study learning --json reports every seed, and the same counts in its summary") {
+  const auto r = run("study learning --seeds 2 --config " + kConfig + " --json");
+  INFO(r.out);
+  REQUIRE(r.status == 0);  // none destabilising
+  CHECK_THAT(r.out, Contains("\"seeds\":2") && Contains("\"accepted\":2") &&
+                        Contains("\"destabilising\":0") && Contains("\"runs\":[{\"seed\":1,") &&
+                        Contains("{\"seed\":2,") && Contains("\"median_relative_error\":"));
+  const auto bad = run("study learning --seeds 2.5");
+  CHECK(bad.status == 2);
+  CHECK_THAT(bad.out, Contains("--seeds must be a whole number"));
+  const auto unknown = run("study nothing");
+  CHECK(unknown.status == 2);
+  CHECK_THAT(unknown.out, Contains("expected the study's name: learning"));
+}
+
 TEST_CASE("Every command answers --help") {
   for (const char* c :
        {"--help", "learn --help", "sim --help", "sim lane-change --help", "bench --help"}) {

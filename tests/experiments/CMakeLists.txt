@@ -3,4 +3,4 @@
 # scenarios) and the friction re-learning of Fig. 29.
 adpilot_add_test(test_experiments LAYERS experiments
   SOURCES test_lane_change.cpp test_lane_change_config.cpp test_follow_learning.cpp
-          test_follow_friction.cpp)
+          test_follow_friction.cpp test_learning_study.cpp)
