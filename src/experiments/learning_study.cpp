@@ -45,13 +45,16 @@ std::uint64_t tick_budget(const runtime::DaemonConfig& c) {
 
 LearningStudyRun one_run(const runtime::DaemonConfig& base, const LearningStudyOptions& o,
                          std::uint64_t seed) {
-  const runtime::DaemonConfig c = run_config(base, o, seed);
+  runtime::DaemonConfig c = run_config(base, o, seed);
   const std::string dir = o.work_dir + "/seed-" + std::to_string(seed);
   if (::mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST) {
     throw std::runtime_error(dir + ": cannot create the run's folder: " + std::strerror(errno));
   }
   sim::SimRunOptions so;
   so.max_ticks = tick_budget(c);
+  // The run must not end (sim.duration_s) before the budget: long windows take minutes.
+  c.sim->duration_s =
+      std::max(c.sim->duration_s, static_cast<double>(so.max_ticks + 10) * c.control.sample_time_s);
   const sim::SimRunResult r = sim::run_simulation(c, so);
   LearningStudyRun run;
   run.seed = seed;
