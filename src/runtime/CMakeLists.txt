@@ -10,7 +10,8 @@ if(NOT SYSTEMD_FOUND)
                       "(tools/deps/systemd.txt)")
 endif()
 adpilot_add_layer(runtime
-  SOURCES bounded_read.cpp config_describe.cpp config_control.cpp config_hardware.cpp config_io.cpp config_scenario.cpp daemon.cpp
+  SOURCES bounded_read.cpp config_describe.cpp config_control.cpp config_hardware.cpp config_io.cpp config_scenario.cpp
+          config_sim_effects.cpp daemon.cpp
           daemon_events.cpp daemon_telemetry.cpp daemon_windows.cpp input_stage.cpp output_stage.cpp
           daemon_config.cpp device_clock.cpp fatal_neutral.cpp
           gain_file_format.cpp gain_store.cpp hardware_bridge.cpp loop_timer.cpp raw_window_file.cpp realtime.cpp

@@ -169,6 +169,47 @@ void describe_io(std::ostringstream& o, const DaemonConfig& c) {
     << c.storage.output_gains_path << ", raw learning windows in " << windows_dir(c) << "\n";
 }
 
+// The simulator's effects that are on (sim_effects.hpp); nothing when none is.
+void describe_effects(std::ostringstream& o, const SimConfig& s) {
+  const SimEffects& e = s.effects;
+  if (!e.any()) {
+    return;
+  }
+  o << "  effects" << (e.realistic ? " (realistic set)" : "")
+    << ": the plant is not the fitted model of eqs. (1)-(2)\n";
+  if (e.servo_time_constant_s > 0.0) {
+    o << "    servo lag: road wheel tau = " << e.servo_time_constant_s << " s\n";
+  }
+  if (e.tyre == SimEffects::Tyre::kFiala) {
+    o << "    tyres: Fiala brush model, mu = " << e.tyre_friction_mu
+      << " (RK4 on the physics step)\n";
+  }
+  if (e.gyro_bias_radps != 0.0 || e.gyro_bias_walk_radps_per_sqrt_s > 0.0) {
+    o << "    gyro bias " << e.gyro_bias_radps << " rad/s, random walk "
+      << e.gyro_bias_walk_radps_per_sqrt_s << " rad/s/sqrt(s) (noise " << s.gyro_noise_radps
+      << " rad/s)\n";
+  }
+  if (e.position_noise_correlation_s > 0.0) {
+    o << "    position error Gauss-Markov, tau = " << e.position_noise_correlation_s
+      << " s, sigma = " << s.position_noise_m << " m\n";
+  }
+  if (e.position_dropout_probability > 0.0) {
+    o << "    fix dropouts p = " << e.position_dropout_probability;
+    if (e.position_dropout_burst_s > 0.0) {
+      o << " in bursts of " << e.position_dropout_burst_s << " s";
+    }
+    o << "\n";
+  }
+  if (e.lateral_gust_n > 0.0) {
+    o << "    lateral gusts sigma = " << e.lateral_gust_n
+      << " N, tau = " << e.lateral_gust_time_constant_s << " s\n";
+  }
+  if (e.floor_roughness_radps > 0.0) {
+    o << "    floor roughness: white yaw disturbance, " << e.floor_roughness_radps
+      << " rad/s per control period\n";
+  }
+}
+
 // The simulator's section and its scenario.
 void describe_sim(std::ostringstream& o, const DaemonConfig& c) {
   const auto& k = c.control;
@@ -180,6 +221,7 @@ void describe_sim(std::ostringstream& o, const DaemonConfig& c) {
       << " m), IMU " << s.imu_rate_hz << " Hz, learner fed the "
       << (s.learning_state == SimConfig::LearningState::kTruth ? "true state" : "estimate") << ", "
       << s.duration_s << " s\n";
+    describe_effects(o, s);
     if (!s.scenario_path.empty()) {
       o << "  scenario " << s.scenario_path << ": " << s.neighbours.size() << " neighbours, "
         << s.requests.size() << " requests\n";

@@ -1,7 +1,7 @@
 // The section readers of the daemon's configuration: typed, range-checked access on top of
 // YamlReader (file, line and key in every error), shared by daemon_config.cpp (the loader),
 // config_hardware.cpp, config_control.cpp, config_io.cpp (one reader per section) and
-// config_scenario.cpp (sim and scenarios). Private to src/runtime.
+// config_scenario.cpp and config_sim_effects.cpp (sim and scenarios). Private to src/runtime.
 #pragma once
 
 #include <yaml-cpp/yaml.h>
@@ -423,6 +423,8 @@ void read_runtime_and_storage(const Reader& r, DaemonConfig& c);
 // The simulator's section and its scenario file (config_scenario.cpp).
 void read_sim(const Reader& r, DaemonConfig& c);
 void read_scenario(const DaemonConfig& c, const std::string& path, SimConfig& sim);
+// The sensor noise levels and effects of a `sim:` mapping (config_sim_effects.cpp).
+void read_sim_effects(const Reader& r, const YAML::Node& m, const std::string& p, SimConfig& sim);
 void apply_scenario_platoon(DaemonConfig& c, const SimConfig& sim);
 
 }  // namespace adpilot::runtime::config

@@ -149,9 +149,14 @@ void check_platoon_leader(const Reader& r, const YAML::Node& root, const SimConf
 void read_scenario(const DaemonConfig& c, const std::string& path, SimConfig& sim) {
   const YamlReader y(path);
   const Reader r(y);
-  y.check_sections({"neighbours", "requests", "duration_s", "obstacles", "platoon_leader_id"});
+  y.check_sections(
+      {"neighbours", "requests", "duration_s", "obstacles", "platoon_leader_id", "sim"});
   const YAML::Node& root = y.root();
   sim.scenario_path = path;
+  if (has(root, "sim")) {  // on top of the configuration file's noise levels and effects
+    const YAML::Node block = r.map(root, "", "sim", config_keys::kScenarioSim, false);
+    read_sim_effects(r, block, "sim", sim);
+  }
   sim.requests = read_requests(r, root, "requests");
   for (const ScheduledRequest& s : sim.requests) {
     if (s.after_learning && !c.control.learn) {
@@ -210,9 +215,9 @@ void read_sim(const Reader& r, DaemonConfig& c) {
       r.real_or(s, p, "initial_heading_rad", -0.5 * kPi, 0.5 * kPi, sim.initial_heading_rad);
   sim.position_rate_hz = r.real_or(s, p, "position_rate_hz", 0.1, 1000.0, sim.position_rate_hz);
   sim.imu_rate_hz = r.real_or(s, p, "imu_rate_hz", 0.1, 10000.0, sim.imu_rate_hz);
-  sim.position_noise_m = r.real_or(s, p, "position_noise_m", 0.0, 1.0, sim.position_noise_m);
-  sim.gyro_noise_radps = r.real_or(s, p, "gyro_noise_radps", 0.0, 10.0, sim.gyro_noise_radps);
-  sim.position_latency_s = r.real_or(s, p, "position_latency_s", 0.0, 1.0, sim.position_latency_s);
+  read_sim_effects(r, s, p, sim);
+  sim.file_effects = {sim.position_noise_m, sim.gyro_noise_radps, sim.position_latency_s,
+                      sim.effects};
   sim.learning_state =
       r.choice_or(s, p, "learning_state", {"estimate", "truth"}, "estimate") == "truth"
           ? SimConfig::LearningState::kTruth
@@ -243,6 +248,11 @@ void load_scenario(const std::string& path, DaemonConfig& config) {
   SimConfig sim = *config.sim;
   sim.neighbours.clear();
   sim.requests.clear();
+  // The previous scenario's `sim:` block no longer applies: back to the configuration file's.
+  sim.position_noise_m = sim.file_effects.position_noise_m;
+  sim.gyro_noise_radps = sim.file_effects.gyro_noise_radps;
+  sim.position_latency_s = sim.file_effects.position_latency_s;
+  sim.effects = sim.file_effects.effects;
   config::read_scenario(config, path, sim);
   config::apply_scenario_platoon(config, sim);
   config.sim = sim;

@@ -71,7 +71,7 @@ adpilot_add_fuzz(gain_file HARNESS ${adpilot_fuzz_dir}/gain_file_fuzz.cpp
                          ${adpilot_src}/control/gain_schedule.cpp LAYER runtime)
 set(adpilot_yaml_sources runtime/yaml_reader.cpp runtime/bounded_read.cpp runtime/daemon_config.cpp
     runtime/config_hardware.cpp runtime/config_control.cpp runtime/config_io.cpp
-    runtime/config_scenario.cpp runtime/config_describe.cpp)
+    runtime/config_scenario.cpp runtime/config_sim_effects.cpp runtime/config_describe.cpp)
 set(adpilot_yaml_support runtime/gain_file_format.cpp runtime/gain_store.cpp control/config.cpp control/gain_schedule.cpp
     adp/exploration.cpp adp/output_feedback_design.cpp math/lqr.cpp math/state_reconstruction.cpp
     model/lateral.cpp follow/basis.cpp follow/controller.cpp follow/feedforward.cpp

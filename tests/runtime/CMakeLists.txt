@@ -2,7 +2,7 @@
 # clock, the controller, systemd notifications, the stop path, the install tree.
 adpilot_add_test(test_runtime LAYERS runtime
                  SOURCES test_sample_csv.cpp test_daemon_config.cpp test_yaml_reader.cpp
-                         test_raw_window_file.cpp)
+                         test_raw_window_file.cpp test_sim_effects_config.cpp)
 adpilot_add_test(test_daemon_parts LAYERS runtime
   SOURCES test_daemon_events.cpp test_loop_timer.cpp test_realtime.cpp test_gain_store.cpp test_gain_store_files.cpp
           test_device_clock.cpp)

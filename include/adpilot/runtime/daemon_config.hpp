@@ -19,6 +19,7 @@
 #include "adpilot/hal/joystick.hpp"
 #include "adpilot/model/lateral.hpp"
 #include "adpilot/runtime/realtime.hpp"
+#include "adpilot/runtime/sim_effects.hpp"
 #include "adpilot/telemetry/config.hpp"
 
 namespace adpilot::runtime {
@@ -105,6 +106,15 @@ struct SimConfig {
   double position_noise_m = 0.0;
   double gyro_noise_radps = 0.0;
   double position_latency_s = 0.0;  // age of a fix when its frame is written
+  // The simulated car's departures from eqs. (1)–(2) and from white sensor noise (all off by
+  // default; sim_effects.hpp). A scenario's `sim:` block may change them and the noise levels
+  // above: it starts from what the configuration file set (file_effects), so one scenario's
+  // block never carries over to the next (load_scenario).
+  SimEffects effects;
+  struct FileEffects {
+    double position_noise_m = 0.0, gyro_noise_radps = 0.0, position_latency_s = 0.0;
+    SimEffects effects;
+  } file_effects;
   std::uint64_t seed = 7;
   // What the learner is fed in the simulator: the estimator's states (as on the car) or the
   // simulated car's true lateral state (to check the learning path against K*).
