@@ -65,10 +65,11 @@ SimBridge::SimBridge(const runtime::DaemonConfig& config, lcm::LCM* lcm,
       lcm_(lcm),
       delivered_(std::move(delivered)),
       clock_(*this),
-      vehicle_(config.vehicle, sim_.plant, sim_.speed_time_constant_s),
+      vehicle_(config.vehicle, sim_.plant, sim_.speed_time_constant_s, plant_effects(sim_.effects)),
       pca_(config.pwm.chip.oscillator_hz),
       position_rng_(sim_.seed),
-      gyro_rng_(sim_.seed ^ 0xA5A5A5A5DEADBEEFULL) {
+      gyro_rng_(sim_.seed ^ 0xA5A5A5A5DEADBEEFULL),
+      effects_(effect_processes(sim_, config.control.sample_time_s)) {
   const double ts = config.control.sample_time_s;
   require(ts > 0.0, "control.sample_time_s must be > 0");
   require(sim_.physics_step_s > 0.0 && sim_.physics_step_s <= ts * (1.0 + 1e-12),
@@ -221,7 +222,8 @@ void SimBridge::integrate(std::int64_t to_ns) {
   if (to_ns <= now_ns_) {
     return;
   }
-  vehicle_.step(steering_rad_, commanded_speed_mps_, static_cast<double>(to_ns - now_ns_) * 1e-9);
+  vehicle_.step(steering_rad_, commanded_speed_mps_, static_cast<double>(to_ns - now_ns_) * 1e-9,
+                effects_.disturbances.current());
   ++counters_.physics_steps;
   now_ns_ = to_ns;
   pca_.set_time_us(now_ns_ / 1000);
@@ -255,9 +257,17 @@ void SimBridge::measure_position(std::int64_t t_ns) {
   f.emit_ns = t_ns + latency_ns_;
   f.x_m = v.x_m;
   f.y_m = v.y_m;
-  if (sim_.position_noise_m > 0.0) {
+  if (sim_.position_noise_m > 0.0 && sim_.effects.position_noise_correlation_s > 0.0) {
+    const double dt = 1.0 / sim_.position_rate_hz;  // AR(1) error on the fix grid
+    f.x_m += effects_.position_error_x.step(dt, position_rng_);
+    f.y_m += effects_.position_error_y.step(dt, position_rng_);
+  } else if (sim_.position_noise_m > 0.0) {
     f.x_m += sim_.position_noise_m * position_rng_.normal();
     f.y_m += sim_.position_noise_m * position_rng_.normal();
+  }
+  if (effects_.dropout.drop(static_cast<double>(t_ns - kStartNs) * 1e-9)) {
+    ++counters_.position_dropouts;  // measured (the noise streams advanced), never written
+    return;
   }
   if (pending_count_ == pending_.size()) {  // cannot happen with the sized queue; keep newest
     pending_head_ = (pending_head_ + 1) % pending_.size();
@@ -291,6 +301,9 @@ void SimBridge::emit_imu(std::int64_t t_ns) {
   const sim::VehicleState& v = vehicle_.state();
   const std::uint32_t stamp = mm::seconds_to_ms_u32(static_cast<double>(t_ns - kStartNs) * 1e-9);
   double yaw_rate = v.yaw_rate_radps;
+  if (sim_.effects.gyro_bias_radps != 0.0 || sim_.effects.gyro_bias_walk_radps_per_sqrt_s > 0.0) {
+    yaw_rate += effects_.gyro_bias.sample(1.0 / sim_.imu_rate_hz);
+  }
   if (sim_.gyro_noise_radps > 0.0) {
     yaw_rate += sim_.gyro_noise_radps * gyro_rng_.normal();
   }
@@ -394,6 +407,9 @@ void SimBridge::advance_to(std::int64_t deadline_ns) {
     integrate(next);
     if (physics_.next() <= now_ns_) {
       ++physics_.k;
+      if (effects_.disturbances.enabled()) {  // a new physics step starts: its disturbance
+        effects_.disturbances.advance(sim_.physics_step_s);
+      }
     }
     if (position_.next() <= now_ns_) {
       measure_position(now_ns_);

@@ -28,8 +28,14 @@ model::LateralModel zoh_fixed(const model::LateralParams& p) {
 }  // namespace
 
 SimVehicle::SimVehicle(const model::LateralParams& car, model::Discretisation plant,
-                       double speed_time_constant_s)
-    : car_(car), plant_(plant), speed_time_constant_s_(speed_time_constant_s) {
+                       double speed_time_constant_s, const PlantEffects& effects)
+    : car_(car),
+      plant_(plant),
+      speed_time_constant_s_(speed_time_constant_s),
+      effects_(effects),
+      plain_(effects.servo_time_constant_s == 0.0 && effects.tyre == TyreModel::kLinear),
+      front_load_n_(front_tyre_load_n(car.mass_kg, car.cg_to_front_m, car.cg_to_rear_m)),
+      rear_load_n_(rear_tyre_load_n(car.mass_kg, car.cg_to_front_m, car.cg_to_rear_m)) {
   model::LateralParams check = car;
   check.speed_mps = 1.0;  // validate the physical parameters at a legal speed and step
   check.sample_time_s = 0.01;
@@ -38,6 +44,12 @@ SimVehicle::SimVehicle(const model::LateralParams& car, model::Discretisation pl
   }
   if (!(speed_time_constant_s >= 0.0) || !std::isfinite(speed_time_constant_s)) {
     throw std::invalid_argument("sim vehicle: speed_time_constant_s must be >= 0");
+  }
+  if (!(effects.servo_time_constant_s >= 0.0 && effects.servo_time_constant_s <= 1.0)) {
+    throw std::invalid_argument("sim vehicle: servo_time_constant_s must be in [0, 1]");
+  }
+  if (!(effects.friction_mu > 0.0 && effects.friction_mu <= 2.0)) {
+    throw std::invalid_argument("sim vehicle: tyre_friction_mu must be in (0, 2]");
   }
 }
 
@@ -71,14 +83,19 @@ const model::LateralModel& SimVehicle::model_for(double speed_mps, double dt_s) 
   return slot.model;
 }
 
-void SimVehicle::step(double steering_rad, double commanded_speed_mps, double dt_s) {
+void SimVehicle::step(double steering_rad, double commanded_speed_mps, double dt_s,
+                      const LateralDisturbance& disturbance) {
   if (!(dt_s > 0.0)) {
     return;
   }
   const double v = state_.speed_mps;
   const double psi0 = state_.heading_rad;
   const double y_rate0 = state_.y_rate_mps;
-  if (v >= kMinLateralSpeedMps) {
+  const double wheel0 = plain_ ? steering_rad : state_.road_wheel_rad;
+  const bool disturbed = disturbance.force_n != 0.0 || disturbance.yaw_accel_radps2 != 0.0;
+  if (v >= kMinLateralSpeedMps && (!plain_ || disturbed)) {
+    step_with_effects(steering_rad, wheel0, disturbance, v, dt_s);
+  } else if (v >= kMinLateralSpeedMps) {
     const model::LateralModel& m = model_for(v, dt_s);
     Eigen::Vector4d x(state_.y_m, state_.y_rate_mps, state_.heading_rad, state_.yaw_rate_radps);
     const Eigen::Vector4d next = m.a * x + m.b * steering_rad;  // eq. (2) / its exact ZOH form
@@ -90,6 +107,7 @@ void SimVehicle::step(double steering_rad, double commanded_speed_mps, double dt
     state_.y_rate_mps = 0.0;
     state_.yaw_rate_radps = 0.0;
   }
+  state_.road_wheel_rad = wheel_at(steering_rad, wheel0, dt_s);
   state_.x_m += v * std::cos(psi0) * dt_s;
   // Exact step of τ·V̇ = V_cmd − V over dt with the command held.
   const double decay =

@@ -24,6 +24,7 @@
 #include "adpilot/runtime/bridge.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/state_reference.hpp"
+#include "adpilot/sim/effects.hpp"
 #include "adpilot/sim/vehicle.hpp"
 
 namespace adpilot::telemetry {
@@ -71,6 +72,7 @@ struct SimCounters {
   std::uint64_t advances = 0;       // sleeps that advanced the world
   std::uint64_t physics_steps = 0;  // integration segments (substeps and event splits)
   std::uint64_t position_frames = 0, imu_frames = 0, fused_frames = 0;
+  std::uint64_t position_dropouts = 0;  // fixes measured but lost (sim.position_dropout_*)
   std::uint64_t bytes_written = 0;
   std::uint64_t bytes_dropped = 0;
   std::uint64_t neighbour_messages = 0;  // published
@@ -86,6 +88,10 @@ struct SimCounters {
 // the neighbour, leader and depth messages its inbound side has handled (queued for the loop, or
 // refused: rate limit, validation), so that a refused message is never waited for.
 std::function<std::uint64_t()> inbound_handled(const telemetry::Telemetry& telemetry);
+
+// The plant's part of the simulator's effects (servo lag, tyres), for SimVehicle. Throws
+// std::invalid_argument naming the key when any effect (plant or sensor) is out of its range.
+PlantEffects plant_effects(const runtime::SimEffects& effects);
 
 class SimBridge final : public runtime::Bridge, public runtime::StateReference {
  public:
@@ -217,6 +223,15 @@ class SimBridge final : public runtime::Bridge, public runtime::StateReference {
   std::unique_ptr<hal::linux_::SerialPort> serial_;
   math::Random position_rng_;
   math::Random gyro_rng_;
+  // The effects' processes (effects.hpp), each on its own stream seeded from sim.seed.
+  struct EffectProcesses {
+    GaussMarkov position_error_x, position_error_y;  // AR(1) Marvelmind error (correlation > 0)
+    FixDropout dropout;
+    GyroBias gyro_bias;
+    DisturbanceSource disturbances;
+  };
+  static EffectProcesses effect_processes(const runtime::SimConfig& sim, double control_period_s);
+  EffectProcesses effects_;
 
   // Actuator decoding.
   double steering_rad_ = 0.0;
