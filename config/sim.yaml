@@ -73,17 +73,36 @@ sim:
   position_noise_m: 0.0        # 1 sigma; 0 = exact (still quantised to mm); [0, 1]
   gyro_noise_radps: 0.0        # 1 sigma; [0, 10]
   position_latency_s: 0.0      # age of a fix when its frame is written; [0, 1]
+  # Effects: where the simulated car departs from the fitted model of eqs. (1)-(2) and from
+  # white sensor noise (README, "The simulated car"). All off by default, so the plant is the
+  # linear model exactly; uncomment to switch one on.
+  # realistic: false           # true: the realistic set for every effect key not written here
+  #                            # (also position_noise_m, gyro_noise_radps, position_latency_s,
+  #                            # which this file writes); scenarios/learn_realistic.yaml uses it
+  # servo_time_constant_s: 0.0 # road-wheel lag behind the command, first order; 0 = off; [0, 1]
+  # tyre_model: linear         # linear | fiala (brush model saturating at mu * F_z, RK4)
+  # tyre_friction_mu: 0.8      # fiala only; (0, 2]
+  # gyro_bias_radps: 0.0       # constant gyro bias; [-1, 1]
+  # gyro_bias_walk_radps_per_sqrt_s: 0.0  # random walk of the bias; 0 = off; [0, 1]
+  # position_noise_correlation_s: 0.0     # Gauss-Markov (AR(1)) time constant of the fix
+  #                            # error, position_noise_m its stationary sigma; 0 = white; [0, 10]
+  # position_dropout_probability: 0.0     # each fix lost independently; 0 = off; [0, 1)
+  # position_dropout_burst_s: 0.0         # a dropout loses every fix for this long; 0 = one;
+  #                            # [0, 10]
+  # lateral_gust_n: 0.0        # sigma of a Gauss-Markov side force; 0 = off; [0, 100]
+  # lateral_gust_time_constant_s: 0.5     # its time constant; (0, 10]
+  # floor_roughness_radps: 0.0 # sigma of the yaw-rate kick of a white yaw disturbance per
+  #                            # control period; 0 = off; [0, 10]
   # What the learner is fed: `truth` = the simulated car's true lateral state (checks the whole
   # learning path through the daemon against K*: recovered to ~1e-13), `estimate` = the Kalman
   # filter's states from the simulated Marvelmind frames, as on the car. With `estimate` the
-  # learner refuses the data here (final P not positive definite, 3 of 3 attempts, even without
-  # sensor noise): the kinematic filter's x2 = v sin(psi) has no side slip and the 1 mm
-  # quantisation alone is far above what Algorithm 2 tolerates on this car (README, "Learning
-  # on the car"). The daemon then keeps K0 and says why.
+  # daemon learns from the raw window (control.learn_from: window: output-error identification
+  # from the fixes and gyro samples, not from the filter's states) and gets K to about 0.17 %
+  # from exact fixes (README, "Learning on the car").
   learning_state: truth        # estimate | truth
-  neighbour_rate_hz: 10.0
+  neighbour_rate_hz: 10.0      # neighbour_t publication; [0.1, 1000]
   depth_rate_hz: 15.0          # simulated depth_t from the scenario's obstacles; [0.1, 1000]
-  depth_max_range_m: 4.0       # "nothing seen"; [0.1, telemetry.limits.max_depth_range_m]      # neighbour_t publication; [0.1, 1000]
+  depth_max_range_m: 4.0       # "nothing seen"; [0.1, telemetry.limits.max_depth_range_m]
   duration_s: 60.0             # headless run length; the scenario's duration_s overrides it
   scenario: scenarios/learn_and_change.yaml   # relative to this file's directory
 
