@@ -27,6 +27,25 @@ std::string faults_text(std::uint32_t bits) {
   return s.empty() ? "none" : s;
 }
 
+// A learning event: the learner's result, or the end of the guarded trial of its gain.
+void learned_text(std::ostringstream& os, const DaemonEvent& e) {
+  os.precision(6);
+  os << "learning in speed bin " << e.bin << ": ";
+  if (!e.trial_ended) {
+    os << adp::to_string(e.learn_status) << ", " << e.iterations << " iterations, ";
+  }
+  os << (e.n == 4 ? "K" : "K~ (on z)") << " = [";
+  for (int i = 0; i < e.n && i < control::kMaxGainSize; ++i) {
+    os << (i > 0 ? ", " : "") << e.value[static_cast<std::size_t>(i)];
+  }
+  os << "] "
+     << (e.accepted        ? "accepted"
+         : e.trial_started ? "on trial"
+         : e.trial_ended   ? "REVERTED to the previous gain"
+                           : "rejected")
+     << " (" << e.text << ")";
+}
+
 }  // namespace
 
 std::string to_string(const DaemonEvent& e) {
@@ -65,24 +84,9 @@ std::string to_string(const DaemonEvent& e) {
     case K::kRequest:
       os << "request " << safety::to_string(e.request) << ": " << safety::to_string(e.outcome);
       break;
-    case K::kLearned: {
-      os.precision(6);
-      os << "learning in speed bin " << e.bin << ": ";
-      if (!e.trial_ended) {
-        os << adp::to_string(e.learn_status) << ", " << e.iterations << " iterations, ";
-      }
-      os << (e.n == 4 ? "K" : "K~ (on z)") << " = [";
-      for (int i = 0; i < e.n && i < control::kMaxGainSize; ++i) {
-        os << (i > 0 ? ", " : "") << e.value[static_cast<std::size_t>(i)];
-      }
-      os << "] "
-         << (e.accepted        ? "accepted"
-             : e.trial_started ? "on trial"
-             : e.trial_ended   ? "REVERTED to the previous gain"
-                               : "rejected")
-         << " (" << e.text << ")";
+    case K::kLearned:
+      learned_text(os, e);
       break;
-    }
     case K::kPlatoon:
       os.precision(4);
       if (!e.platooning) {
