@@ -192,6 +192,124 @@ std::string validate(const TrainingOptions& o) {
 
 namespace {
 
+// One collection's shared state: the plant driven from *t, the trace, the step counter.
+struct Collection {
+  const TrainingOptions& o;
+  const LeaderTrack& leader;
+  FollowerPlant& plant;
+  double* t;
+  Trace* trace;
+  int steps_per_interval = 0;
+  double dt = 0.0;
+  int step = 0;
+
+  void record(int phase, const follow::LeaderState& l, const follow::VehicleState& f,
+              const follow::FollowInput& u) const {
+    if (trace && step % trace->every_steps == 0) {
+      push_row(trace, {*t, double(phase), l.x_m, l.y_m, f.x_m, f.y_m, f.speed_mps, u(0), u(1)});
+    }
+  }
+};
+
+// Phase one: (52)–(58) on intervals of steps_per_interval steps, then the feedforward fit.
+bool phase_one(Collection& c, const SumOfSines& explore,
+               const follow::FollowerController* behaviour, TrainingData& data) {
+  const TrainingOptions& o = c.o;
+  const int k1 = static_cast<int>(std::lround(o.phase_one_s / o.interval_s));
+  follow::FeedforwardLearner ff(k1);
+  for (int k = 0; k < k1; ++k) {
+    follow::VehicleState s0 = c.plant.state();
+    const Eigen::Vector2d start(s0.yaw_rate_radps, s0.slip_rad);
+    follow::FeedforwardRow integral = follow::FeedforwardRow::Zero();
+    for (int j = 0; j < c.steps_per_interval; ++j, ++c.step) {
+      const follow::LeaderState l = c.leader.at(*c.t);
+      follow::FollowInput u = explore(*c.t);
+      if (behaviour) {
+        const follow::ControlOutput out = behaviour->compute(l, s0);
+        if (!out.ok) {
+          data.message = "behaviour controller failed during phase one";
+          return false;
+        }
+        u += out.u;
+      }
+      u = c.plant.applied(u);
+      c.record(1, l, s0, u);
+      c.plant.step(u, c.dt);
+      *c.t += c.dt;
+      const follow::VehicleState s1 = c.plant.state();
+      if (!finite(s1)) {
+        data.message = "follower state became non-finite during phase one";
+        return false;
+      }
+      // δ is held over the step, the states vary: trapezoid with the held δ at both ends.
+      integral +=
+          0.5 * c.dt *
+          (follow::feedforward_regressor(s0.speed_mps, s0.yaw_rate_radps, s0.slip_rad, u(1)) +
+           follow::feedforward_regressor(s1.speed_mps, s1.yaw_rate_radps, s1.slip_rad, u(1)));
+      s0 = s1;
+    }
+    ff.add_interval(Eigen::Vector2d(s0.yaw_rate_radps, s0.slip_rad) - start, integral);
+  }
+  data.feedforward = ff.solve(o.phase_one_svd_threshold);
+  if (!data.feedforward.ok) {
+    data.message = data.feedforward.message;
+    return false;
+  }
+  return true;
+}
+
+// Phase two: the integrals of (72) for every interval, α_1 = `initial`, driven by `driver`
+// (null: û_d + α_1 + ψ, Alg. 6 line 12).
+bool phase_two(Collection& c, const SumOfSines& explore, const follow::FollowerController& initial,
+               const follow::FollowerController* driver, TrainingData& data) {
+  const TrainingOptions& o = c.o;
+  const int p_count = static_cast<int>(std::lround(o.phase_two_s / o.interval_s));
+  data.policy_data = follow::PolicyIterationData(p_count);
+  follow::PolicyIntervalAccumulator acc;
+  follow::LeaderState l0 = c.leader.at(*c.t);
+  follow::VehicleState s0 = c.plant.state();
+  follow::ControlOutput c0 = initial.compute(l0, s0);
+  for (int p = 0; p < p_count; ++p) {
+    if (!c0.ok) {
+      data.message = "initial controller failed during phase two";
+      return false;
+    }
+    acc.begin(follow::phi_value(c0.e, l0.speed_mps));
+    for (int j = 0; j < c.steps_per_interval; ++j, ++c.step) {
+      follow::FollowInput u = explore(*c.t);
+      if (driver) {
+        const follow::ControlOutput b = driver->compute(l0, s0);
+        if (!b.ok) {
+          data.message = "behaviour controller failed during phase two";
+          return false;
+        }
+        u += b.u;
+      } else {
+        u += c0.u;  // û_d + α_1 + ψ (Alg. 6 line 12)
+      }
+      u = c.plant.applied(u);
+      c.record(2, l0, s0, u);
+      c.plant.step(u, c.dt);
+      *c.t += c.dt;
+      const follow::LeaderState l1 = c.leader.at(*c.t);
+      const follow::VehicleState s1 = c.plant.state();
+      const follow::ControlOutput c1 = initial.compute(l1, s1);
+      if (!finite(s1) || !c1.ok) {
+        data.message = "follower state became non-finite during phase two";
+        return false;
+      }
+      acc.add_substep(c.dt, follow::phi_alpha(c0.e, l0.speed_mps),
+                      follow::phi_alpha(c1.e, l1.speed_mps), c0.e, c1.e, u - c0.u_d, c0.u_e,
+                      c1.u_e);
+      l0 = l1;
+      s0 = s1;
+      c0 = c1;
+    }
+    data.policy_data.add_interval(acc, follow::phi_value(c0.e, l0.speed_mps));
+  }
+  return true;
+}
+
 // Phase one and phase two on (leader, plant) from *t. `behaviour` null: phase one with the
 // exploration alone and phase two with the new û_d + α_1 (Algorithm 6 from scratch).
 TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, FollowerPlant& plant,
@@ -202,61 +320,16 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
     data.message = bad;
     return data;
   }
-  const int steps_per_interval = static_cast<int>(std::lround(o.interval_s / o.step_s));
-  const double dt = o.step_s;
   const SumOfSines explore1(o.phase_one_amplitude, o.sine_terms, o.max_frequency_radps, o.seed);
   const SumOfSines explore2(o.phase_two_amplitude, o.sine_terms, o.max_frequency_radps,
                             o.seed ^ 0x5DEECE66DULL);
   if (trace && trace->columns.empty()) {
     trace->columns = {"t", "phase", "xL", "yL", "xF", "yF", "vF", "u1", "u2"};
   }
-  auto record = [&](int step, int phase, const follow::LeaderState& l,
-                    const follow::VehicleState& f, const follow::FollowInput& u) {
-    if (trace && step % trace->every_steps == 0) {
-      push_row(trace, {*t, double(phase), l.x_m, l.y_m, f.x_m, f.y_m, f.speed_mps, u(0), u(1)});
-    }
-  };
-
-  // Phase one: (52)–(58) on intervals of steps_per_interval steps.
-  const int k1 = static_cast<int>(std::lround(o.phase_one_s / o.interval_s));
-  follow::FeedforwardLearner ff(k1);
-  int step = 0;
-  for (int k = 0; k < k1; ++k) {
-    follow::VehicleState s0 = plant.state();
-    const Eigen::Vector2d start(s0.yaw_rate_radps, s0.slip_rad);
-    follow::FeedforwardRow integral = follow::FeedforwardRow::Zero();
-    for (int j = 0; j < steps_per_interval; ++j, ++step) {
-      const follow::LeaderState l = leader.at(*t);
-      follow::FollowInput u = explore1(*t);
-      if (behaviour) {
-        const follow::ControlOutput c = behaviour->compute(l, s0);
-        if (!c.ok) {
-          data.message = "behaviour controller failed during phase one";
-          return data;
-        }
-        u += c.u;
-      }
-      u = plant.applied(u);
-      record(step, 1, l, s0, u);
-      plant.step(u, dt);
-      *t += dt;
-      const follow::VehicleState s1 = plant.state();
-      if (!finite(s1)) {
-        data.message = "follower state became non-finite during phase one";
-        return data;
-      }
-      // δ is held over the step, the states vary: trapezoid with the held δ at both ends.
-      integral +=
-          0.5 * dt *
-          (follow::feedforward_regressor(s0.speed_mps, s0.yaw_rate_radps, s0.slip_rad, u(1)) +
-           follow::feedforward_regressor(s1.speed_mps, s1.yaw_rate_radps, s1.slip_rad, u(1)));
-      s0 = s1;
-    }
-    ff.add_interval(Eigen::Vector2d(s0.yaw_rate_radps, s0.slip_rad) - start, integral);
-  }
-  data.feedforward = ff.solve(o.phase_one_svd_threshold);
-  if (!data.feedforward.ok) {
-    data.message = data.feedforward.message;
+  Collection c{o, leader, plant, t, trace};
+  c.steps_per_interval = static_cast<int>(std::lround(o.interval_s / o.step_s));
+  c.dt = o.step_s;
+  if (!phase_one(c, explore1, behaviour, data)) {
     return data;
   }
   data.initial = follow::FeedbackLinearisation{data.feedforward.model, o.initial_gain_per_s};
@@ -276,51 +349,8 @@ TrainingData collect(const TrainingOptions& o, const LeaderTrack& leader, Follow
              o.on_the_fly_behaviour == TrainingOptions::Behaviour::feedback_linearisation) {
     driver = &linearising;
   }
-
-  // Phase two: the integrals of (72) for every interval.
-  const int p_count = static_cast<int>(std::lround(o.phase_two_s / o.interval_s));
-  data.policy_data = follow::PolicyIterationData(p_count);
-  follow::PolicyIntervalAccumulator acc;
-  follow::LeaderState l0 = leader.at(*t);
-  follow::VehicleState s0 = plant.state();
-  follow::ControlOutput c0 = initial.compute(l0, s0);
-  for (int p = 0; p < p_count; ++p) {
-    if (!c0.ok) {
-      data.message = "initial controller failed during phase two";
-      return data;
-    }
-    acc.begin(follow::phi_value(c0.e, l0.speed_mps));
-    for (int j = 0; j < steps_per_interval; ++j, ++step) {
-      follow::FollowInput u = explore2(*t);
-      if (driver) {
-        const follow::ControlOutput b = driver->compute(l0, s0);
-        if (!b.ok) {
-          data.message = "behaviour controller failed during phase two";
-          return data;
-        }
-        u += b.u;
-      } else {
-        u += c0.u;  // û_d + α_1 + ψ (Alg. 6 line 12)
-      }
-      u = plant.applied(u);
-      record(step, 2, l0, s0, u);
-      plant.step(u, dt);
-      *t += dt;
-      const follow::LeaderState l1 = leader.at(*t);
-      const follow::VehicleState s1 = plant.state();
-      const follow::ControlOutput c1 = initial.compute(l1, s1);
-      if (!finite(s1) || !c1.ok) {
-        data.message = "follower state became non-finite during phase two";
-        return data;
-      }
-      acc.add_substep(dt, follow::phi_alpha(c0.e, l0.speed_mps),
-                      follow::phi_alpha(c1.e, l1.speed_mps), c0.e, c1.e, u - c0.u_d, c0.u_e,
-                      c1.u_e);
-      l0 = l1;
-      s0 = s1;
-      c0 = c1;
-    }
-    data.policy_data.add_interval(acc, follow::phi_value(c0.e, l0.speed_mps));
+  if (!phase_two(c, explore2, initial, driver, data)) {
+    return data;
   }
   data.end_time_s = *t;
   data.ok = true;

@@ -98,27 +98,23 @@ std::string validate(const WindowLearningConfig& c) {
   return {};
 }
 
-std::vector<Eigen::Vector4d> rts_smooth(const WindowData& d, const Eigen::Matrix4d& ac,
-                                        const Eigen::Vector4d& bc, const Eigen::Vector4d& x0,
-                                        double initial_std, double process_noise,
-                                        double sigma_fix_m, double sigma_gyro_radps) {
-  // Nodes: every distinct time of a u row, of t_end or of a measurement, in order.
-  struct Node {
-    double t = 0.0;
-    int grid = -1;  // index into the grid (u rows, then t_end), or -1
-    std::size_t meas_begin = 0, meas_end = 0;
-    Eigen::Matrix4d phi = Eigen::Matrix4d::Identity();  // transition from the previous node
-    Eigen::Vector4d x_pred = Eigen::Vector4d::Zero();
-    Eigen::Matrix4d p_pred = Eigen::Matrix4d::Zero();
-    Eigen::Vector4d x_filt = Eigen::Vector4d::Zero();
-    Eigen::Matrix4d p_filt = Eigen::Matrix4d::Zero();
-  };
-  std::vector<double> grid;
-  for (const TimedValue& u : d.u) {
-    grid.push_back(u.t);
-  }
-  grid.push_back(d.t_end);
-  std::vector<Node> nodes;
+namespace {
+
+// A node of the smoother: every distinct time of a u row, of t_end or of a measurement.
+struct SmootherNode {
+  double t = 0.0;
+  int grid = -1;  // index into the grid (u rows, then t_end), or -1
+  std::size_t meas_begin = 0, meas_end = 0;
+  Eigen::Matrix4d phi = Eigen::Matrix4d::Identity();  // transition from the previous node
+  Eigen::Vector4d x_pred = Eigen::Vector4d::Zero();
+  Eigen::Matrix4d p_pred = Eigen::Matrix4d::Zero();
+  Eigen::Vector4d x_filt = Eigen::Vector4d::Zero();
+  Eigen::Matrix4d p_filt = Eigen::Matrix4d::Zero();
+};
+
+// The nodes in time order, from the grid (u rows and t_end) and the measurements.
+std::vector<SmootherNode> smoother_nodes(const WindowData& d, const std::vector<double>& grid) {
+  std::vector<SmootherNode> nodes;
   std::size_t ig = 0, im = 0;
   while (ig < grid.size() || im < d.measurements.size()) {
     const double tg = ig < grid.size() ? grid[ig] : std::numeric_limits<double>::infinity();
@@ -126,7 +122,7 @@ std::vector<Eigen::Vector4d> rts_smooth(const WindowData& d, const Eigen::Matrix
         im < d.measurements.size() ? d.measurements[im].t : std::numeric_limits<double>::infinity();
     const double t = std::min(tg, tm);
     if (nodes.empty() || nodes.back().t != t) {
-      Node n;
+      SmootherNode n;
       n.t = t;
       n.meas_begin = n.meas_end = im;
       nodes.push_back(n);
@@ -138,16 +134,52 @@ std::vector<Eigen::Vector4d> rts_smooth(const WindowData& d, const Eigen::Matrix
       nodes.back().meas_end = im;
     }
   }
+  return nodes;
+}
+
+// The node's measurements (y = x1 for a fix, r = x4 for the gyro), scalar updates in order.
+void measurement_update(const WindowData& d, SmootherNode& n, double sigma_fix_m,
+                        double sigma_gyro_radps) {
+  Eigen::Vector4d x = n.x_pred;
+  Eigen::Matrix4d p = n.p_pred;
+  for (std::size_t j = n.meas_begin; j < n.meas_end; ++j) {
+    const Measurement& m = d.measurements[j];
+    const int row = m.kind == Measurement::Kind::kFix ? 0 : 3;
+    const double sigma = m.kind == Measurement::Kind::kFix ? sigma_fix_m : sigma_gyro_radps;
+    const double s = p(row, row) + sigma * sigma;
+    const Eigen::Vector4d gain = p.col(row) / s;
+    x += gain * (m.value - x(row));
+    // Joseph form keeps P symmetric and positive semi-definite.
+    Eigen::Matrix4d ikh = Eigen::Matrix4d::Identity();
+    ikh.col(row) -= gain;
+    p = ikh * p * ikh.transpose() + gain * gain.transpose() * (sigma * sigma);
+  }
+  n.x_filt = x;
+  n.p_filt = 0.5 * (p + p.transpose());
+}
+
+}  // namespace
+
+std::vector<Eigen::Vector4d> rts_smooth(const WindowData& d, const Eigen::Matrix4d& ac,
+                                        const Eigen::Vector4d& bc, const Eigen::Vector4d& x0,
+                                        double initial_std, double process_noise,
+                                        double sigma_fix_m, double sigma_gyro_radps) {
+  std::vector<double> grid;
+  for (const TimedValue& u : d.u) {
+    grid.push_back(u.t);
+  }
+  grid.push_back(d.t_end);
+  std::vector<SmootherNode> nodes = smoother_nodes(d, grid);
 
   // Forward Kalman filter.
   double u = d.u.front().value;
   for (std::size_t k = 0; k < nodes.size(); ++k) {
-    Node& n = nodes[k];
+    SmootherNode& n = nodes[k];
     if (k == 0) {
       n.x_pred = x0;
       n.p_pred = Eigen::Matrix4d::Identity() * (initial_std * initial_std);
     } else {
-      const Node& prev = nodes[k - 1];
+      const SmootherNode& prev = nodes[k - 1];
       const double dt = n.t - prev.t;
       const Transition tr = zoh_transition(ac, bc, dt);
       n.phi = tr.phi;
@@ -158,30 +190,15 @@ std::vector<Eigen::Vector4d> rts_smooth(const WindowData& d, const Eigen::Matrix
     if (n.grid >= 0 && n.grid < static_cast<int>(d.u.size())) {
       u = d.u[static_cast<std::size_t>(n.grid)].value;  // held from this node on
     }
-    Eigen::Vector4d x = n.x_pred;
-    Eigen::Matrix4d p = n.p_pred;
-    for (std::size_t j = n.meas_begin; j < n.meas_end; ++j) {
-      const Measurement& m = d.measurements[j];
-      const int row = m.kind == Measurement::Kind::kFix ? 0 : 3;
-      const double sigma = m.kind == Measurement::Kind::kFix ? sigma_fix_m : sigma_gyro_radps;
-      const double s = p(row, row) + sigma * sigma;
-      const Eigen::Vector4d gain = p.col(row) / s;
-      x += gain * (m.value - x(row));
-      // Joseph form keeps P symmetric and positive semi-definite.
-      Eigen::Matrix4d ikh = Eigen::Matrix4d::Identity();
-      ikh.col(row) -= gain;
-      p = ikh * p * ikh.transpose() + gain * gain.transpose() * (sigma * sigma);
-    }
-    n.x_filt = x;
-    n.p_filt = 0.5 * (p + p.transpose());
+    measurement_update(d, n, sigma_fix_m, sigma_gyro_radps);
   }
 
   // Backward RTS pass.
   std::vector<Eigen::Vector4d> smoothed(nodes.size());
   smoothed.back() = nodes.back().x_filt;
   for (std::size_t k = nodes.size() - 1; k-- > 0;) {
-    const Node& n = nodes[k];
-    const Node& next = nodes[k + 1];
+    const SmootherNode& n = nodes[k];
+    const SmootherNode& next = nodes[k + 1];
     // C = P_f Φᵀ P_pred⁻¹, computed as (P_pred⁻¹ Φ P_f)ᵀ with P_pred symmetric.
     const Eigen::Matrix4d c = next.p_pred.ldlt().solve(next.phi * n.p_filt).transpose();
     smoothed[k] = n.x_filt + c * (smoothed[k + 1] - next.x_pred);

@@ -51,6 +51,55 @@ const runtime::SimConfig& checked_sim(const runtime::DaemonConfig& c) {
   return *c.sim;
 }
 
+// The bridge's set-up checks (the configuration reader checks ranges too; the bridge can be
+// built from a configuration assembled in code). Throws std::invalid_argument.
+void check_setup(const runtime::DaemonConfig& config, const runtime::SimConfig& sim,
+                 const SimBridgeOptions& options) {
+  const double ts = config.control.sample_time_s;
+  require(ts > 0.0, "control.sample_time_s must be > 0");
+  require(sim.physics_step_s > 0.0 && sim.physics_step_s <= ts * (1.0 + 1e-12),
+          "sim.physics_step_s must be in (0, control.sample_time_s]");
+  require(sim.position_rate_hz > 0.0 && sim.position_rate_hz <= 1000.0,
+          "sim.position_rate_hz must be in (0, 1000]");
+  require(sim.imu_rate_hz >= 0.0 && sim.imu_rate_hz <= 10000.0,
+          "sim.imu_rate_hz must be in [0, 10000] (0 = no IMU frames)");
+  require(sim.position_latency_s >= 0.0 && sim.position_latency_s <= 1.0,
+          "sim.position_latency_s must be in [0, 1]");
+  require(sim.position_noise_m >= 0.0 && sim.gyro_noise_radps >= 0.0,
+          "sim noise levels must be >= 0");
+  require(sim.duration_s > 0.0, "sim.duration_s must be > 0");
+  require(sim.neighbours.size() <= kMaxNeighbours, "at most 8 scripted neighbours");
+  require(sim.neighbours.empty() || sim.neighbour_rate_hz > 0.0,
+          "sim.neighbour_rate_hz must be > 0 with scripted neighbours");
+  require(config.lane.start_lane >= 0 && config.lane.start_lane < config.lane.count,
+          "lane.start_lane must be in [0, lane.count)");
+  const auto& d = config.devices;
+  require(d.steering_channel >= 0 && d.steering_channel < 16 && d.throttle_channel >= 0 &&
+              d.throttle_channel < 16 && d.steering_channel != d.throttle_channel,
+          "devices.steering_channel / throttle_channel must be distinct channels 0..15");
+  require(options.realtime_factor >= 0.0, "realtime factor must be >= 0");
+  const auto& limits = config.telemetry.limits;
+  auto known = [](const std::vector<std::int32_t>& ids, std::int32_t id) {
+    return std::find(ids.begin(), ids.end(), id) != ids.end();
+  };
+  for (const runtime::ScriptedNeighbour& n : sim.neighbours) {
+    const std::string who = "neighbour " + std::to_string(n.vehicle_id);
+    require(known(limits.known_vehicle_ids, n.vehicle_id),
+            who + " is not in telemetry.limits.known_vehicle_ids: the daemon would reject it");
+    require(n.lane >= 0 && n.lane < limits.lane_count && n.lane < config.lane.count,
+            who + ": lane outside [0, lane.count)");
+    for (std::size_t i = 1; i < n.speed_profile.size(); ++i) {
+      require(n.speed_profile[i].first > n.speed_profile[i - 1].first,
+              who + ": speed_profile times must increase");
+    }
+  }
+  if (!sim.neighbours.empty() && options.neighbour_sender == NeighbourSender::kRoadside) {
+    require(known(limits.known_roadside_ids, options.roadside_id),
+            "roadside id " + std::to_string(options.roadside_id) +
+                " is not in telemetry.limits.known_roadside_ids");
+  }
+}
+
 }  // namespace
 
 std::int64_t SimBridge::Schedule::next() const noexcept {
@@ -70,49 +119,8 @@ SimBridge::SimBridge(const runtime::DaemonConfig& config, lcm::LCM* lcm,
       position_rng_(sim_.seed),
       gyro_rng_(sim_.seed ^ 0xA5A5A5A5DEADBEEFULL),
       effects_(effect_processes(sim_, config.control.sample_time_s)) {
-  const double ts = config.control.sample_time_s;
-  require(ts > 0.0, "control.sample_time_s must be > 0");
-  require(sim_.physics_step_s > 0.0 && sim_.physics_step_s <= ts * (1.0 + 1e-12),
-          "sim.physics_step_s must be in (0, control.sample_time_s]");
-  require(sim_.position_rate_hz > 0.0 && sim_.position_rate_hz <= 1000.0,
-          "sim.position_rate_hz must be in (0, 1000]");
-  require(sim_.imu_rate_hz >= 0.0 && sim_.imu_rate_hz <= 10000.0,
-          "sim.imu_rate_hz must be in [0, 10000] (0 = no IMU frames)");
-  require(sim_.position_latency_s >= 0.0 && sim_.position_latency_s <= 1.0,
-          "sim.position_latency_s must be in [0, 1]");
-  require(sim_.position_noise_m >= 0.0 && sim_.gyro_noise_radps >= 0.0,
-          "sim noise levels must be >= 0");
-  require(sim_.duration_s > 0.0, "sim.duration_s must be > 0");
-  require(sim_.neighbours.size() <= kMaxNeighbours, "at most 8 scripted neighbours");
-  require(sim_.neighbours.empty() || sim_.neighbour_rate_hz > 0.0,
-          "sim.neighbour_rate_hz must be > 0 with scripted neighbours");
-  require(config.lane.start_lane >= 0 && config.lane.start_lane < config.lane.count,
-          "lane.start_lane must be in [0, lane.count)");
+  check_setup(config, sim_, options_);
   const auto& d = config.devices;
-  require(d.steering_channel >= 0 && d.steering_channel < 16 && d.throttle_channel >= 0 &&
-              d.throttle_channel < 16 && d.steering_channel != d.throttle_channel,
-          "devices.steering_channel / throttle_channel must be distinct channels 0..15");
-  require(options_.realtime_factor >= 0.0, "realtime factor must be >= 0");
-  const auto& limits = config.telemetry.limits;
-  auto known = [](const std::vector<std::int32_t>& ids, std::int32_t id) {
-    return std::find(ids.begin(), ids.end(), id) != ids.end();
-  };
-  for (const runtime::ScriptedNeighbour& n : sim_.neighbours) {
-    const std::string who = "neighbour " + std::to_string(n.vehicle_id);
-    require(known(limits.known_vehicle_ids, n.vehicle_id),
-            who + " is not in telemetry.limits.known_vehicle_ids: the daemon would reject it");
-    require(n.lane >= 0 && n.lane < limits.lane_count && n.lane < config.lane.count,
-            who + ": lane outside [0, lane.count)");
-    for (std::size_t i = 1; i < n.speed_profile.size(); ++i) {
-      require(n.speed_profile[i].first > n.speed_profile[i - 1].first,
-              who + ": speed_profile times must increase");
-    }
-  }
-  if (!sim_.neighbours.empty() && options_.neighbour_sender == NeighbourSender::kRoadside) {
-    require(known(limits.known_roadside_ids, options_.roadside_id),
-            "roadside id " + std::to_string(options_.roadside_id) +
-                " is not in telemetry.limits.known_roadside_ids");
-  }
 
   physics_step_ns_ = std::llround(sim_.physics_step_s * 1e9);
   duration_ns_ = sim_.duration_s * 1e9;
