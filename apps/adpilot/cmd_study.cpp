@@ -19,7 +19,8 @@ namespace {
 
 ArgParser study_parser() {
   ArgParser p(
-      "adpilot study", "learning [--seeds N] [--samples N] [--config FILE] [--json] [--keep DIR]",
+      "adpilot study",
+      "learning [--seeds N] [--samples N] [--realistic] [--config FILE] [--json] [--keep DIR]",
       "Runs the daemon's learning path (adpilotd --sim: Marvelmind fixes with their noise, the\n"
       "gyro, the raw window, the output-error identification, Algorithm 2 on the smoothed\n"
       "states, the model gate and the guarded trial) once per seed, and checks each result on\n"
@@ -33,6 +34,9 @@ ArgParser study_parser() {
   p.add_option("--gyro-noise", "RADPS", "sigma of the gyro in rad/s (default 0.01)");
   p.add_option("--config", "FILE", "the simulator configuration (default config/sim.yaml)");
   p.add_option("--keep", "DIR", "keep each run's gain file and windows under DIR (must exist)");
+  p.add_flag("--realistic",
+             "the simulator's realistic set: servo lag, Fiala tyres, gyro bias, correlated fixes "
+             "with dropouts and latency, disturbances (its own sensor noise)");
   p.add_flag("--json", "one JSON object instead of the table");
   return p;
 }
@@ -58,8 +62,13 @@ std::string percent(double v) {
 
 void print_table(const experiments::LearningStudyResult& r,
                  const experiments::LearningStudyOptions& o) {
-  std::cout << "learning study: " << o.seeds << " seeds, " << o.samples << " samples, fixes sigma "
-            << o.position_noise_m << " m, gyro sigma " << o.gyro_noise_radps << " rad/s\n";
+  std::cout << "learning study: " << o.seeds << " seeds, " << o.samples << " samples, ";
+  if (o.realistic) {
+    std::cout << "the realistic simulated car (K* of the linear model; rho with the servo lag)\n";
+  } else {
+    std::cout << "fixes sigma " << o.position_noise_m << " m, gyro sigma " << o.gyro_noise_radps
+              << " rad/s\n";
+  }
   std::cout << "seed  result    attempts  speed (m/s)  |K - K*|/|K*|  rho(A - B K)\n";
   for (const experiments::LearningStudyRun& run : r.runs) {
     std::cout << std::setw(4) << run.seed << "  " << std::setw(8) << std::left
@@ -94,6 +103,7 @@ void print_json(const experiments::LearningStudyResult& r,
                    .num("samples", o.samples)
                    .num("position_noise_m", o.position_noise_m)
                    .num("gyro_noise_radps", o.gyro_noise_radps)
+                   .boolean("realistic", o.realistic)
                    .num("accepted", r.accepted)
                    .num("refused", r.refused)
                    .num("destabilising", r.destabilising)
@@ -129,6 +139,7 @@ int run_study(const std::vector<std::string>& args) {
       !(o.gyro_noise_radps >= 0.0 && o.gyro_noise_radps <= 10.0)) {
     throw UsageError("--position-noise in [0, 1] m, --gyro-noise in [0, 10] rad/s");
   }
+  o.realistic = p.has("--realistic");
   const runtime::DaemonConfig base =
       runtime::load_daemon_config(p.value("--config").value_or("config/sim.yaml"));
   char dir_template[] = "/tmp/adpilot-study-XXXXXX";

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "adpilot/math/expm.hpp"
 #include "adpilot/math/lqr.hpp"
 #include "adpilot/model/lateral.hpp"
 #include "adpilot/sim/run.hpp"
@@ -24,6 +25,12 @@ runtime::DaemonConfig run_config(const runtime::DaemonConfig& base, const Learni
   c.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
   c.sim->position_noise_m = o.position_noise_m;
   c.sim->gyro_noise_radps = o.gyro_noise_radps;
+  if (o.realistic) {
+    c.sim->effects = runtime::realistic::realistic_effects();
+    c.sim->position_noise_m = runtime::realistic::kPositionNoiseM;
+    c.sim->gyro_noise_radps = runtime::realistic::kGyroNoiseRadps;
+    c.sim->position_latency_s = runtime::realistic::kPositionLatencyS;
+  }
   c.sim->seed = seed;
   c.control.learning_samples = o.samples;
   c.control.feedback = runtime::ControlConfig::Feedback::kState;
@@ -41,6 +48,31 @@ std::uint64_t tick_budget(const runtime::DaemonConfig& c) {
   const auto trial = static_cast<std::uint64_t>(std::ceil(c.control.trial.duration_s / ts));
   const auto start = static_cast<std::uint64_t>(std::ceil(4.0 / ts));  // engage + 2 s settling
   return start + 3 * (static_cast<std::uint64_t>(c.control.learning_samples) + trial + 2);
+}
+
+// ρ of u = −K·x on the simulated car's linear model at `speed_mps` (exact ZOH at t_s), with a
+// servo lag τ as the state δ: ẋ = A_c x + B_c δ, δ̇ = (u − δ)/τ.
+double closed_loop_rho(const runtime::DaemonConfig& c, double speed_mps,
+                       const Eigen::RowVector4d& k) {
+  model::LateralParams car = c.vehicle;
+  car.speed_mps = speed_mps;
+  const double tau = c.sim->effects.servo_time_constant_s;
+  if (!(tau > 0.0)) {
+    const model::LateralModel m = model::zoh_lateral_model(car);
+    return math::spectral_radius(Eigen::Matrix4d(m.a - m.b * k));
+  }
+  const model::LateralModel mc = model::continuous_lateral_model(car);
+  Eigen::Matrix<double, 6, 6> aug = Eigen::Matrix<double, 6, 6>::Zero();
+  aug.topLeftCorner<4, 4>() = mc.a;
+  aug.block<4, 1>(0, 4) = mc.b;
+  aug(4, 4) = -1.0 / tau;
+  aug(4, 5) = 1.0 / tau;
+  const Eigen::Matrix<double, 6, 6> e =
+      math::expm(Eigen::Matrix<double, 6, 6>(aug * car.sample_time_s));
+  Eigen::Matrix<double, 1, 5> k5 = Eigen::Matrix<double, 1, 5>::Zero();
+  k5.head<4>() = k;
+  const Eigen::Matrix<double, 5, 5> f = e.topLeftCorner<5, 5>() - e.block<5, 1>(0, 5) * k5;
+  return math::spectral_radius(Eigen::MatrixXd(f));
 }
 
 LearningStudyRun one_run(const runtime::DaemonConfig& base, const LearningStudyOptions& o,
@@ -68,10 +100,7 @@ LearningStudyRun one_run(const runtime::DaemonConfig& base, const LearningStudyO
   run.outcome = b.outcome;
   run.speed_mps = b.speed_mps;
   run.error = b.relative_error;
-  model::LateralParams car = c.vehicle;
-  car.speed_mps = b.speed_mps;
-  const model::LateralModel m = model::zoh_lateral_model(car);
-  run.rho = math::spectral_radius(Eigen::Matrix4d(m.a - m.b * Eigen::RowVector4d(b.k)));
+  run.rho = closed_loop_rho(c, b.speed_mps, Eigen::RowVector4d(b.k));
   run.destabilising = run.accepted && !(run.rho < 1.0);
   return run;
 }

@@ -6,12 +6,16 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <fstream>
+#include <sstream>
+#include <string>
 #include <vector>
 
 #include "adpilot/experiments/learning_study.hpp"
 #include "adpilot/math/lqr.hpp"
 #include "adpilot/model/lateral.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/runtime/sim_effects.hpp"
 #include "support/files.hpp"
 #include "support/temp_dir.hpp"
 
@@ -73,4 +77,66 @@ TEST_CASE("the learning study refuses options out of range") {
   runtime::DaemonConfig car = runtime::load_daemon_config(test::config_dir() + "/adpilot.yaml");
   o.samples = 100;
   CHECK_THROWS_AS(experiments::run_learning_study(car, o), std::invalid_argument);  // no sim:
+}
+
+TEST_CASE("with the realistic simulated car no accepted gain destabilises its servo-lag loop") {
+  const runtime::DaemonConfig base = runtime::load_daemon_config(test::config_dir() + "/sim.yaml");
+  test::TempDir dir;
+  experiments::LearningStudyOptions o;
+  o.seeds = 1;  // seed 1 learns (measured: 19 % from the linear model's K*, rho 0.9756)
+  o.realistic = true;
+  o.work_dir = dir.path();
+  const experiments::LearningStudyResult r = experiments::run_learning_study(base, o);
+  REQUIRE(r.runs.size() == 1);
+  const experiments::LearningStudyRun& run = r.runs[0];
+  INFO(run.outcome);
+  REQUIRE(run.accepted);
+  CHECK(r.destabilising == 0);
+  // Second method for the study's ρ: the sampled loop of ẋ = A_c x + B_c δ, δ̇ = (u − δ)/τ with
+  // u = −K x held over t_s, built column by column with RK4 (2000 substeps) instead of expm,
+  // for the gain the daemon installed (its gain file, kept in the run's folder).
+  const std::string gains = dir.path() + "/seed-1/gains.txt";
+  std::ifstream f(gains);
+  REQUIRE(f.good());
+  std::string line, row;
+  while (std::getline(f, line)) {
+    if (line.rfind("bin.0=", 0) == 0) {
+      row = line.substr(6);
+    }
+  }
+  REQUIRE_FALSE(row.empty());
+  Eigen::RowVector4d k;
+  std::stringstream ss(row);
+  for (int i = 0; i < 4; ++i) {
+    std::string cell;
+    REQUIRE(std::getline(ss, cell, ','));
+    k(i) = std::stod(cell);
+  }
+  model::LateralParams car = base.vehicle;
+  car.speed_mps = run.speed_mps;
+  const model::LateralModel mc = model::continuous_lateral_model(car);
+  const double tau = runtime::realistic::kServoTimeConstantS;
+  const double ts = base.control.sample_time_s;
+  auto deriv = [&](const Eigen::Matrix<double, 5, 1>& s, double u) {
+    Eigen::Matrix<double, 5, 1> d;
+    d.head<4>() = mc.a * s.head<4>() + mc.b * s(4);
+    d(4) = (u - s(4)) / tau;
+    return d;
+  };
+  Eigen::Matrix<double, 5, 5> f_loop;
+  for (int col = 0; col < 5; ++col) {
+    Eigen::Matrix<double, 5, 1> s = Eigen::Matrix<double, 5, 1>::Unit(col);
+    const double u = -(k * s.head<4>())(0, 0);  // held over the period
+    const int n = 2000;
+    const double h = ts / n;
+    for (int i = 0; i < n; ++i) {
+      const auto k1 = deriv(s, u), k2 = deriv(s + 0.5 * h * k1, u), k3 = deriv(s + 0.5 * h * k2, u),
+                 k4 = deriv(s + h * k3, u);
+      s += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+    }
+    f_loop.col(col) = s;
+  }
+  const double rho = math::spectral_radius(Eigen::MatrixXd(f_loop));
+  CHECK(run.rho == Approx(rho).margin(1e-9));
+  CHECK(rho < 1.0);
 }

@@ -20,6 +20,10 @@ struct LearningStudyOptions {
   int samples = 100;               // control.learning_samples
   double position_noise_m = 0.02;  // σ of the fixes (sim.position_noise_m)
   double gyro_noise_radps = 0.01;  // σ of the gyro (sim.gyro_noise_radps)
+  // The simulator's realistic set (runtime::realistic): servo lag, Fiala tyres, gyro bias,
+  // correlated fixes with dropouts and 50 ms latency, disturbances; its own sensor noise
+  // (fixes 2 cm, gyro 0.002 rad/s) replaces the two above.
+  bool realistic = false;
   std::string work_dir;  // each run's gain file and windows go to <work_dir>/seed-<n>/ (exists)
 };
 
@@ -27,10 +31,13 @@ struct LearningStudyRun {
   std::uint64_t seed = 0;
   bool accepted = false;  // a gain was installed in bin 0 (model checks and trial passed)
   int attempts = 0;
-  std::string outcome;         // the bin's last message
-  double speed_mps = 0.0;      // the simulated car's speed when it learned
-  double error = 0.0;          // ‖K − K*‖ / ‖K*‖ of the gain in use in bin 0
-  double rho = 0.0;            // ρ(A − BK) on the simulated car's model at that speed
+  std::string outcome;     // the bin's last message
+  double speed_mps = 0.0;  // the simulated car's speed when it learned
+  double error = 0.0;      // ‖K − K*‖ / ‖K*‖ of the gain in use in bin 0
+  // ρ(A − BK) on the simulated car's model at that speed; with the realistic set on the model
+  // with the servo's lag as a fifth state (the linearisation of the realistic plant: Fiala tyres
+  // are linear at small slip; the fixes' latency is not in it).
+  double rho = 0.0;
   bool destabilising = false;  // accepted and ρ ≥ 1
 };
 

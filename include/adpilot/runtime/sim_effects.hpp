@@ -68,6 +68,26 @@ inline constexpr double kPositionLatencyS = 0.05;
 inline constexpr double kLateralGustN = 0.05;
 inline constexpr double kLateralGustTimeConstantS = 0.5;
 inline constexpr double kFloorRoughnessRadps = 0.01;
+
+// The whole realistic set, every effect at its value (what `realistic: true` gives when no key is
+// written).
+inline SimEffects realistic_effects() {
+  SimEffects e;
+  e.realistic = true;
+  e.servo_time_constant_s = kServoTimeConstantS;
+  e.tyre = kTyre;
+  e.tyre_friction_mu = kTyreFrictionMu;
+  e.gyro_bias_radps = kGyroBiasRadps;
+  e.gyro_bias_walk_radps_per_sqrt_s = kGyroBiasWalkRadpsPerSqrtS;
+  e.position_noise_correlation_s = kPositionNoiseCorrelationS;
+  e.position_dropout_probability = kPositionDropoutProbability;
+  e.position_dropout_burst_s = kPositionDropoutBurstS;
+  e.lateral_gust_n = kLateralGustN;
+  e.lateral_gust_time_constant_s = kLateralGustTimeConstantS;
+  e.floor_roughness_radps = kFloorRoughnessRadps;
+  return e;
+}
+
 }  // namespace realistic
 
 }  // namespace adpilot::runtime
