@@ -11,6 +11,7 @@
 #include "adpilot/math/lqr.hpp"
 #include "adpilot/model/lateral.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
+#include "support/k_star.hpp"
 
 namespace {
 
@@ -44,14 +45,8 @@ model::LateralModel nominal_model(const control::Config& c, int bin) {
 }
 
 Eigen::RowVector4d k_star_of(const control::Config& c, int bin) {
-  const model::LateralModel m = nominal_model(c, bin);
-  Eigen::Matrix4d q = Eigen::Matrix4d::Zero();
-  q.diagonal() = c.control.q_diag;
-  Eigen::MatrixXd r(1, 1);
-  r(0, 0) = c.control.r;
-  math::PolicyIterationOptions pio;
-  pio.max_iterations = 200;
-  return Eigen::RowVector4d(math::policy_iteration(m.a, m.b, q, r, c.control.k0, pio).k);
+  return test::model_k_star(c.vehicle, control::bin_design_speed(c.control, bin), c.control.q_diag,
+                            c.control.r, c.control.k0);
 }
 
 control::WindowResult passing_result(const control::Config& c, int bin, int attempt) {

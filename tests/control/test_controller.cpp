@@ -10,6 +10,7 @@
 #include "adpilot/model/lateral.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/gain_store.hpp"
+#include "support/k_star.hpp"
 #include "support/temp_dir.hpp"
 
 namespace {
@@ -447,16 +448,8 @@ namespace {
 
 // K* of bin 0's nominal model (Algorithm 1): a gain that passes the model checks.
 Eigen::RowVector4d bin0_k_star(const runtime::DaemonConfig& c) {
-  model::LateralParams car = c.vehicle;
-  car.speed_mps = runtime::bin_design_speed(c, 0);
-  const model::LateralModel m = model::zoh_lateral_model(car);
-  Eigen::Matrix4d q = Eigen::Matrix4d::Zero();
-  q.diagonal() = c.control.q_diag;
-  Eigen::MatrixXd r(1, 1);
-  r(0, 0) = c.control.r;
-  math::PolicyIterationOptions pio;
-  pio.max_iterations = 200;
-  return math::policy_iteration(m.a, m.b, q, r, c.control.k0, pio).k;
+  return test::model_k_star(c.vehicle, runtime::bin_design_speed(c, 0), c.control.q_diag,
+                            c.control.r, c.control.k0);
 }
 
 // Drives the rig until bin 0's window is complete, then hands it the helper's answer K*: the

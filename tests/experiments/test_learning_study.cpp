@@ -17,6 +17,7 @@
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/sim_effects.hpp"
 #include "support/files.hpp"
+#include "support/k_star.hpp"
 #include "support/temp_dir.hpp"
 
 using namespace adpilot;
@@ -40,18 +41,13 @@ TEST_CASE("the learning study learns K* from the car's sensors on every seed and
     model::LateralParams car = base.vehicle;
     car.speed_mps = run.speed_mps;
     const model::LateralModel m = model::zoh_lateral_model(car);
-    Eigen::Matrix4d q = Eigen::Matrix4d::Zero();
-    q.diagonal() = base.control.q_diag;
-    Eigen::MatrixXd rr(1, 1);
-    rr(0, 0) = base.control.r;
-    math::PolicyIterationOptions pio;
-    pio.max_iterations = 200;
-    const Eigen::MatrixXd ks = math::policy_iteration(m.a, m.b, q, rr, base.control.k0, pio).k;
+    const Eigen::RowVector4d ks = test::model_k_star(
+        base.vehicle, run.speed_mps, base.control.q_diag, base.control.r, base.control.k0);
     // The study's error is that of the gain the daemon installed; its ρ, that gain on the model.
     CHECK(run.error < 0.05);
     CHECK(run.rho < 1.0);
     CHECK_FALSE(run.destabilising);
-    const double rho_k_star = math::spectral_radius(m.a - m.b * ks);
+    const double rho_k_star = math::spectral_radius(Eigen::MatrixXd(m.a - m.b * ks));
     CHECK(run.rho == Approx(rho_k_star).margin(0.01));  // within 5 % of K*: nearly its loop
     accepted += run.accepted ? 1 : 0;
     errors.push_back(run.error);

@@ -12,6 +12,7 @@
 #include "adpilot/runtime/config_error.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/safety/gap_checker.hpp"
+#include "support/config_edit.hpp"
 #include "support/files.hpp"
 #include "support/temp_dir.hpp"
 
@@ -20,32 +21,10 @@ using Catch::Matchers::Contains;
 
 namespace {
 
-std::string replace(std::string text, const std::string& from, const std::string& to) {
-  const auto at = text.find(from);
-  REQUIRE(at != std::string::npos);
-  return text.replace(at, from.size(), to);
-}
-int line_of(const std::string& text, const std::string& needle) {
-  const auto at = text.find(needle);
-  REQUIRE(at != std::string::npos);
-  int line = 1;
-  for (std::size_t i = 0; i < at; ++i) {
-    line += text[i] == '\n';
-  }
-  return line;
-}
-std::string error_of(const std::string& path) {
-  try {
-    runtime::load_daemon_config(path);
-  } catch (const runtime::ConfigError& e) {
-    return e.what();
-  }
-  return "no error";
-}
 // config/adpilot.yaml with the report's Table 2 K0 written in (its known answers below).
 std::string with_report_k0() {
-  return replace(adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml"),
-                 "  k0: kinematic ", "  k0: [0.0047, -0.0447, 2.0002, 0.0002] ");
+  return test::replace_once(adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml"),
+                            "  k0: kinematic ", "  k0: [0.0047, -0.0447, 2.0002, 0.0002] ");
 }
 // The rho(A - B K0) describe() prints for the bin whose centre speed is `speed`.
 double rho_at(const std::string& text, const std::string& speed) {
@@ -138,9 +117,10 @@ TEST_CASE("The simulator's configuration and both scenarios load") {
 
   // The abort scenario through an absolute path.
   test::TempDir dir;
-  const auto text = replace(adpilot::test::read_file(adpilot::test::config_dir() + "/sim.yaml"),
-                            "scenario: scenarios/learn_and_change.yaml",
-                            "scenario: " + adpilot::test::config_dir() + "/scenarios/abort.yaml");
+  const auto text =
+      test::replace_once(adpilot::test::read_file(adpilot::test::config_dir() + "/sim.yaml"),
+                         "scenario: scenarios/learn_and_change.yaml",
+                         "scenario: " + adpilot::test::config_dir() + "/scenarios/abort.yaml");
   const auto a = runtime::load_daemon_config(dir.write("sim.yaml", text));
   REQUIRE(a.sim->neighbours.size() == 2);
   const auto& f = a.sim->neighbours[1];
@@ -336,19 +316,20 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
     const std::string file = b.file;
     std::string edited, path, name;
     if (file == "scenario") {
-      edited = replace(kScenario, b.from, b.to);
+      edited = test::replace_once(kScenario, b.from, b.to);
       name = "broken_scenario.yaml";
       path = dir.write(name, edited);
-      dir.write("sim.yaml", replace(sim, "scenario: scenarios/learn_and_change.yaml",
-                                    "scenario: " + name));  // relative to the config's directory
+      dir.write("sim.yaml",
+                test::replace_once(sim, "scenario: scenarios/learn_and_change.yaml",
+                                   "scenario: " + name));  // relative to the config's directory
       path = dir.path() + "/sim.yaml";
     } else {
-      edited = replace(file == "sim.yaml" ? sim : car, b.from, b.to);
+      edited = test::replace_once(file == "sim.yaml" ? sim : car, b.from, b.to);
       name = file;
       path = dir.write(name, edited);
     }
-    const int line = line_of(edited, b.marker != nullptr ? b.marker : b.to);
-    const std::string e = error_of(path);
+    const int line = test::line_of(edited, b.marker != nullptr ? b.marker : b.to);
+    const std::string e = test::config_error_of(path);
     INFO(b.key << " -> " << e);
     CHECK_THAT(e, Contains(name + ":" + std::to_string(line) + ": "));
     CHECK_THAT(e, Contains(b.key));
@@ -360,35 +341,38 @@ TEST_CASE("Missing sections, keys and files are reported") {
   const std::string car = adpilot::test::read_file(adpilot::test::config_dir() + "/adpilot.yaml");
   test::TempDir dir;
   {
-    const auto text = replace(car, "storage:\n", "unused:\n");
-    CHECK_THAT(error_of(dir.write("a.yaml", text)),
-               Contains("a.yaml:" + std::to_string(line_of(text, "unused:")) + ": unused") &&
+    const auto text = test::replace_once(car, "storage:\n", "unused:\n");
+    CHECK_THAT(test::config_error_of(dir.write("a.yaml", text)),
+               Contains("a.yaml:" + std::to_string(test::line_of(text, "unused:")) + ": unused") &&
                    Contains("unknown section"));
   }
   {
-    const auto text = replace(car, "  i2c_device: /dev/i2c-8", "  # no i2c device");
-    CHECK_THAT(error_of(dir.write("b.yaml", text)), Contains("devices.i2c_device: missing key"));
+    const auto text = test::replace_once(car, "  i2c_device: /dev/i2c-8", "  # no i2c device");
+    CHECK_THAT(test::config_error_of(dir.write("b.yaml", text)),
+               Contains("devices.i2c_device: missing key"));
   }
   {
     const auto text = car.substr(0, car.find("storage:\n"));
-    CHECK_THAT(error_of(dir.write("c.yaml", text)), Contains("c.yaml: storage: missing section"));
+    CHECK_THAT(test::config_error_of(dir.write("c.yaml", text)),
+               Contains("c.yaml: storage: missing section"));
   }
   {
     const std::string sim = adpilot::test::read_file(adpilot::test::config_dir() + "/sim.yaml");
-    const auto text =
-        replace(sim, "scenario: scenarios/learn_and_change.yaml", "scenario: nowhere.yaml");
-    CHECK_THAT(error_of(dir.write("d.yaml", text)),
+    const auto text = test::replace_once(sim, "scenario: scenarios/learn_and_change.yaml",
+                                         "scenario: nowhere.yaml");
+    CHECK_THAT(test::config_error_of(dir.write("d.yaml", text)),
                Contains(dir.path() + "/nowhere.yaml") && Contains("cannot open"));
   }
   {
     // brake_s is not checked without brake_before_reverse, but a non-number is still an error.
-    auto text = replace(car, "brake_before_reverse: true ", "brake_before_reverse: false ");
-    text = replace(text, "brake_s: 0.3 ", "brake_s: long ");
-    CHECK_THAT(error_of(dir.write("e.yaml", text)),
-               Contains("e.yaml:" + std::to_string(line_of(text, "brake_s: long")) +
+    auto text =
+        test::replace_once(car, "brake_before_reverse: true ", "brake_before_reverse: false ");
+    text = test::replace_once(text, "brake_s: 0.3 ", "brake_s: long ");
+    CHECK_THAT(test::config_error_of(dir.write("e.yaml", text)),
+               Contains("e.yaml:" + std::to_string(test::line_of(text, "brake_s: long")) +
                         ": pwm.esc.brake_s: 'long' is not a finite number"));
   }
-  CHECK_THAT(error_of("/nonexistent/adpilot.yaml"), Contains("cannot open"));
+  CHECK_THAT(test::config_error_of("/nonexistent/adpilot.yaml"), Contains("cannot open"));
 }
 
 // Reproduces a gap: the leader check ran only after the neighbours, and a scenario without any
@@ -398,14 +382,14 @@ TEST_CASE("A scenario's platoon_leader_id must be one of its neighbours even whe
   test::TempDir dir;
   const std::string scenario = "duration_s: 5.0\nplatoon_leader_id: 4\n";
   dir.write("leader_only.yaml", scenario);
-  const std::string path = dir.write(
-      "sim.yaml",
-      replace(sim, "scenario: scenarios/learn_and_change.yaml", "scenario: leader_only.yaml"));
-  const std::string e = error_of(path);
+  const std::string path =
+      dir.write("sim.yaml", test::replace_once(sim, "scenario: scenarios/learn_and_change.yaml",
+                                               "scenario: leader_only.yaml"));
+  const std::string e = test::config_error_of(path);
   INFO(e);
-  CHECK_THAT(e,
-             Contains("leader_only.yaml:" + std::to_string(line_of(scenario, "platoon_leader_id")) +
-                      ": platoon_leader_id"));
+  CHECK_THAT(e, Contains("leader_only.yaml:" +
+                         std::to_string(test::line_of(scenario, "platoon_leader_id")) +
+                         ": platoon_leader_id"));
   CHECK_THAT(e, Contains("not the id of one of this scenario's neighbours"));
 }
 
@@ -425,8 +409,8 @@ TEST_CASE("describe() reports K0's closed-loop spectral radius per speed bin") {
 
   // Bins centred on the cruise speed give the report's-car number at 0.3 m/s.
   test::TempDir dir;
-  const auto edited = replace(with_report_k0(), "speed_bin_edges_mps: [0.0, 0.4, 1.0]",
-                              "speed_bin_edges_mps: [0.2, 0.4, 1.0]");
+  const auto edited = test::replace_once(with_report_k0(), "speed_bin_edges_mps: [0.0, 0.4, 1.0]",
+                                         "speed_bin_edges_mps: [0.2, 0.4, 1.0]");
   const auto c2 = runtime::load_daemon_config(dir.write("bins.yaml", edited));
   CHECK(rho_at(runtime::describe(c2), "0.3") == Approx(0.9999410958).margin(2e-10));
   // Beside it, what the other choice of K0 gives (here the kinematic one: far from 1).
@@ -446,9 +430,10 @@ TEST_CASE("The abort scenario's follower closes the gap below S_FT only after th
   // Second method for the hand computation in config/scenarios/abort.yaml: integrate the loaded
   // speed profile numerically (1 ms steps) against an ego at the cruise speed.
   test::TempDir dir;
-  const auto text = replace(adpilot::test::read_file(adpilot::test::config_dir() + "/sim.yaml"),
-                            "scenario: scenarios/learn_and_change.yaml",
-                            "scenario: " + adpilot::test::config_dir() + "/scenarios/abort.yaml");
+  const auto text =
+      test::replace_once(adpilot::test::read_file(adpilot::test::config_dir() + "/sim.yaml"),
+                         "scenario: scenarios/learn_and_change.yaml",
+                         "scenario: " + adpilot::test::config_dir() + "/scenarios/abort.yaml");
   const auto c = runtime::load_daemon_config(dir.write("sim.yaml", text));
   const auto& follower = c.sim->neighbours[1];
   REQUIRE(follower.lane == 1);
@@ -492,7 +477,8 @@ TEST_CASE("describe() with output feedback: K~0 = K0 Theta closes the same loop 
   // state loop's known answer at the bin's design speed (cruise 0.3 m/s in bin 0; SciPy value in
   // the test above).
   test::TempDir dir;
-  const auto edited = replace(with_report_k0(), "  feedback: state", "  feedback: output");
+  const auto edited =
+      test::replace_once(with_report_k0(), "  feedback: state", "  feedback: output");
   const auto c = runtime::load_daemon_config(dir.write("output.yaml", edited));
   REQUIRE(c.control.feedback == runtime::ControlConfig::Feedback::kOutput);
   REQUIRE_FALSE(c.control.output_feedback.has_k0);
@@ -532,8 +518,9 @@ TEST_CASE("describe() with output feedback: K~0 = K0 Theta closes the same loop 
     x = mdl.a * x + mdl.b * u;
   }
   // An explicit K~0 is used as given, in every bin.
-  const auto given = replace(edited, "    epsilon: 1.0e-5 ",
-                             "    k0: [0.1, 0.0, 1.0, 1.0, -0.2, -0.2]\n    epsilon: 1.0e-5 ");
+  const auto given =
+      test::replace_once(edited, "    epsilon: 1.0e-5 ",
+                         "    k0: [0.1, 0.0, 1.0, 1.0, -0.2, -0.2]\n    epsilon: 1.0e-5 ");
   const auto c2 = runtime::load_daemon_config(dir.write("given.yaml", given));
   REQUIRE(c2.control.output_feedback.has_k0);
   CHECK(runtime::output_feedback_k0(c2, 1)(0, 2) == 1.0);

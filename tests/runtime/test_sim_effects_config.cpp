@@ -7,6 +7,7 @@
 
 #include "adpilot/runtime/config_error.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
+#include "support/config_edit.hpp"
 #include "support/files.hpp"
 #include "support/temp_dir.hpp"
 
@@ -16,37 +17,16 @@ namespace rs = adpilot::runtime::realistic;
 
 namespace {
 
-std::string fx_replace(std::string text, const std::string& from, const std::string& to) {
-  const auto at = text.find(from);
-  REQUIRE(at != std::string::npos);
-  return text.replace(at, from.size(), to);
-}
-int fx_line_of(const std::string& text, const std::string& needle) {
-  const auto at = text.find(needle);
-  REQUIRE(at != std::string::npos);
-  int line = 1;
-  for (std::size_t i = 0; i < at; ++i) {
-    line += text[i] == '\n';
-  }
-  return line;
-}
-std::string fx_error_of(const std::string& path) {
-  try {
-    runtime::load_daemon_config(path);
-  } catch (const runtime::ConfigError& e) {
-    return e.what();
-  }
-  return "no error";
-}
 std::string sim_yaml() {
   return test::read_file(test::config_dir() + "/sim.yaml");
 }
 // sim.yaml with `lines` (indented two spaces each) added to its sim: section, its scenario by
 // absolute path (the copy is written elsewhere).
 std::string sim_with(const std::string& lines) {
-  const std::string text = fx_replace(sim_yaml(), "scenario: scenarios/",
-                                      "scenario: " + test::config_dir() + "/scenarios/");
-  return fx_replace(text, "  position_latency_s: 0.0 ", lines + "  position_latency_s: 0.0 ");
+  const std::string text = test::replace_once(sim_yaml(), "scenario: scenarios/",
+                                              "scenario: " + test::config_dir() + "/scenarios/");
+  return test::replace_once(text, "  position_latency_s: 0.0 ",
+                            lines + "  position_latency_s: 0.0 ");
 }
 // sim.yaml without the three noise keys it writes (so that `realistic` may fill them).
 std::string sim_without_noise_keys(std::string text) {
@@ -147,9 +127,9 @@ TEST_CASE("A scenario's sim block applies on top of the file and not to the next
   CHECK(c.sim->position_noise_m == 0.0);
   // Through sim.scenario as well.
   test::TempDir dir;
-  const auto d = runtime::load_daemon_config(
-      dir.write("sim.yaml", fx_replace(sim_yaml(), "scenario: scenarios/learn_and_change.yaml",
-                                       "scenario: " + realistic)));
+  const auto d = runtime::load_daemon_config(dir.write(
+      "sim.yaml", test::replace_once(sim_yaml(), "scenario: scenarios/learn_and_change.yaml",
+                                     "scenario: " + realistic)));
   CHECK(d.sim->effects.servo_time_constant_s == rs::kServoTimeConstantS);
   CHECK(d.sim->file_effects.effects.servo_time_constant_s == 0.0);
 }
@@ -180,23 +160,24 @@ TEST_CASE("Broken effect keys name file, line, key and allowed range") {
   test::TempDir dir;
   for (const Case& k : cases) {
     const std::string text = sim_with(std::string("  ") + k.line + "\n");
-    const std::string e = fx_error_of(dir.write("sim.yaml", text));
+    const std::string e = test::config_error_of(dir.write("sim.yaml", text));
     INFO(k.line << " -> " << e);
-    CHECK_THAT(e, Contains("sim.yaml:" + std::to_string(fx_line_of(text, k.line)) + ": "));
+    CHECK_THAT(e, Contains("sim.yaml:" + std::to_string(test::line_of(text, k.line)) + ": "));
     CHECK_THAT(e, Contains(k.key));
     CHECK_THAT(e, Contains(k.allowed));
   }
   // A scenario's block: the scenario file's name and line; its keys only.
-  const std::string sim =
-      fx_replace(sim_yaml(), "scenario: scenarios/learn_and_change.yaml", "scenario: broken.yaml");
+  const std::string sim = test::replace_once(
+      sim_yaml(), "scenario: scenarios/learn_and_change.yaml", "scenario: broken.yaml");
   dir.write("sim.yaml", sim);
   for (const Case& k : {Case{"  servo_time_constant_s: 2", "sim.servo_time_constant_s", "[0, 1]"},
                         Case{"  seed: 3", "sim.seed", "unknown key (known: position_noise_m"}}) {
     const std::string scenario = std::string("sim:\n") + k.line + "\nrequests: []\n";
     dir.write("broken.yaml", scenario);
-    const std::string e = fx_error_of(dir.path() + "/sim.yaml");
+    const std::string e = test::config_error_of(dir.path() + "/sim.yaml");
     INFO(k.line << " -> " << e);
-    CHECK_THAT(e, Contains("broken.yaml:" + std::to_string(fx_line_of(scenario, k.line)) + ": "));
+    CHECK_THAT(e,
+               Contains("broken.yaml:" + std::to_string(test::line_of(scenario, k.line)) + ": "));
     CHECK_THAT(e, Contains(k.key));
     CHECK_THAT(e, Contains(k.allowed));
   }
