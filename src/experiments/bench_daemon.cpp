@@ -171,10 +171,13 @@ class BenchBridge final : public runtime::Bridge {
         p.y_mm = mm::metres_to_mm(kWeaveM * std::sin(kWeaveRadS * t_s));
         p.address = kHedgehog;
         const std::size_t n = mm::encode_position_mm(p, frame.data(), frame.size());
+        // Counted before the write: the daemon may parse the frame before write_all returns,
+        // and what it parsed must never exceed what is counted as written (the counts compared
+        // by the benchmark's test raced when the count came after the write).
         const std::uint64_t seq = positions_written_.load(std::memory_order_relaxed);
         position_written_ns_[seq % kWriteRing].store(now, std::memory_order_relaxed);
-        pty_.write_all(frame.data(), n);
         positions_written_.store(seq + 1, std::memory_order_release);
+        pty_.write_all(frame.data(), n);
         ++kp;
       } else {
         // Heading ψ = atan(dY/dX) of the weave; the gyro reports its derivative.
@@ -188,8 +191,8 @@ class BenchBridge final : public runtime::Bridge {
         imu.address = kHedgehog;
         imu.timestamp_ms = device_ms;
         const std::size_t n = mm::encode_imu_raw(imu, frame.data(), frame.size());
+        imu_written_.fetch_add(1, std::memory_order_release);  // before the write (see above)
         pty_.write_all(frame.data(), n);
-        imu_written_.fetch_add(1, std::memory_order_relaxed);
         ++ki;
       }
     }
