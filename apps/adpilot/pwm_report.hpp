@@ -37,9 +37,9 @@ void check(const drivers::Pca9685Result& r, const std::string& what);
 // Each channel once, with the last pulse the plan set on it.
 std::vector<ChannelSet> last_pulses(const std::vector<ChannelSet>& plan);
 
-// What the chip holds, read back over the bus, as one JSON object / as text. `model` is the
+// What the chip holds, read back over the bus, as one JSON object / as text. `chip` is the
 // register model under --mock (its writes and emitted pulses are printed too), else null.
-void print_json(drivers::Pca9685& driver, const hal::mock::MockPca9685* model, const PwmRun& run);
-void print_text(drivers::Pca9685& driver, const hal::mock::MockPca9685* model, const PwmRun& run);
+void print_json(drivers::Pca9685& driver, const hal::mock::MockPca9685* chip, const PwmRun& run);
+void print_text(drivers::Pca9685& driver, const hal::mock::MockPca9685* chip, const PwmRun& run);
 
 }  // namespace adpilot::cli::pwm
