@@ -90,6 +90,8 @@ estimation::SampleResult Controller::add_imu(const estimation::ImuSample& imu) n
 }
 
 void Controller::set_applied_steering(double steering_rad) noexcept {
+  applied_rad_ = steering_rad;
+  applied_reported_ = true;
   if (pending_.valid) {
     pending_.u_rad = steering_rad;
   }
@@ -99,6 +101,12 @@ void Controller::set_applied_steering(double steering_rad) noexcept {
   if (window_u_pushed_) {
     window_.set_last_steering(steering_rad);
   }
+}
+
+bool Controller::speed_steady(std::int64_t now_us, double v_target) const noexcept {
+  return speed_settled_since_us_ >= 0 &&
+         now_us - speed_settled_since_us_ >= static_cast<std::int64_t>(kSpeedSettleS * 1e6) &&
+         std::abs(settled_speed_mps_ - v_target) < 1e-9;
 }
 
 double Controller::lateral_sign() const noexcept {
@@ -175,6 +183,7 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
   window_learning(in);
   estimate(in, t);
   decide(in, t);
+  observe(in, t);
   platoon_step(in, t);
   control_law(in, t);
   store_sample(in, t);
@@ -182,6 +191,11 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
 }
 
 void Controller::begin_tick(const ControllerInput& in) noexcept {
+  if (!applied_reported_) {  // no shell (tests): the actuator's last steering
+    applied_rad_ =
+        actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;
+  }
+  applied_reported_ = false;
   out_.now_us = in.now_us;
   out_.learning_event = false;
   out_.gain_accepted = false;
@@ -285,6 +299,43 @@ void Controller::decide(const ControllerInput& in, TickState& t) noexcept {
       man.driving_type == 2 ? config_.control.follow_speed_mps : config_.control.cruise_speed_mps;
 }
 
+// Item 5 of the learning issue: once the speed bin's gain came from an identified model, x2 and
+// x4 are that model's observer's (side slip included), not lateral_state()'s v·sin ψ. Only at
+// a steady commanded speed near the one the model was identified at (its A depends on 1/v,
+// eq. (1); the estimated speed is too noisy from ±2 cm fixes to decide), about the map origin so
+// that a change of target lane does not step it; anything else resets it to the kinematic x.
+void Controller::observe(const ControllerInput& in, TickState& t) noexcept {
+  out_.x_kinematic = t.lateral.x;
+  out_.observer_active = false;
+  const auto bin = static_cast<int>(gains_.bin_of(t.v_target));
+  const BinModel& m = models_[static_cast<std::size_t>(bin)];
+  const bool usable = m.valid && !output_mode_ && out_.lateral_valid &&
+                      config_.lane.convention == estimation::LateralConvention::kModelYLeft &&
+                      speed_steady(in.now_us, t.v_target) &&
+                      std::abs(t.v_target - m.speed_mps) <= kObserverSpeedBand * m.speed_mps;
+  if (!usable) {
+    observer_.reset();
+    return;
+  }
+  Eigen::Vector4d z = t.lateral.x;
+  const double origin = lateral_sign() * out_.lane_centre_y_m;
+  z(0) += origin;
+  if (!observer_.initialised() || observer_bin_ != bin) {
+    observer_.initialise(z, t.lateral.covariance);
+    observer_bin_ = bin;
+  } else {
+    observer_.predict(m.a, m.b, applied_rad_);
+    if (!observer_.update(z, t.lateral.covariance)) {
+      observer_.reset();
+      return;
+    }
+  }
+  t.lateral.x(1) = observer_.x()(1);
+  t.lateral.x(3) = observer_.x()(3);
+  out_.x = t.lateral.x;
+  out_.observer_active = true;
+}
+
 // The depth camera's rules (Figs. 16-17, control/depth_rules.hpp); their emergency stop needs
 // the operator's ENGAGE.
 safety::Request Controller::depth_rules(const ControllerInput& in,
@@ -356,12 +407,8 @@ void Controller::control_law(const ControllerInput& in, TickState& t) noexcept {
     out_.history_ready = true;
     out_.u_feedback_rad = -(out_.k * t.lateral.x)(0, 0);
   }
-  const bool steady =
-      speed_settled_since_us_ >= 0 &&
-      in.now_us - speed_settled_since_us_ >= static_cast<std::int64_t>(kSpeedSettleS * 1e6) &&
-      std::abs(settled_speed_mps_ - t.v_target) < 1e-9;
-  t.collecting =
-      bins_[bin].collecting() && t.autonomous_lane_keeping && steady && out_.history_ready;
+  t.collecting = bins_[bin].collecting() && t.autonomous_lane_keeping &&
+                 speed_steady(in.now_us, t.v_target) && out_.history_ready;
   out_.exploration_rad =
       t.collecting ? exploration_.value(0, bins_[bin].next_exploration_step()) : 0.0;
   double u = out_.u_feedback_rad + out_.exploration_rad;

@@ -145,6 +145,9 @@ void Controller::trial_step(const ControllerInput& in, TickState& t) noexcept {
   }
   BinLearning::Outcome outcome;
   if (unit.observe_trial(t.lateral.x(0), t.lateral.x(2), out_.stage_cost, gains_, &outcome)) {
+    if (!outcome.accepted) {
+      models_[static_cast<std::size_t>(out_.speed_bin)].valid = false;  // reverted with its gain
+    }
     report_learning(out_.speed_bin, outcome, in.now_us);
     out_.trial_ended = true;
     return;
@@ -160,6 +163,13 @@ void Controller::window_learning(const ControllerInput& in) noexcept {
   if (const WindowResult* r = in.window_result) {
     if (r->bin >= 0 && r->bin < bin_count_ &&
         bins_[static_cast<std::size_t>(r->bin)].finish_window(*r, gains_, &outcome)) {
+      if (r->model_valid && (outcome.trial || outcome.accepted)) {
+        BinModel& m = models_[static_cast<std::size_t>(r->bin)];
+        m.valid = true;
+        m.a = r->a_id;
+        m.b = r->b_id;
+        m.speed_mps = r->model_speed_mps;
+      }
       report_learning(r->bin, outcome, in.now_us);
       return;  // one learning event per tick
     }

@@ -146,6 +146,10 @@ std::string Daemon::learn_from_window(const ident::RawWindow& window, const Wind
     r.ok = res.ok();
     r.identified_rho = res.rho_closed_loop;
     r.iterations = res.learner_iterations;
+    r.model_valid = res.ok();
+    r.a_id = res.identified.a;
+    r.b_id = res.identified.b;
+    r.model_speed_mps = res.ident.params.speed_mps;
     if (controller_->output_feedback()) {
       // K̃ = K·Θ of eq. (25) on the identified model: the same control law as K where the
       // identified model is right (Algorithm 4 on smoothed outputs would need the outputs'

@@ -1040,6 +1040,54 @@ TEST_CASE("from ±2 cm fixes the daemon learns K* of the car from its raw window
   }
 }
 
+TEST_CASE("once bin 0 is identified its observer gives x2 and x4 closer to the car's truth",
+          "[daemon][sim][learning][observer]") {
+  // Learning issue, item 5: from the gate's verdict on, x2 and x4 come from the observer on the
+  // identified model. The truth is the simulated car's own lateral state (its side slip
+  // included), which the daemon never sees; the peer is the kinematic x2 = v·sin ψ of the same
+  // tick.
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  on_car_sensors(c);
+  SimRunOptions o;
+  o.max_ticks = 300;  // learning at tick ~142, the trial, then the lane change in bin 0
+  int before = 0, after = 0;
+  double observer_x2 = 0.0, kinematic_x2 = 0.0, observer_x4 = 0.0, kinematic_x4 = 0.0;
+  o.on_tick = [&](const runtime::Daemon& d, sim::SimBridge& bridge) {
+    const control::ControllerOutput& out = d.controller().output();
+    if (!out.lateral_valid) {
+      return;
+    }
+    if (!out.observer_active) {
+      ++before;
+      return;
+    }
+    ++after;
+    Eigen::Vector4d truth;
+    bridge.true_lateral_state(out.lane_centre_y_m, &truth);
+    observer_x2 += std::pow(out.x(1) - truth(1), 2);
+    kinematic_x2 += std::pow(out.x_kinematic(1) - truth(1), 2);
+    observer_x4 += std::pow(out.x(3) - truth(3), 2);
+    kinematic_x4 += std::pow(out.x_kinematic(3) - truth(3), 2);
+    // x1 and x3 stay the pose filter's.
+    CHECK(out.x(0) == out.x_kinematic(0));
+    CHECK(out.x(2) == out.x_kinematic(2));
+  };
+  const SimRunResult r = sim::run_simulation(c, o);
+  INFO(sim::format_summary(r));
+  REQUIRE(r.bins[0].learned);
+  REQUIRE(before > 100);  // K0's ticks and the learning window: the kinematic x
+  REQUIRE(after > 100);   // the trial and the change: the observer's
+  const double n = after;
+  INFO("x2 RMS error: observer " << std::sqrt(observer_x2 / n) << " m/s, kinematic "
+                                 << std::sqrt(kinematic_x2 / n) << " m/s; x4: observer "
+                                 << std::sqrt(observer_x4 / n) << ", filter "
+                                 << std::sqrt(kinematic_x4 / n) << " rad/s over " << after
+                                 << " ticks");
+  CHECK(observer_x2 < 0.5 * kinematic_x2);
+  CHECK(observer_x4 <= kinematic_x4);
+}
+
 TEST_CASE("with output feedback the window gives K~ = K Theta of the identified model",
           "[daemon][sim][learning]") {
   test::TempDir dir;

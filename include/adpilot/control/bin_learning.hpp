@@ -72,6 +72,12 @@ struct WindowResult {
   double identified_rho = 0.0;                // ρ(A_id − B_id K)
   int iterations = 0;                         // Algorithm 2's policy evaluations
   const char* reason = "";                    // "accepted" or why not; valid during the tick
+  // The identified model (A_id, B_id: ZOH at t_s and model_speed_mps, the window's mean speed)
+  // for the state observer of x2 and x4 (estimation/lateral_observer.hpp); valid when ok.
+  bool model_valid = false;
+  Eigen::Matrix4d a_id = Eigen::Matrix4d::Identity();
+  Eigen::Vector4d b_id = Eigen::Vector4d::Zero();
+  double model_speed_mps = 0.0;
 };
 
 class BinLearning {

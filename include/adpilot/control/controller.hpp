@@ -76,6 +76,7 @@
 #include "adpilot/control/engagement.hpp"
 #include "adpilot/control/gain_schedule.hpp"
 #include "adpilot/control/window_recorder.hpp"
+#include "adpilot/estimation/lateral_observer.hpp"
 #include "adpilot/estimation/pose_filter.hpp"
 #include "adpilot/follow/platoon.hpp"
 #include "adpilot/safety/fix_plausibility.hpp"
@@ -145,7 +146,12 @@ struct ControllerOutput {
   std::int64_t now_us = 0;
   estimation::PoseEstimate pose;
   bool lateral_valid = false;
-  Eigen::Vector4d x = Eigen::Vector4d::Zero();       // lateral error state about the target lane
+  Eigen::Vector4d x = Eigen::Vector4d::Zero();  // lateral error state about the target lane
+  // x2 and x4 of x come from the identified model's observer (learning issue, item 5) this
+  // tick; x_kinematic is the pose filter's reading (lateral_state(): x2 = v·sin ψ), which x is
+  // otherwise.
+  bool observer_active = false;
+  Eigen::Vector4d x_kinematic = Eigen::Vector4d::Zero();
   double lane_centre_y_m = 0.0;                      // of the target lane
   int current_lane = -1;                             // lane nearest the car, -1 unknown
   safety::Request request = safety::Request::kNone;  // this tick's request (any source)
@@ -200,6 +206,9 @@ class Controller {
   static constexpr int kMaxLearningAttempts = BinLearning::kMaxAttempts;
   static constexpr std::int64_t kAutoReengageUs = Engagement::kAutoReengageUs;
   static constexpr double kSpeedSettleS = 2.0;
+  // The observer of x2 and x4 runs while the commanded speed is within this fraction of the
+  // speed its model was identified at.
+  static constexpr double kObserverSpeedBand = 0.25;
 
   using Learner = BinLearning::Learner;
   using OutputLearner = BinLearning::OutputLearner;
@@ -283,6 +292,8 @@ class Controller {
   void decide(const ControllerInput& in, TickState& t) noexcept;
   safety::Request depth_rules(const ControllerInput& in, safety::Request request) noexcept;
   void platoon_step(const ControllerInput& in, const TickState& t) noexcept;
+  // x2 and x4 from the observer on the speed bin's identified model, when it has one.
+  void observe(const ControllerInput& in, TickState& t) noexcept;
   void control_law(const ControllerInput& in, TickState& t) noexcept;
   // The guarded trial of the speed bin's gain on this tick (before its gain is chosen).
   void trial_step(const ControllerInput& in, TickState& t) noexcept;
@@ -302,6 +313,8 @@ class Controller {
   void record_history(bool y_valid, double x1_about_origin_m, double x3_rad) noexcept;
   OutputHistory history_about(double lane_centre_y_m) const noexcept;
   double lateral_sign() const noexcept;
+  // The actuator has commanded v_target for kSpeedSettleS.
+  bool speed_steady(std::int64_t now_us, double v_target) const noexcept;
   void settle(std::int64_t now_us) noexcept;
   safety::Request scheduled_request(std::int64_t now_us) noexcept;
 
@@ -325,9 +338,21 @@ class Controller {
   };
   IoHistory history_;
   std::unique_ptr<follow::PlatoonFollower> platoon_;  // platoon.enabled: allocated at setup
-  bool history_pushed_ = false;
-  bool window_u_pushed_ = false;  // this tick's u is the window's newest (set_applied_steering)  //
-                                  // this tick's entry is history_[0] (set_applied_steering)
+  bool history_pushed_ = false;   // this tick's entry is history_[0] (set_applied_steering)
+  bool window_u_pushed_ = false;  // this tick's u is the window's newest (set_applied_steering)
+  // The identified model of each speed bin whose gain came from its window (installed when the
+  // gain passed the gate, dropped when its trial breached), and the observer that uses it.
+  struct BinModel {
+    bool valid = false;
+    Eigen::Matrix4d a = Eigen::Matrix4d::Identity();
+    Eigen::Vector4d b = Eigen::Vector4d::Zero();
+    double speed_mps = 0.0;
+  };
+  std::array<BinModel, kMaxBins> models_{};
+  estimation::LateralObserver observer_;
+  int observer_bin_ = -1;
+  double applied_rad_ = 0.0;       // the steering applied over the last tick (observer's input)
+  bool applied_reported_ = false;  // set_applied_steering gave applied_rad_ since the last tick
   Pending pending_;
   double settled_speed_mps_ = 0.0;  // the actuator's speed target being timed
   std::int64_t speed_settled_since_us_ = -1;

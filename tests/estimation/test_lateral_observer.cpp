@@ -1,0 +1,123 @@
+// The observer of x2 and x4 on an identified model (estimation/lateral_observer.hpp) against
+// the independent truth of a simulated linear plant: eqs. (1)-(2) discretised exactly (ZOH), the
+// states it produces, and the kinematic reading x2 = v·sin(x3) that the observer replaces.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+
+#include "adpilot/estimation/lateral_observer.hpp"
+#include "adpilot/model/lateral.hpp"
+
+namespace {
+
+using namespace adpilot;
+
+// config/sim.yaml's car at 0.3 m/s, t_s = 0.083 s.
+model::LateralParams car() {
+  model::LateralParams p;
+  p.mass_kg = 3.0;
+  p.yaw_inertia_kgm2 = 0.077;
+  p.cornering_front_n_per_rad = 5.0;
+  p.cornering_rear_n_per_rad = 5.0;
+  p.cg_to_front_m = 0.156;
+  p.cg_to_rear_m = 0.156;
+  p.speed_mps = 0.3;
+  p.sample_time_s = 0.083;
+  return p;
+}
+
+struct Errors {
+  double observer_x2 = 0.0;  // RMS over the scored steps
+  double kinematic_x2 = 0.0;
+  double observer_x4 = 0.0;
+  double measured_x4 = 0.0;
+};
+
+// Steers the plant with u = −K0·x (report K0 with margin) plus a 0.2 rad exploration from x0,
+// measures x1, x3, x4 with the given noise and runs the observer from the kinematic start.
+Errors run(double sigma_x1, double sigma_x3, double sigma_x4, int steps, int scored_from) {
+  const model::LateralParams p = car();
+  const model::LateralModel m = model::zoh_lateral_model(p);
+  const Eigen::RowVector4d k(0.950, 0.0, 1.223, 0.0);
+  std::mt19937_64 rng(12);
+  std::normal_distribution<double> n(0.0, 1.0);
+  Eigen::Vector4d x(0.1, 0.0, 0.05, 0.0);
+  Eigen::Matrix4d r = Eigen::Matrix4d::Zero();
+  r(0, 0) = sigma_x1 * sigma_x1;
+  r(1, 1) = 1.0;  // x2: not measured
+  r(2, 2) = sigma_x3 * sigma_x3;
+  r(3, 3) = sigma_x4 * sigma_x4;
+  estimation::LateralObserver obs;
+  Errors e;
+  double u = 0.0;
+  for (int i = 0; i < steps; ++i) {
+    if (i > 0) {
+      x = m.a * x + m.b * u;
+    }
+    Eigen::Vector4d z = x;
+    z(0) += sigma_x1 * n(rng);
+    z(2) += sigma_x3 * n(rng);
+    z(3) += sigma_x4 * n(rng);
+    z(1) = p.speed_mps * std::sin(z(2));  // the kinematic reading of x2
+    if (i == 0) {
+      obs.initialise(z, r);
+    } else {
+      obs.predict(m.a, m.b, u);
+      REQUIRE(obs.update(z, r));
+    }
+    if (i >= scored_from) {
+      e.observer_x2 += std::pow(obs.x()(1) - x(1), 2);
+      e.kinematic_x2 += std::pow(z(1) - x(1), 2);
+      e.observer_x4 += std::pow(obs.x()(3) - x(3), 2);
+      e.measured_x4 += std::pow(z(3) - x(3), 2);
+    }
+    u = -(k * z)(0) + 0.2 * (std::sin(0.7 * i) + std::sin(1.9 * i + 1.0)) / 2.0;
+  }
+  const double count = steps - scored_from;
+  e.observer_x2 = std::sqrt(e.observer_x2 / count);
+  e.kinematic_x2 = std::sqrt(e.kinematic_x2 / count);
+  e.observer_x4 = std::sqrt(e.observer_x4 / count);
+  e.measured_x4 = std::sqrt(e.measured_x4 / count);
+  return e;
+}
+
+}  // namespace
+
+TEST_CASE("with exact measurements of x1 x3 x4 the observer converges to the plant's x2",
+          "[estimation][observer]") {
+  const Errors e = run(0.0, 0.0, 0.0, 200, 150);
+  INFO("observer " << e.observer_x2 << " m/s, kinematic " << e.kinematic_x2 << " m/s");
+  // The side slip makes v·sin(x3) wrong by centimetres per second under this steering ...
+  REQUIRE(e.kinematic_x2 > 5e-3);
+  // ... while the observer's error decays geometrically from its kinematic start (the floors on
+  // the measurement noise keep its gain finite, so it converges, not jumps).
+  CHECK(e.observer_x2 < 1e-6);
+  CHECK(e.observer_x4 < 1e-6);
+}
+
+TEST_CASE("under Marvelmind and gyro noise the observer's x2 is far closer to the plant's",
+          "[estimation][observer]") {
+  // ±2 cm fixes as the pose filter passes them on, heading and yaw rate to 0.01.
+  const Errors e = run(0.02, 0.01, 0.01, 600, 100);
+  INFO("x2 RMS: observer " << e.observer_x2 << ", kinematic " << e.kinematic_x2
+                           << "; x4 RMS: observer " << e.observer_x4 << ", measured "
+                           << e.measured_x4);
+  CHECK(e.observer_x2 < 0.5 * e.kinematic_x2);
+  CHECK(e.observer_x4 < e.measured_x4);
+}
+
+TEST_CASE("an observer update with a non-finite measurement is refused and changes nothing",
+          "[estimation][observer]") {
+  estimation::LateralObserver obs;
+  const Eigen::Vector4d x0(0.1, 0.02, 0.03, 0.0);
+  obs.initialise(x0, Eigen::Matrix4d::Identity() * 1e-4);
+  Eigen::Vector4d z = x0;
+  z(0) = std::nan("");
+  CHECK_FALSE(obs.update(z, Eigen::Matrix4d::Identity() * 1e-4));
+  CHECK(obs.x() == x0);
+  Eigen::Matrix4d bad = Eigen::Matrix4d::Identity() * 1e-4;
+  bad(0, 2) = bad(2, 0) = std::nan("");  // a corrupt covariance
+  CHECK_FALSE(obs.update(x0, bad));
+  CHECK(obs.x() == x0);
+}
