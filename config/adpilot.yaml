@@ -181,7 +181,7 @@ estimator:                     # pose filter (EKF); 1σ noises
   yaw_accel_noise_radps2: 0.5  # σ of ω̇; (0, 100]
   position_walk_std_m: 0.003   # m/√s; [0, 1]
   initial_heading_rad: 0.0     # [−π, π]
-  initial_heading_std_rad: 0.5   # (0, 2π]
+  initial_heading_std_rad: 0.1   # the car is set down along its lane (±6°); (0, 2π]
   initial_speed_std_mps: 1.0     # (0, 20]
   initial_yaw_rate_std_radps: 0.5  # (0, 20]
   position_gate_chi2: 13.8     # innovation gate (2 dof, 99.9 %); 0 = off, else [4, ∞)

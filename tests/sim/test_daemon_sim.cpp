@@ -1088,6 +1088,41 @@ TEST_CASE("once bin 0 is identified its observer gives x2 and x4 closer to the c
   CHECK(observer_x4 <= kinematic_x4);
 }
 
+TEST_CASE("a standing car keeps its heading and pulls away to learn (seed 10 of the study)",
+          "[daemon][sim][learning][estimator]") {
+  // Found by `adpilot study learning`: with seed 10's noise and a heading prior of ±0.5 rad the
+  // pose filter turned the noise of a standing car's fixes into a speed and, through it, a
+  // heading of 56 degrees before the car engaged (ψ is unobservable at v = 0); the controller
+  // steered hard to correct it, the car left its lane and disengaged, and bin 0 never
+  // collected. The car is set down along its lane: the prior is ±0.1 rad (estimator.
+  // initial_heading_std_rad), and the heading stays within it.
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  on_car_sensors(c);
+  c.sim->seed = 10;
+  SimRunOptions o;
+  o.max_ticks = 170;
+  double worst_standing = 0.0, worst_driving = 0.0;
+  o.on_tick = [&](const runtime::Daemon& d, sim::SimBridge& bridge) {
+    const control::ControllerOutput& out = d.controller().output();
+    if (!out.pose.initialised) {
+      return;
+    }
+    Eigen::Vector4d truth;
+    bridge.true_lateral_state(out.lane_centre_y_m, &truth);
+    const double error = std::abs(out.x(2) - truth(2));  // x3: the heading
+    double& worst = bridge.true_speed_mps() < 1e-3 ? worst_standing : worst_driving;
+    worst = std::max(worst, error);
+  };
+  const SimRunResult r = sim::run_simulation(c, o);
+  INFO(sim::format_summary(r));
+  INFO("heading error: standing " << worst_standing << " rad, driving " << worst_driving);
+  CHECK(worst_standing < 0.1);
+  CHECK(worst_driving < 0.1);
+  CHECK_FALSE(log_has(r, "disengaged"));
+  CHECK(r.bins[0].learned);
+}
+
 TEST_CASE("with output feedback the window gives K~ = K Theta of the identified model",
           "[daemon][sim][learning]") {
   test::TempDir dir;

@@ -51,7 +51,10 @@ struct PoseFilterConfig {
   double position_walk_std_m = 0.003;   // m per √s
   // Initial uncertainty for the states a first fix does not observe.
   double initial_heading_rad = 0.0;  // along the road
-  double initial_heading_std_rad = 0.5;
+  // The car is set down along its lane: ±0.1 rad (6°). A looser prior lets the first few
+  // centimetres of a pull-away, seen through ±2 cm fixes, swing the heading by half a radian
+  // (seed 10 of the learning study: −0.67 rad against a true −0.05 rad).
+  double initial_heading_std_rad = 0.1;
   double initial_speed_std_mps = 1.0;
   double initial_yaw_rate_std_radps = 0.5;
   // Innovation gate on position fixes (squared Mahalanobis distance, 2 dof); 0 disables it.
