@@ -155,6 +155,22 @@ void Controller::trial_step(const ControllerInput& in, TickState& t) noexcept {
   out_.on_trial = true;
 }
 
+void Controller::install_model(int bin, const Eigen::Matrix4d& a, const Eigen::Vector4d& b,
+                               double speed_mps) noexcept {
+  if (bin < 0 || bin >= bin_count_ || !a.allFinite() || !b.allFinite() ||
+      !(std::isfinite(speed_mps) && speed_mps > 0.0)) {
+    return;
+  }
+  BinModel& m = models_[static_cast<std::size_t>(bin)];
+  m.valid = true;
+  m.a = a;
+  m.b = b;
+  m.speed_mps = speed_mps;
+  if (observer_bin_ == bin) {
+    observer_.reset();  // a new model starts from the kinematic estimate again
+  }
+}
+
 void Controller::window_learning(const ControllerInput& in) noexcept {
   if (config_.control.learn_from != ControlConfig::LearnFrom::kWindow) {
     return;
@@ -164,11 +180,7 @@ void Controller::window_learning(const ControllerInput& in) noexcept {
     if (r->bin >= 0 && r->bin < bin_count_ &&
         bins_[static_cast<std::size_t>(r->bin)].finish_window(*r, gains_, &outcome)) {
       if (r->model_valid && (outcome.trial || outcome.accepted)) {
-        BinModel& m = models_[static_cast<std::size_t>(r->bin)];
-        m.valid = true;
-        m.a = r->a_id;
-        m.b = r->b_id;
-        m.speed_mps = r->model_speed_mps;
+        install_model(r->bin, r->a_id, r->b_id, r->model_speed_mps);
       }
       report_learning(r->bin, outcome, in.now_us);
       return;  // one learning event per tick

@@ -55,6 +55,7 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
   gain_cleanup_ = store_.remove_orphan_temp_files().message;  // before the saver thread starts
   gain_load_ = store_.load();
   controller_ = std::make_unique<control::Controller>(control_config(config_), store_.schedule());
+  restore_bin_models();
 }
 
 DaemonCounters Daemon::counters() const noexcept {
@@ -143,6 +144,9 @@ void Daemon::log_gain_load() {
   if (gain_load_.status == GainLoadResult::Status::kLoaded) {
     emit("gains loaded from " + store_.path() + " (" + std::to_string(gain_load_.learned_bins) +
          " learned bins)");
+    for (const std::string& line : model_restore_log_) {
+      emit(line);
+    }
   } else if (gain_load_.status == GainLoadResult::Status::kRejected) {
     emit("gain file IGNORED, using K0: " + gain_load_.message);
   } else {

@@ -3,6 +3,7 @@
 // (temp file, fsync, rename) as one CSV file per learning attempt in windows_dir(config); with
 // control.learn_from: window it first learns from it (ident::learn_from_window) and posts the
 // result back to the loop.
+#include <dirent.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -128,6 +129,78 @@ bool Daemon::write_pending_window() {
        " gyro samples" +
        (w.dropped() > 0 ? ", " + std::to_string(w.dropped()) + " samples dropped" : "") + ")");
   return true;
+}
+
+// A gain loaded from the gain file comes without the model it was identified with; the window
+// that gave it has that model (learning issue, item 5: the observer of x2 and x4). For each
+// learned bin the newest windows of that bin (at most kMaxTried) are learned from again — the
+// helper's code, so bit for bit its result — and the first whose K is exactly the loaded gain
+// gives the bin its model. A window of another gain (a refused attempt, a breached trial, another
+// configuration) never matches. Start-up only (allocates, reads files).
+void Daemon::restore_bin_models() {
+  constexpr int kMaxTried = 8;
+  if (controller_->output_feedback() || gain_load_.status != GainLoadResult::Status::kLoaded ||
+      config_.control.learn_from != ControlConfig::LearnFrom::kWindow) {
+    return;
+  }
+  std::vector<std::string> names;
+  if (DIR* d = ::opendir(windows_dir_.c_str())) {
+    while (const dirent* e = ::readdir(d)) {
+      const std::string name = e->d_name;
+      if (name.rfind("window-", 0) == 0 && name.size() > 4 &&
+          name.compare(name.size() - 4, 4, ".csv") == 0) {
+        names.push_back(name);
+      }
+    }
+    ::closedir(d);
+  }
+  std::sort(names.rbegin(), names.rend());  // newest first: the names start with the UTC time
+  for (int bin = 0; bin < controller_->bin_count(); ++bin) {
+    const auto b = static_cast<std::size_t>(bin);
+    if (!store_.is_learned(b)) {
+      continue;
+    }
+    const std::vector<double>& loaded = store_.gain_for_bin(b);
+    const std::string tag = "-bin" + std::to_string(bin) + "-attempt";
+    int tried = 0;
+    std::string found;
+    for (const std::string& name : names) {
+      if (name.find(tag) == std::string::npos || tried >= kMaxTried) {
+        continue;
+      }
+      ++tried;
+      try {
+        const ident::RawWindow w = read_raw_window_file(windows_dir_ + "/" + name);
+        const ident::WindowLearningResult res =
+            ident::learn_from_window(w, window_learning_config(config_, &w));
+        bool same = res.ok() && loaded.size() == 4;
+        for (std::size_t i = 0; same && i < 4; ++i) {
+          same = res.k(static_cast<Eigen::Index>(i)) == loaded[i];
+        }
+        if (same) {
+          controller_->install_model(bin, res.identified.a, res.identified.b,
+                                     res.ident.params.speed_mps);
+          std::ostringstream o;
+          o.precision(6);
+          o << "speed bin " << bin << ": identified model restored from " << name;
+          for (const ident::ParameterEstimate& p : res.ident.parameters) {
+            o << " (" << ident::to_string(p.which) << " = " << p.value << ")";
+          }
+          o << ": x2 and x4 from its observer";
+          found = o.str();
+          break;
+        }
+      } catch (const std::exception&) {
+        continue;  // unreadable or not a window: not this gain's
+      }
+    }
+    model_restore_log_.push_back(
+        !found.empty()
+            ? found
+            : "speed bin " + std::to_string(bin) + ": no window of its learned gain in " +
+                  windows_dir_ + " (" + std::to_string(tried) +
+                  " tried): x2 and x4 from the kinematic estimate until it learns again");
+  }
 }
 
 std::string Daemon::learn_from_window(const ident::RawWindow& window, const WindowInfo& info) {

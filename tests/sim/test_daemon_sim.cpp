@@ -1088,6 +1088,38 @@ TEST_CASE("once bin 0 is identified its observer gives x2 and x4 closer to the c
   CHECK(observer_x4 <= kinematic_x4);
 }
 
+TEST_CASE("after a restart a loaded gain gets its identified model back from its window",
+          "[daemon][sim][learning][observer]") {
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  on_car_sensors(c);
+  SimRunOptions first;
+  first.max_ticks = 170;  // bin 0 learns from its window and passes its trial
+  const SimRunResult r1 = sim::run_simulation(c, first);
+  REQUIRE(r1.bins[0].learned);
+  // The same car again: the gain comes from the file, its model from the window that gave it,
+  // and the observer drives from the first steady ticks (no learning in this run).
+  SimRunOptions second;
+  second.max_ticks = 80;
+  int observed = 0;
+  second.on_tick = [&](const runtime::Daemon& d, sim::SimBridge&) {
+    observed += d.controller().output().observer_active ? 1 : 0;
+  };
+  const SimRunResult r2 = sim::run_simulation(c, second);
+  INFO(sim::format_summary(r2));
+  CHECK(log_has(r2, "speed bin 0: identified model restored from window-"));
+  CHECK(observed > 30);  // engaged at tick 14, steady 2 s later, then every tick
+  // A window of another gain never gives its model: with the window gone (or, the same, a
+  // different gain in the file) the bin drives with the kinematic x2 and says so.
+  for (const std::string& name : test::TempDir::list(dir.path() + "/windows")) {
+    REQUIRE(std::remove((dir.path() + "/windows/" + name).c_str()) == 0);
+  }
+  observed = 0;
+  const SimRunResult r3 = sim::run_simulation(c, second);
+  CHECK(log_has(r3, "speed bin 0: no window of its learned gain in"));
+  CHECK(observed == 0);
+}
+
 TEST_CASE("a standing car keeps its heading and pulls away to learn (seed 10 of the study)",
           "[daemon][sim][learning][estimator]") {
   // Found by `adpilot study learning`: with seed 10's noise and a heading prior of ±0.5 rad the

@@ -230,6 +230,15 @@ class Controller {
   // PWM quantisation; the next tick's learning sample uses it. RT-safe.
   void set_applied_steering(double steering_rad) noexcept;
 
+  // The identified model (A_id, B_id: ZOH at t_s and speed_mps) of a bin whose gain came from its
+  // window: the observer of x2 and x4 uses it (set from the helper's result during a run; the
+  // shell restores it at start for a loaded gain from the window that gave that gain). RT-safe.
+  void install_model(int bin, const Eigen::Matrix4d& a, const Eigen::Vector4d& b,
+                     double speed_mps) noexcept;
+  bool has_model(int bin) const noexcept {
+    return bin >= 0 && bin < bin_count_ && models_[static_cast<std::size_t>(bin)].valid;
+  }
+
   // Outputs to neutral now (shell fault outside a tick, shutdown). RT-safe.
   const actuation::ActuatorOutput& hold_neutral(double dt_s) noexcept;
 

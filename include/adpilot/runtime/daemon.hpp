@@ -221,6 +221,7 @@ class Daemon {
   GainStore store_;
   GainLoadResult gain_load_;
   std::string gain_cleanup_;  // orphan temp files removed at start (log line; empty: none)
+  std::vector<std::string> model_restore_log_;  // restore_bin_models()'s lines, logged at start
   std::unique_ptr<control::Controller> controller_;
   InputStage input_;
   OutputStage output_;
@@ -287,6 +288,8 @@ class Daemon {
   // result; the loop takes it (try_lock) into window_result_ for the next tick's input.
   // Returns "accepted" or the refusal reason.
   std::string learn_from_window(const ident::RawWindow& window, const WindowInfo& info);
+  // Start-up: the identified model of each loaded learned gain, from the window that gave it.
+  void restore_bin_models();
   const control::WindowResult* take_window_result() noexcept;
   void wait_for_window_result();  // DaemonOptions::wait_for_learning (the simulator)
   struct ResultMailbox {
