@@ -26,7 +26,10 @@ ArgParser study_parser() {
       "states, the model gate and the guarded trial) once per seed, and checks each result on\n"
       "the simulated car: accepted or refused, ||K - K*|| / ||K*|| (K* the simulated car's\n"
       "optimum at the speed it learned at) and rho(A - B K) on its model (>= 1: the accepted\n"
-      "gain would destabilise it).");
+      "gain would destabilise it). With a servo lag (--realistic) the model has it as a fifth\n"
+      "state, and K_best is the 4-entry gain of least cost J on it (J: the cost of eq. (7)\n"
+      "summed over the unit initial states); without one K_best = K*. Each gain's distance to\n"
+      "K_best and its cost above J(K_best) are printed too.");
   p.add_option("--seeds", "N", "runs with sim.seed 1..N (default 20)");
   p.add_option("--first-seed", "N", "the first seed (default 1)");
   p.add_option("--samples", "N", "control.learning_samples (default 100)");
@@ -64,23 +67,31 @@ void print_table(const experiments::LearningStudyResult& r,
                  const experiments::LearningStudyOptions& o) {
   std::cout << "learning study: " << o.seeds << " seeds, " << o.samples << " samples, ";
   if (o.realistic) {
-    std::cout << "the realistic simulated car (K* of the linear model; rho with the servo lag)\n";
+    std::cout
+        << "the realistic simulated car (K* of the linear model; K_best, J and rho on it with "
+           "the servo lag)\n";
   } else {
     std::cout << "fixes sigma " << o.position_noise_m << " m, gyro sigma " << o.gyro_noise_radps
               << " rad/s\n";
   }
-  std::cout << "seed  result    attempts  speed (m/s)  |K - K*|/|K*|  rho(A - B K)\n";
+  std::cout << "seed  result    attempts  speed (m/s)  |K - K*|/|K*|  |K - Kb|/|Kb|  "
+               "J(K)/J(Kb) - 1  rho(A - B K)\n";
   for (const experiments::LearningStudyRun& run : r.runs) {
     std::cout << std::setw(4) << run.seed << "  " << std::setw(8) << std::left
               << (run.accepted ? "accepted" : "refused") << std::right << "  " << std::setw(8)
               << run.attempts << "  " << std::setw(11) << std::setprecision(4) << run.speed_mps
-              << "  " << std::setw(13) << percent(run.error) << "  " << std::setw(12)
-              << std::setprecision(6) << run.rho << (run.destabilising ? "  DESTABILISING" : "")
+              << "  " << std::setw(13) << percent(run.error) << "  " << std::setw(13)
+              << percent(run.error_best) << "  " << std::setw(14) << percent(run.cost_excess)
+              << "  " << std::setw(12) << std::setprecision(6) << run.rho
+              << (run.destabilising ? "  DESTABILISING" : "")
               << (run.accepted ? "" : "  (" + run.outcome + ")") << "\n";
   }
   std::cout << "accepted " << r.accepted << "/" << r.runs.size() << ", refused " << r.refused
             << ", destabilising " << r.destabilising << "; accepted: median "
-            << percent(r.median_error) << ", max " << percent(r.max_error) << "\n";
+            << percent(r.median_error) << ", max " << percent(r.max_error) << "; against K_best: "
+            << "median " << percent(r.median_error_best) << ", max " << percent(r.max_error_best)
+            << "; cost above J(K_best): median " << percent(r.median_cost_excess) << ", max "
+            << percent(r.max_cost_excess) << "\n";
 }
 
 void print_json(const experiments::LearningStudyResult& r,
@@ -94,6 +105,8 @@ void print_json(const experiments::LearningStudyResult& r,
                                                .str("outcome", run.outcome)
                                                .num("speed_mps", run.speed_mps)
                                                .num("relative_error", run.error)
+                                               .num("relative_error_best", run.error_best)
+                                               .num("cost_excess", run.cost_excess)
                                                .num("rho", run.rho)
                                                .boolean("destabilising", run.destabilising)
                                                .done();
@@ -109,6 +122,10 @@ void print_json(const experiments::LearningStudyResult& r,
                    .num("destabilising", r.destabilising)
                    .num("median_relative_error", r.median_error)
                    .num("max_relative_error", r.max_error)
+                   .num("median_relative_error_best", r.median_error_best)
+                   .num("max_relative_error_best", r.max_error_best)
+                   .num("median_cost_excess", r.median_cost_excess)
+                   .num("max_cost_excess", r.max_cost_excess)
                    .raw("runs", runs + "]")
                    .done()
             << "\n";

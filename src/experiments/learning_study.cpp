@@ -3,10 +3,12 @@
 
 #include <sys/stat.h>
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 
 #include "adpilot/math/expm.hpp"
@@ -50,16 +52,23 @@ std::uint64_t tick_budget(const runtime::DaemonConfig& c) {
   return start + 3 * (static_cast<std::uint64_t>(c.control.learning_samples) + trial + 2);
 }
 
-// ρ of u = −K·x on the simulated car's linear model at `speed_mps` (exact ZOH at t_s), with a
-// servo lag τ as the state δ: ẋ = A_c x + B_c δ, δ̇ = (u − δ)/τ.
-double closed_loop_rho(const runtime::DaemonConfig& c, double speed_mps,
-                       const Eigen::RowVector4d& k) {
+// The plant a gain is judged on (closed_loop_cost()): z_{k+1} = F z_k + G u_k with z = x, or
+// z = (x, δ) with the servo lag τ: ẋ = A_c x + B_c δ, δ̇ = (u − δ)/τ, exact ZOH at t_s.
+struct JudgedPlant {
+  Eigen::MatrixXd f, g;
+};
+
+JudgedPlant judged_plant(const runtime::DaemonConfig& c, double speed_mps) {
   model::LateralParams car = c.vehicle;
   car.speed_mps = speed_mps;
+  car.sample_time_s = c.control.sample_time_s;
   const double tau = c.sim->effects.servo_time_constant_s;
+  JudgedPlant p;
   if (!(tau > 0.0)) {
     const model::LateralModel m = model::zoh_lateral_model(car);
-    return math::spectral_radius(Eigen::Matrix4d(m.a - m.b * k));
+    p.f = m.a;
+    p.g = m.b;
+    return p;
   }
   const model::LateralModel mc = model::continuous_lateral_model(car);
   Eigen::Matrix<double, 6, 6> aug = Eigen::Matrix<double, 6, 6>::Zero();
@@ -69,10 +78,27 @@ double closed_loop_rho(const runtime::DaemonConfig& c, double speed_mps,
   aug(4, 5) = 1.0 / tau;
   const Eigen::Matrix<double, 6, 6> e =
       math::expm(Eigen::Matrix<double, 6, 6>(aug * car.sample_time_s));
-  Eigen::Matrix<double, 1, 5> k5 = Eigen::Matrix<double, 1, 5>::Zero();
-  k5.head<4>() = k;
-  const Eigen::Matrix<double, 5, 5> f = e.topLeftCorner<5, 5>() - e.block<5, 1>(0, 5) * k5;
-  return math::spectral_radius(Eigen::MatrixXd(f));
+  p.f = e.topLeftCorner<5, 5>();
+  p.g = e.block<5, 1>(0, 5);
+  return p;
+}
+
+// K on x as the plant's feedback row (zero on the servo state).
+Eigen::RowVectorXd plant_gain(const JudgedPlant& p, const Eigen::RowVector4d& k) {
+  Eigen::RowVectorXd kz = Eigen::RowVectorXd::Zero(p.f.rows());
+  kz.head<4>() = k;
+  return kz;
+}
+
+// ρ of u = −K·x on the judged plant.
+double closed_loop_rho(const runtime::DaemonConfig& c, double speed_mps,
+                       const Eigen::RowVector4d& k) {
+  const JudgedPlant p = judged_plant(c, speed_mps);
+  return math::spectral_radius(Eigen::MatrixXd(p.f - p.g * plant_gain(p, k)));
+}
+
+double relative(const Eigen::RowVector4d& a, const Eigen::RowVector4d& b) {
+  return (a - b).norm() / b.norm();
 }
 
 LearningStudyRun one_run(const runtime::DaemonConfig& base, const LearningStudyOptions& o,
@@ -100,18 +126,22 @@ LearningStudyRun one_run(const runtime::DaemonConfig& base, const LearningStudyO
   run.outcome = b.outcome;
   run.speed_mps = b.speed_mps;
   run.error = b.relative_error;
-  run.rho = closed_loop_rho(c, b.speed_mps, Eigen::RowVector4d(b.k));
+  const Eigen::RowVector4d k(b.k);
+  run.rho = closed_loop_rho(c, b.speed_mps, k);
   run.destabilising = run.accepted && !(run.rho < 1.0);
+  const Eigen::RowVector4d best = best_gain(c, b.speed_mps);
+  run.error_best = relative(k, best);
+  run.cost_excess =
+      closed_loop_cost(c, b.speed_mps, k) / closed_loop_cost(c, b.speed_mps, best) - 1.0;
   return run;
 }
 
-}  // namespace
-
-double median_error(const std::vector<LearningStudyRun>& runs) {
+// The median of the accepted runs' values of `field`.
+double median_of(const std::vector<LearningStudyRun>& runs, double LearningStudyRun::*field) {
   std::vector<double> e;
   for (const LearningStudyRun& r : runs) {
     if (r.accepted) {
-      e.push_back(r.error);
+      e.push_back(r.*field);
     }
   }
   if (e.empty()) {
@@ -120,6 +150,85 @@ double median_error(const std::vector<LearningStudyRun>& runs) {
   std::sort(e.begin(), e.end());
   const std::size_t n = e.size();
   return n % 2 == 1 ? e[n / 2] : 0.5 * (e[n / 2 - 1] + e[n / 2]);
+}
+
+}  // namespace
+
+double median_error(const std::vector<LearningStudyRun>& runs) {
+  return median_of(runs, &LearningStudyRun::error);
+}
+
+double closed_loop_cost(const runtime::DaemonConfig& c, double speed_mps,
+                        const Eigen::RowVector4d& k) {
+  const JudgedPlant p = judged_plant(c, speed_mps);
+  const Eigen::RowVectorXd kz = plant_gain(p, k);
+  const Eigen::MatrixXd closed = p.f - p.g * kz;
+  if (!k.allFinite() || !math::is_schur(closed)) {
+    return std::numeric_limits<double>::infinity();
+  }
+  const Eigen::Index n = p.f.rows();
+  Eigen::MatrixXd q = Eigen::MatrixXd::Zero(n, n);
+  q.topLeftCorner<4, 4>() = c.control.q_diag.asDiagonal();
+  q += kz.transpose() * c.control.r * kz;
+  const Eigen::MatrixXd pk = math::solve_discrete_lyapunov(closed, q);
+  return pk.topLeftCorner<4, 4>().trace();
+}
+
+Eigen::RowVector4d best_gain(const runtime::DaemonConfig& c, double speed_mps, int* iterations) {
+  model::LateralParams car = c.vehicle;
+  car.speed_mps = speed_mps;
+  car.sample_time_s = c.control.sample_time_s;
+  const model::LateralModel m = model::zoh_lateral_model(car);
+  const Eigen::MatrixXd q = c.control.q_diag.asDiagonal();
+  const Eigen::MatrixXd r = Eigen::MatrixXd::Constant(1, 1, c.control.r);
+  math::PolicyIterationOptions po;
+  po.epsilon = 1e-12;
+  po.max_iterations = 200;
+  Eigen::RowVector4d k(math::policy_iteration(m.a, m.b, q, r, c.control.k0, po).k);
+  const auto cost = [&](const Eigen::RowVector4d& g) { return closed_loop_cost(c, speed_mps, g); };
+  int steps = 0;
+  double j = cost(k);
+  for (; steps < 50; ++steps) {
+    // Central differences: gradient and Hessian of J at k.
+    const double h = 1e-4;
+    Eigen::Vector4d grad;
+    Eigen::Matrix4d hess;
+    for (int a = 0; a < 4; ++a) {
+      Eigen::RowVector4d ea = Eigen::RowVector4d::Zero();
+      ea(a) = h;
+      grad(a) = (cost(k + ea) - cost(k - ea)) / (2 * h);
+      for (int b = a; b < 4; ++b) {
+        Eigen::RowVector4d eb = Eigen::RowVector4d::Zero();
+        eb(b) = h;
+        hess(a, b) = hess(b, a) =
+            (cost(k + ea + eb) - cost(k + ea - eb) - cost(k - ea + eb) + cost(k - ea - eb)) /
+            (4 * h * h);
+      }
+    }
+    const Eigen::LLT<Eigen::Matrix4d> llt(hess);
+    Eigen::RowVector4d step = llt.info() == Eigen::Success
+                                  ? Eigen::RowVector4d(llt.solve(grad).transpose())
+                                  : Eigen::RowVector4d(1e-3 * grad.transpose());
+    // Backtracking: a step that does not lower J is halved.
+    double jn = cost(k - step);
+    for (int halvings = 0; !(jn < j) && halvings < 30; ++halvings) {
+      step *= 0.5;
+      jn = cost(k - step);
+    }
+    if (!(jn < j)) {
+      break;  // no lower point along the step: converged to the differences' resolution
+    }
+    k -= step;
+    j = jn;
+    if (step.norm() < 1e-10 * k.norm()) {
+      ++steps;
+      break;
+    }
+  }
+  if (iterations != nullptr) {
+    *iterations = steps;
+  }
+  return k;
 }
 
 LearningStudyResult run_learning_study(const runtime::DaemonConfig& base,
@@ -141,9 +250,13 @@ LearningStudyResult run_learning_study(const runtime::DaemonConfig& base,
     result.destabilising += r.destabilising ? 1 : 0;
     if (r.accepted) {
       result.max_error = std::max(result.max_error, r.error);
+      result.max_error_best = std::max(result.max_error_best, r.error_best);
+      result.max_cost_excess = std::max(result.max_cost_excess, r.cost_excess);
     }
   }
   result.median_error = median_error(result.runs);
+  result.median_error_best = median_of(result.runs, &LearningStudyRun::error_best);
+  result.median_cost_excess = median_of(result.runs, &LearningStudyRun::cost_excess);
   return result;
 }
 

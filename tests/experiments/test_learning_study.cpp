@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -135,4 +136,63 @@ TEST_CASE("with the realistic simulated car no accepted gain destabilises its se
   const double rho = math::spectral_radius(Eigen::MatrixXd(f_loop));
   CHECK(run.rho == Approx(rho).margin(1e-9));
   CHECK(rho < 1.0);
+  // Second method for the study's cost: the same RK4 loop run from each unit x0 (servo at rest)
+  // until it has decayed, summing xᵀQx + uᵀRu per step, instead of the Lyapunov equation.
+  runtime::DaemonConfig judged = base;
+  judged.sim->effects = runtime::realistic::realistic_effects();
+  double summed = 0.0;
+  for (int i = 0; i < 4; ++i) {
+    Eigen::Matrix<double, 5, 1> s = Eigen::Matrix<double, 5, 1>::Unit(i);
+    for (int step = 0; step < 4000; ++step) {
+      const Eigen::Vector4d x = s.head<4>();
+      const double u = -(k * x)(0, 0);
+      summed += x.dot(base.control.q_diag.asDiagonal() * x) + base.control.r * u * u;
+      s = f_loop * s;
+    }
+  }
+  const double j = experiments::closed_loop_cost(judged, run.speed_mps, k);
+  CHECK(j == Approx(summed).epsilon(1e-6));
+  // K_best is a minimum of that cost: no better along any axis, better than K* of the linear
+  // model, and the learned gain's excess is the study's.
+  int iterations = 0;
+  const Eigen::RowVector4d best = experiments::best_gain(judged, run.speed_mps, &iterations);
+  const double j_best = experiments::closed_loop_cost(judged, run.speed_mps, best);
+  INFO("K_best " << best << " (" << iterations << " Newton steps), J " << j_best);
+  for (int i = 0; i < 4; ++i) {
+    for (const double d : {-1e-3, 1e-3}) {
+      Eigen::RowVector4d moved = best;
+      moved(i) += d;
+      CHECK(experiments::closed_loop_cost(judged, run.speed_mps, moved) > j_best);
+    }
+  }
+  const Eigen::RowVector4d ks = test::model_k_star(base.vehicle, run.speed_mps, base.control.q_diag,
+                                                   base.control.r, base.control.k0);
+  CHECK(j_best < experiments::closed_loop_cost(judged, run.speed_mps, ks));
+  CHECK(run.cost_excess == Approx(j / j_best - 1.0).margin(1e-12));
+  CHECK(run.cost_excess >= 0.0);
+  CHECK(run.cost_excess < 0.01);  // measured: 0.058 % (the gain itself is 12.6 % from K_best)
+}
+
+TEST_CASE("without a servo lag the study's best gain is K* and its cost is the trace of P*") {
+  // Independent truth: Algorithm 1's K* and P* of the linear model. The LQR gain minimises P in
+  // the matrix sense, so it minimises every trace: the numerical minimum must find it.
+  const runtime::DaemonConfig base = runtime::load_daemon_config(test::config_dir() + "/sim.yaml");
+  REQUIRE_FALSE(base.sim->effects.servo_time_constant_s > 0.0);
+  const double speed = 0.29;
+  model::LateralParams car = base.vehicle;
+  car.speed_mps = speed;
+  car.sample_time_s = base.control.sample_time_s;
+  const model::LateralModel m = model::zoh_lateral_model(car);
+  math::PolicyIterationOptions pio;
+  pio.epsilon = 1e-13;
+  pio.max_iterations = 200;
+  const math::PolicyIterationResult pi =
+      math::policy_iteration(m.a, m.b, Eigen::MatrixXd(base.control.q_diag.asDiagonal()),
+                             Eigen::MatrixXd::Constant(1, 1, base.control.r), base.control.k0, pio);
+  const Eigen::RowVector4d ks(pi.k);
+  CHECK(experiments::closed_loop_cost(base, speed, ks) == Approx(pi.p.trace()).epsilon(1e-10));
+  const Eigen::RowVector4d best = experiments::best_gain(base, speed);
+  CHECK((best - ks).norm() / ks.norm() < 1e-6);
+  // A gain that does not stabilise the car has no finite cost.
+  CHECK(std::isinf(experiments::closed_loop_cost(base, speed, Eigen::RowVector4d(-1, 0, 0, 0))));
 }

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "adpilot/runtime/daemon_config.hpp"
 
 namespace adpilot::experiments {
@@ -39,13 +41,33 @@ struct LearningStudyRun {
   // are linear at small slip; the fixes' latency is not in it).
   double rho = 0.0;
   bool destabilising = false;  // accepted and ρ ≥ 1
+  // Against the best 4-entry gain on that plant (best_gain(): K* itself without a servo lag):
+  // ‖K − K_best‖/‖K_best‖, and the cost's excess J(K)/J(K_best) − 1 (closed_loop_cost()).
+  double error_best = 0.0;
+  double cost_excess = 0.0;
 };
 
 struct LearningStudyResult {
   std::vector<LearningStudyRun> runs;
   int accepted = 0, refused = 0, destabilising = 0;
-  double median_error = 0.0, max_error = 0.0;  // over the accepted runs (0 when none)
+  double median_error = 0.0, max_error = 0.0;              // over the accepted runs (0 when none)
+  double median_error_best = 0.0, max_error_best = 0.0;    // the same against K_best
+  double median_cost_excess = 0.0, max_cost_excess = 0.0;  // J(K)/J(K_best) − 1
 };
+
+// How the study judges a gain on the simulated car: its linear model at `speed_mps` (eqs.
+// (1)–(2), exact ZOH at t_s) with, when the simulator's effects have one, the servo's lag as a
+// fifth state (δ̇ = (u − δ)/τ; Fiala tyres are linear at small slip, so this is the realistic
+// plant's linearisation). The cost of eq. (7) of u = −K·x summed over the unit initial states
+// x0 = e1 … e4 with the servo at rest: trace of the closed loop's P over the four states, P from
+// its Lyapunov equation; +inf when K does not stabilise the plant.
+double closed_loop_cost(const runtime::DaemonConfig& c, double speed_mps,
+                        const Eigen::RowVector4d& k);
+// The 4-entry gain of least closed_loop_cost: Newton's method on central differences from K* of
+// the linear model (without a servo lag K* itself: the LQR gain minimises P in the matrix sense,
+// so every such trace). `iterations` (optional) gets Newton's steps.
+Eigen::RowVector4d best_gain(const runtime::DaemonConfig& c, double speed_mps,
+                             int* iterations = nullptr);
 
 // Runs the study on `base` (a configuration with a `sim:` section, e.g. config/sim.yaml, whose
 // scenario drives lane keeping in bin 0). Throws std::invalid_argument for options out of range.
