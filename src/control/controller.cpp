@@ -109,6 +109,10 @@ bool Controller::speed_steady(std::int64_t now_us, double v_target) const noexce
          std::abs(settled_speed_mps_ - v_target) < 1e-9;
 }
 
+double Controller::actuator_steering_rad() const noexcept {
+  return actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;
+}
+
 double Controller::lateral_sign() const noexcept {
   return config_.lane.convention == estimation::LateralConvention::kReportEq3 ? -1.0 : 1.0;
 }
@@ -192,8 +196,7 @@ const ControllerOutput& Controller::tick(const ControllerInput& in) noexcept {
 
 void Controller::begin_tick(const ControllerInput& in) noexcept {
   if (!applied_reported_) {  // no shell (tests): the actuator's last steering
-    applied_rad_ =
-        actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;
+    applied_rad_ = actuator_steering_rad();
   }
   applied_reported_ = false;
   out_.now_us = in.now_us;
@@ -481,10 +484,8 @@ const ControllerOutput& Controller::actuate(const ControllerInput& in,
     speed_settled_since_us_ = out_.actuator.neutral ? -1 : in.now_us;
   }
   // Until the shell reports the quantised value, the applied steering is the actuator's.
-  const double applied =
-      actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;
   if (pending_.valid) {
-    pending_.u_rad = applied;
+    pending_.u_rad = actuator_steering_rad();
   }
   record_history(y_valid, x1_origin, x(2));
   return out_;

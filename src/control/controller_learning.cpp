@@ -8,8 +8,6 @@
 #include "adpilot/control/controller.hpp"
 #include "adpilot/math/constants.hpp"
 
-using adpilot::math::kDegToRad;
-
 namespace adpilot::control {
 
 double Controller::nominal_closed_loop_rho(int bin, const ScheduleGain& k) const noexcept {
@@ -28,8 +26,7 @@ void Controller::record_history(bool y_valid, double x1_about_origin_m, double x
     history_.count = 0;  // z would span the gap: refill from fresh measurements
     return;
   }
-  const double applied =
-      actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;
+  const double applied = actuator_steering_rad();
   for (std::size_t i = history_.u_rad.size() - 1; i > 0; --i) {
     history_.u_rad[i] = history_.u_rad[i - 1];
     history_.x1_m[i] = history_.x1_m[i - 1];
@@ -115,9 +112,8 @@ void Controller::report_learning(int bin, const BinLearning::Outcome& outcome,
 }
 
 double Controller::stage_cost(const Eigen::Vector4d& x) const noexcept {
-  // The last applied steering (the chip's, set_applied_steering's source) and x now.
-  const double u =
-      actuation::steering_deg_from_servo_deg(out_.actuator.steering_servo_deg) * kDegToRad;
+  // The last applied steering (the chip's, from set_applied_steering) and x now.
+  const double u = applied_rad_;
   const Eigen::Vector4d& q = config_.control.q_diag;
   double c = q(0) * x(0) * x(0) + q(2) * x(2) * x(2) + config_.control.r * u * u;
   if (!output_mode_) {  // output feedback: the cost on y = (x1, x3) only

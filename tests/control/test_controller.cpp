@@ -452,6 +452,26 @@ Eigen::RowVector4d bin0_k_star(const runtime::DaemonConfig& c) {
                             c.control.r, c.control.k0);
 }
 
+// The helper's answer for bin 0's first window when the identification is right: K* and the
+// car's own model at the bin's design speed.
+control::WindowResult accepted_window(const runtime::DaemonConfig& c) {
+  control::WindowResult r;
+  r.bin = 0;
+  r.attempt = 1;
+  r.ok = true;
+  r.k = bin0_k_star(c);
+  r.reason = "accepted";
+  model::LateralParams car = c.vehicle;
+  car.speed_mps = runtime::bin_design_speed(c, 0);
+  car.sample_time_s = c.control.sample_time_s;
+  const model::LateralModel m = model::zoh_lateral_model(car);
+  r.model_valid = true;
+  r.a_id = m.a;
+  r.b_id = m.b;
+  r.model_speed_mps = car.speed_mps;
+  return r;
+}
+
 // Drives the rig until bin 0's window is complete, then hands it the helper's answer K*: the
 // tick that starts the trial.
 control::ControllerOutput start_trial(Rig& rig, const control::WindowResult& result) {
@@ -474,16 +494,12 @@ control::ControllerOutput start_trial(Rig& rig, const control::WindowResult& res
 TEST_CASE("a learned gain drives lane keeping on trial and is accepted after its full length",
           "[daemon][controller][trial]") {
   Rig rig;
-  control::WindowResult r;
-  r.bin = 0;
-  r.attempt = 1;
-  r.ok = true;
-  r.k = bin0_k_star(rig.config);
-  r.reason = "accepted";
+  const control::WindowResult r = accepted_window(rig.config);
   const control::ControllerOutput started = start_trial(rig, r);
   REQUIRE(started.learning_event);
   REQUIRE(started.trial_started);
   CHECK_FALSE(started.gain_accepted);
+  CHECK(rig.controller->has_model(0));  // the observer drives with it from the trial on
   CHECK_FALSE(rig.gains->schedule().is_learned(0));
   const int n = static_cast<int>(
       std::ceil(rig.config.control.trial.duration_s / rig.config.control.sample_time_s));
@@ -504,18 +520,15 @@ TEST_CASE("a learned gain drives lane keeping on trial and is accepted after its
     }
   }
   CHECK(rig.controller->bin_status(0).phase == control::LearnPhase::kApplied);
+  CHECK(rig.controller->has_model(0));
 }
 
 TEST_CASE("a trial breach reverts to the previous gain on the very tick it is seen",
           "[daemon][controller][trial]") {
   Rig rig;
-  control::WindowResult r;
-  r.bin = 0;
-  r.attempt = 1;
-  r.ok = true;
-  r.k = bin0_k_star(rig.config);
-  r.reason = "accepted";
+  const control::WindowResult r = accepted_window(rig.config);
   REQUIRE(start_trial(rig, r).trial_started);
+  REQUIRE(rig.controller->has_model(0));
   // The car drifts off the lane centre by 1 cm per tick (within the plausibility limits): its
   // measured cost, heading (0.12 m/s sideways at 0.3 m/s) or offset leaves the trial's bounds
   // within a few ticks.
@@ -555,4 +568,5 @@ TEST_CASE("a trial breach reverts to the previous gain on the very tick it is se
   REQUIRE(breached);
   CHECK_FALSE(rig.gains->schedule().is_learned(0));
   CHECK(rig.controller->bin_status(0).attempts == 1);
+  CHECK_FALSE(rig.controller->has_model(0));  // reverted with its gain: x2 kinematic again
 }

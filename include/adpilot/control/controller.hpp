@@ -322,6 +322,8 @@ class Controller {
   void record_history(bool y_valid, double x1_about_origin_m, double x3_rad) noexcept;
   OutputHistory history_about(double lane_centre_y_m) const noexcept;
   double lateral_sign() const noexcept;
+  // The steering the actuator's output stands for (rad), before the shell reports the chip's.
+  double actuator_steering_rad() const noexcept;
   // The actuator has commanded v_target for kSpeedSettleS.
   bool speed_steady(std::int64_t now_us, double v_target) const noexcept;
   void settle(std::int64_t now_us) noexcept;
