@@ -29,19 +29,35 @@ void keep(const T& value) {
   asm volatile("" : : "g"(&value) : "memory");
 }
 
-void print(bool json_output, std::size_t samples, long repeat, const std::vector<double>& add_ns,
-           const std::vector<double>& learn_us, int iterations, bool ok) {
+// What one configuration measured: per run, the samples' time, the learning's and both.
+struct Timings {
+  std::vector<double> add_ns, learn_us, total_us;
+  int iterations = 0;
+  bool ok = true;
+  std::vector<double> k;  // the last run's gain (m = 1: one row; peers check they agree)
+
+  void add(Clock::time_point t0, Clock::time_point t1, Clock::time_point t2, std::size_t samples) {
+    add_ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() /
+                     static_cast<double>(samples));
+    learn_us.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
+    total_us.push_back(std::chrono::duration<double, std::micro>(t2 - t0).count());
+  }
+};
+
+void print(bool json_output, std::size_t samples, long repeat, const Timings& t) {
   if (json_output) {
     json::Object o;
     o.num("samples", static_cast<double>(samples)).num("repeat", static_cast<double>(repeat));
-    o.num("ns_per_add_sample", median(add_ns)).num("us_per_learning", median(learn_us));
-    o.num("iterations", iterations).boolean("ok", ok);
+    o.num("ns_per_add_sample", median(t.add_ns)).num("us_per_learning", median(t.learn_us));
+    o.num("us_samples_and_learning", median(t.total_us));
+    o.num("iterations", t.iterations).boolean("ok", t.ok).raw("K", json::array(t.k));
     std::cout << o.done() << "\n";
   } else {
     std::cout << "samples          " << samples << " (repeat " << repeat << ", medians)\n"
-              << "add_sample       " << median(add_ns) << " ns\n"
-              << "learning         " << median(learn_us) << " us (" << iterations
-              << " policy iterations)\n";
+              << "add_sample       " << median(t.add_ns) << " ns\n"
+              << "learning         " << median(t.learn_us) << " us (" << t.iterations
+              << " policy iterations)\n"
+              << "both             " << median(t.total_us) << " us (from the samples to K)\n";
   }
 }
 
@@ -66,9 +82,7 @@ int bench_output_feedback(const std::string& path, const std::vector<double>& k0
     restart.push_back(row.restart);
   }
   const OfbLearner::Gain k0(Eigen::Map<const OfbLearner::Gain>(k0v.data()));
-  std::vector<double> add_ns, learn_us;
-  int iterations = 0;
-  bool ok = true;
+  Timings timings;
   std::size_t transitions = 0;
   for (long run = 0; run < repeat; ++run) {
     OfbLearner learner(Eigen::Matrix2d::Identity(), OfbLearner::InputMatrix::Identity());
@@ -83,15 +97,14 @@ int bench_output_feedback(const std::string& path, const std::vector<double>& k0
     const auto result = learner.learn(k0);
     const auto t2 = Clock::now();
     keep(result);
-    ok = ok && result.ok();
-    iterations = result.iterations;
+    timings.ok = timings.ok && result.ok();
+    timings.iterations = result.iterations;
+    timings.k.assign(result.k.data(), result.k.data() + result.k.size());
     transitions = static_cast<std::size_t>(learner.sample_count());
-    add_ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() /
-                     static_cast<double>(u.size()));
-    learn_us.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
+    timings.add(t0, t1, t2, u.size());
   }
-  print(json_output, transitions, repeat, add_ns, learn_us, iterations, ok);
-  return ok ? 0 : 1;
+  print(json_output, transitions, repeat, timings);
+  return timings.ok ? 0 : 1;
 }
 
 int run_bench(const std::vector<std::string>& args) {
@@ -142,9 +155,7 @@ int run_bench(const std::vector<std::string>& args) {
   Learner::Gain k0;
   k0 << k0v[0], k0v[1], k0v[2], k0v[3];
 
-  std::vector<double> add_ns, learn_us;
-  int iterations = 0;
-  bool ok = true;
+  Timings timings;
   for (long run = 0; run < repeat; ++run) {
     Learner learner(Eigen::Matrix4d::Identity(), Learner::InputMatrix::Identity(), {});
     const auto t0 = Clock::now();
@@ -155,14 +166,13 @@ int run_bench(const std::vector<std::string>& args) {
     const auto result = learner.learn(k0);
     const auto t2 = Clock::now();
     keep(result);
-    ok = ok && result.ok();
-    iterations = result.iterations;
-    add_ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() /
-                     static_cast<double>(x.size()));
-    learn_us.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
+    timings.ok = timings.ok && result.ok();
+    timings.iterations = result.iterations;
+    timings.k.assign(result.k.data(), result.k.data() + result.k.size());
+    timings.add(t0, t1, t2, x.size());
   }
-  print(p.has("--json"), x.size(), repeat, add_ns, learn_us, iterations, ok);
-  return ok ? 0 : 1;
+  print(p.has("--json"), x.size(), repeat, timings);
+  return timings.ok ? 0 : 1;
 }
 
 const Registration kRegistration{"bench", "time the learner (ns per sample, us per learning)",

@@ -1,9 +1,14 @@
-"""The same full-state learning (the report's Algorithm 2) in plain numpy, for the benchmark.
+"""The same full-state learning (the report's Algorithm 2) in numpy, the peer of `adpilot bench`.
 
-Reads the CSV that `adpilot bench` reads (k,x1..xn,u1..um), stacks Psi_j and solves eq. (16)
-with numpy.linalg.lstsq every iteration, the straightforward way. Prints one JSON object with
-the median microseconds per complete learning and the gain, so tools/run-bench can put the
-two implementations side by side.
+Reads the CSV that `adpilot bench` reads (k,x1..xn,u1..um) and solves eq. (16) with
+numpy.linalg.lstsq every iteration, in one of two ways:
+  vectorised (default): the columns of Psi_j that do not depend on K (the quadratic
+      differences, x (x) u, vecv(u)) built once with array operations, the K-dependent ones
+      per iteration with array operations, one lstsq per iteration: the strongest plain-numpy
+      peer;
+  rows: Psi_j rebuilt row by row in Python every iteration, the straightforward way (labelled
+      as such in tools/run-bench).
+Prints one JSON object: the median microseconds from the samples to K, the gain, the iterations.
 """
 import argparse
 import json
@@ -53,6 +58,35 @@ def learn(x, u, x_next, k0, eps, max_iterations):
     return k, p, max_iterations
 
 
+def learn_vectorised(x, u, x_next, k0, eps, max_iterations):
+    n, m = x.shape[1], u.shape[1]
+    dn, dm = n * (n + 1) // 2, m * (m + 1) // 2
+    iu, ju = np.triu_indices(n)
+    ium, jum = np.triu_indices(m)
+    # Everything that does not depend on K, once.
+    delta = x_next[:, iu] * x_next[:, ju] - x[:, iu] * x[:, ju]
+    ixu = (x[:, :, None] * u[:, None, :]).reshape(len(x), n * m)
+    iuu = u[:, ium] * u[:, jum]
+    xqx = np.einsum("ij,ij->i", x, x)
+    k = k0.copy()
+    p_prev = None
+    for j in range(max_iterations):
+        kx = x @ k.T
+        ixkx = (x[:, :, None] * kx[:, None, :]).reshape(len(x), n * m)
+        ikx = kx[:, ium] * kx[:, jum]
+        psi = np.hstack([delta, -2 * ixu - 2 * ixkx, ikx - iuu])
+        rhs = -(xqx + np.einsum("ij,ij->i", kx, kx))
+        theta = np.linalg.lstsq(psi, rhs, rcond=None)[0]
+        p = unvecs(theta[:dn], n)
+        g = theta[dn:dn + n * m].reshape((m, n), order="F")
+        h = unvecs(theta[dn + n * m:], m)
+        k = np.linalg.solve(np.eye(m) + h, g)
+        if p_prev is not None and np.linalg.norm(p - p_prev) < eps:
+            return k, p, j + 1
+        p_prev = p
+    return k, p, max_iterations
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("csv")
@@ -60,6 +94,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=50)
     ap.add_argument("--eps", type=float, default=1e-9)
     ap.add_argument("--max-iterations", type=int, default=30)
+    ap.add_argument("--impl", choices=["vectorised", "rows"], default="vectorised")
     a = ap.parse_args()
     data = np.genfromtxt(a.csv, delimiter=",", names=True)
     names = data.dtype.names
@@ -69,13 +104,15 @@ def main():
     u_all = np.stack([data[c] for c in us], 1)
     x, u, x_next = x_all[:-1], u_all[:-1], x_all[1:]
     k0 = np.array([float(v) for v in a.k0.split(",")]).reshape(len(us), len(xs))
+    run = learn_vectorised if a.impl == "vectorised" else learn
     times = []
     for _ in range(a.repeat):
         t0 = time.perf_counter()
-        k, p, iterations = learn(x, u, x_next, k0, a.eps, a.max_iterations)
+        k, p, iterations = run(x, u, x_next, k0, a.eps, a.max_iterations)
         times.append((time.perf_counter() - t0) * 1e6)
     print(json.dumps({"samples": len(x), "repeat": a.repeat, "us_per_learning": float(np.median(times)),
-                      "iterations": iterations, "K": k.tolist(), "numpy": np.__version__}))
+                      "iterations": iterations, "K": k.ravel().tolist(), "impl": a.impl,
+                      "numpy": np.__version__}))
 
 
 if __name__ == "__main__":
