@@ -103,6 +103,12 @@ void print_json(const std::vector<BenchCaseResult>& results, const BenchContext&
     o.num("max_allocations_in_a_tick", static_cast<double>(r.max_allocations));
     o.num("learning_ticks", static_cast<double>(r.learning_ticks));
     o.raw("learning_tick_compute", stats_json(r.learning_compute));
+    json::Object stages;
+    for (int s = 0; s < runtime::Daemon::TickProfile::kStages; ++s) {
+      stages.raw(runtime::Daemon::TickProfile::stage_name(s),
+                 stats_json(r.stages[static_cast<std::size_t>(s)]));
+    }
+    o.raw("compute_by_stage", stages.done());
     o.str("learning_log", r.learn_message);
     o.num("fixes", static_cast<double>(r.fixes)).num("imu_samples", static_cast<double>(r.imu));
     o.num("position_frames_written", static_cast<double>(r.positions_written));
@@ -169,6 +175,21 @@ void print_table(const std::vector<BenchCaseResult>& results, const BenchContext
          "PCA9685 write); memory: the whole process after each configuration (VmHWM is the\n"
          "process peak so far, and mlockall under SCHED_FIFO locks the hog threads' stacks\n"
          "too)\n";
+  std::cout << "\ncompute by stage, p50 / p99 / max [us] (read: serial and LCM input; estimate: "
+               "samples into the\npose filter, the tick's other inputs; control: "
+               "Controller::tick; write: PCA9685 write;\npublish: event log and telemetry "
+               "frames)\n| configuration |";
+  for (int s = 0; s < runtime::Daemon::TickProfile::kStages; ++s) {
+    std::cout << " " << runtime::Daemon::TickProfile::stage_name(s) << " |";
+  }
+  std::cout << "\n|---|---|---|---|---|---|\n";
+  for (const BenchCaseResult& r : results) {
+    std::cout << "| " << case_name(r.c) << " |";
+    for (const Stats& s : r.stages) {
+      std::cout << " " << triple(s) << " |";
+    }
+    std::cout << "\n";
+  }
   for (const BenchCaseResult& r : results) {
     if (!r.learn_message.empty()) {
       std::cout << case_name(r.c) << ": " << r.learn_message << "\n";

@@ -278,6 +278,10 @@ class TickProbe {
     res_.max_allocations = std::max(res_.max_allocations, a);
     res_.ticks_allocating += a > 0 ? 1 : 0;
     compute_.record(end_ns - begin_ns_);
+    const runtime::Daemon::TickProfile& profile = d.tick_profile();
+    for (std::size_t s = 0; s < stages_.size(); ++s) {
+      stages_[s].record(profile.ns[s]);
+    }
     res_.positions_at_last_tick = bridge_.positions_written();
     res_.imu_at_last_tick = bridge_.imu_written();
     const control::ControllerOutput& o = d.controller().output();
@@ -304,6 +308,9 @@ class TickProbe {
     res_.fix_age = stats_of(age_);
     res_.fix_age_true = stats_of(age_true_);
     res_.learning_compute = stats_of(learn_compute_);
+    for (std::size_t s = 0; s < stages_.size(); ++s) {
+      res_.stages[s] = stats_of(stages_[s]);
+    }
     const runtime::LoopHealth h = daemon.timer().health();
     res_.overruns = h.overruns;
     res_.missed = h.missed_deadlines;
@@ -319,6 +326,7 @@ class TickProbe {
   BenchBridge& bridge_;
   BenchCaseResult& res_;
   DurationHistogram compute_, age_, age_true_, learn_compute_;
+  std::array<DurationHistogram, runtime::Daemon::TickProfile::kStages> stages_{};
   bool started_ = false;
   std::int64_t begin_ns_ = 0;
   std::uint64_t alloc_begin_ = 0;

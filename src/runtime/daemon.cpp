@@ -306,9 +306,12 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     if (begin_observer_) {
       begin_observer_(*this);
     }
+    using Steady = std::chrono::steady_clock;
+    const Steady::time_point p0 = Steady::now();
     const ReadStatus read = input_.read(clock.now_ns(), inputs_);
     control::ControllerInput& in = inputs_.controller;
     const std::int64_t epoch_us = in.now_epoch_us;
+    const Steady::time_point p1 = Steady::now();
     feed_estimator(inputs_);
     if (options.state_reference != nullptr) {
       in.reference_valid = options.state_reference->lateral_state(0.0, &in.reference_x);
@@ -317,16 +320,25 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     in.dt_s = config_.control.sample_time_s;
     in.shell_faults = shell_faults(read, tick);
     in.window_result = take_window_result();
+    const Steady::time_point p2 = Steady::now();
     const control::ControllerOutput& o = controller_->tick(in);
     window_awaited_ = false;
+    const Steady::time_point p3 = Steady::now();
     after_write(o, output_.write(o.actuator));
     if (options.wait_for_learning && window_awaited_) {
       wait_for_window_result();
     }
 
     ++counters_.ticks;
+    const Steady::time_point p4 = Steady::now();
     log_events_of_tick(epoch_us);
     fill_telemetry(epoch_us, tick);
+    const Steady::time_point p5 = Steady::now();
+    const Steady::time_point stamps[] = {p0, p1, p2, p3, p4, p5};
+    for (int s = 0; s < TickProfile::kStages; ++s) {
+      profile_.ns[static_cast<std::size_t>(s)] =
+          std::chrono::duration_cast<std::chrono::nanoseconds>(stamps[s + 1] - stamps[s]).count();
+    }
     // The watchdog proves that the loop is alive — healthy or holding neutral on a fault — not
     // that the sensors are: a sensor outage is the controller's fault to handle (neutral, then
     // hold or exit per safety.on_fault), a stalled loop is systemd's to restart.

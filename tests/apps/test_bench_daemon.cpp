@@ -298,6 +298,13 @@ TEST_CASE("adpilot bench-daemon --json reports every configuration with consiste
     // One compute sample per tick; one lateness sample per loop sleep between two ticks (the
     // last one may be cut off by the stop).
     check_distribution(c, "compute", ticks);
+    // The compute by stage: one sample per tick each, and no stage of a tick outlasts the tick
+    // (the stages lie inside the compute window; the maxima are exact, not binned).
+    const Json& stages = c.at("compute_by_stage");
+    for (const char* stage : {"read", "estimate", "control", "write", "publish"}) {
+      check_distribution(stages, stage, ticks);
+      CHECK(stages.at(stage).num("max_us") <= c.at("compute").num("max_us"));
+    }
     check_distribution(c, "jitter", -1.0);
     CHECK(c.at("jitter").num("samples") >= ticks - 2.0);
     CHECK(c.at("jitter").num("samples") <= ticks);

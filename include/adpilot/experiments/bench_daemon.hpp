@@ -9,10 +9,12 @@
 // A benchmark, never a test: the numbers depend on the machine and its load.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
 
+#include "adpilot/runtime/daemon.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/loop_timer.hpp"
 #include "adpilot/runtime/realtime.hpp"
@@ -42,6 +44,8 @@ struct BenchCaseResult {
   std::uint64_t allocations = 0, ticks_allocating = 0, max_allocations = 0;
   std::uint64_t learning_ticks = 0;
   BenchStats learning_compute;
+  // compute by stage (runtime::Daemon::TickProfile: read, estimate, control, write, publish).
+  std::array<BenchStats, runtime::Daemon::TickProfile::kStages> stages{};
   std::uint64_t fixes = 0, imu = 0, positions_written = 0, imu_written = 0, pty_dropped = 0;
   // What the writer had written when the last tick ended (the daemon's counts are compared
   // with these: frames written later were never read).

@@ -168,6 +168,21 @@ class Daemon {
   const control::Controller& controller() const noexcept { return *controller_; }
   // The loop's counters and its input and output stages'.
   DaemonCounters counters() const noexcept;
+  // Where the last tick's time went, stage by stage (steady clock, ns; adpilot bench-daemon's
+  // breakdown): read = serial and LCM input (InputStage::read), estimate = the samples into the
+  // pose filter and the tick's other inputs (shell faults, the helper's result), control =
+  // Controller::tick (estimate, decide, control law, learning, actuator),
+  // write = the PCA9685 write and what follows it, publish = the event log queue and the
+  // telemetry frames.
+  struct TickProfile {
+    static constexpr int kStages = 5;
+    std::array<std::int64_t, kStages> ns{};
+    static const char* stage_name(int i) noexcept {
+      static const char* const names[kStages] = {"read", "estimate", "control", "write", "publish"};
+      return i >= 0 && i < kStages ? names[i] : "?";
+    }
+  };
+  const TickProfile& tick_profile() const noexcept { return profile_; }
   const drivers::Pca9685& pca9685() const noexcept { return output_.chip(); }
   const LoopTimer& timer() const noexcept { return timer_; }
   const GainLoadResult& gain_load_result() const noexcept { return gain_load_; }
@@ -252,6 +267,7 @@ class Daemon {
   safety::Phase last_phase_ = safety::Phase::kKeepLane;
   bool last_engaged_ = false;
   std::function<void(const Daemon&)> observer_;
+  TickProfile profile_;
   std::function<void(const Daemon&)> begin_observer_;
   // Logger thread.
   telemetry::SpscRing<DaemonEvent, 256> events_;
