@@ -8,24 +8,11 @@
 
 #include "adpilot/estimation/lateral_observer.hpp"
 #include "adpilot/model/lateral.hpp"
+#include "support/default_car.hpp"
 
 namespace {
 
 using namespace adpilot;
-
-// config/sim.yaml's car at 0.3 m/s, t_s = 0.083 s.
-model::LateralParams car() {
-  model::LateralParams p;
-  p.mass_kg = 3.0;
-  p.yaw_inertia_kgm2 = 0.077;
-  p.cornering_front_n_per_rad = 5.0;
-  p.cornering_rear_n_per_rad = 5.0;
-  p.cg_to_front_m = 0.156;
-  p.cg_to_rear_m = 0.156;
-  p.speed_mps = 0.3;
-  p.sample_time_s = 0.083;
-  return p;
-}
 
 struct Errors {
   double observer_x2 = 0.0;  // RMS over the scored steps
@@ -37,7 +24,7 @@ struct Errors {
 // Steers the plant with u = −K0·x (report K0 with margin) plus a 0.2 rad exploration from x0,
 // measures x1, x3, x4 with the given noise and runs the observer from the kinematic start.
 Errors run(double sigma_x1, double sigma_x3, double sigma_x4, int steps, int scored_from) {
-  const model::LateralParams p = car();
+  const model::LateralParams p = test::default_car();  // config/sim.yaml's, 0.3 m/s, 0.083 s
   const model::LateralModel m = model::zoh_lateral_model(p);
   const Eigen::RowVector4d k(0.950, 0.0, 1.223, 0.0);
   std::mt19937_64 rng(12);

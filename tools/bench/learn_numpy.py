@@ -33,12 +33,27 @@ def unvecs(p, n):
     return out
 
 
-def learn(x, u, x_next, k0, eps, max_iterations):
-    n, m = x.shape[1], u.shape[1]
-    dn, dm = n * (n + 1) // 2, m * (m + 1) // 2
+def iterate(psi_of, k0, n, m, eps, max_iterations):
+    """Policy iteration: psi_of(K) gives Psi_j and the right-hand side of eq. (16) for K."""
+    dn = n * (n + 1) // 2
     k = k0.copy()
     p_prev = None
     for j in range(max_iterations):
+        psi, rhs = psi_of(k)
+        theta = np.linalg.lstsq(psi, rhs, rcond=None)[0]
+        p = unvecs(theta[:dn], n)
+        g = theta[dn:dn + n * m].reshape((m, n), order="F")
+        h = unvecs(theta[dn + n * m:], m)
+        k = np.linalg.solve(np.eye(m) + h, g)
+        if p_prev is not None and np.linalg.norm(p - p_prev) < eps:
+            return k, p, j + 1
+        p_prev = p
+    return k, p, max_iterations
+
+
+def learn(x, u, x_next, k0, eps, max_iterations):
+    """Psi_j rebuilt row by row in Python every iteration."""
+    def psi_of(k):
         kx = x @ k.T
         delta = np.array([vecv(b) - vecv(a) for a, b in zip(x, x_next)])
         ixu = np.array([np.kron(a, b) for a, b in zip(x, u)])
@@ -46,45 +61,27 @@ def learn(x, u, x_next, k0, eps, max_iterations):
         ikx = np.array([vecv(b) for b in kx])
         iuu = np.array([vecv(b) for b in u])
         psi = np.hstack([delta, -2 * ixu - 2 * ixkx, ikx - iuu])
-        rhs = -(np.einsum("ij,ij->i", x, x) + np.einsum("ij,ij->i", kx, kx))
-        theta = np.linalg.lstsq(psi, rhs, rcond=None)[0]
-        p = unvecs(theta[:dn], n)
-        g = theta[dn:dn + n * m].reshape((m, n), order="F")
-        h = unvecs(theta[dn + n * m:], m)
-        k = np.linalg.solve(np.eye(m) + h, g)
-        if p_prev is not None and np.linalg.norm(p - p_prev) < eps:
-            return k, p, j + 1
-        p_prev = p
-    return k, p, max_iterations
+        return psi, -(np.einsum("ij,ij->i", x, x) + np.einsum("ij,ij->i", kx, kx))
+    return iterate(psi_of, k0, x.shape[1], u.shape[1], eps, max_iterations)
 
 
 def learn_vectorised(x, u, x_next, k0, eps, max_iterations):
+    """The K-independent columns once, the rest with array operations per iteration."""
     n, m = x.shape[1], u.shape[1]
-    dn, dm = n * (n + 1) // 2, m * (m + 1) // 2
     iu, ju = np.triu_indices(n)
     ium, jum = np.triu_indices(m)
-    # Everything that does not depend on K, once.
     delta = x_next[:, iu] * x_next[:, ju] - x[:, iu] * x[:, ju]
     ixu = (x[:, :, None] * u[:, None, :]).reshape(len(x), n * m)
     iuu = u[:, ium] * u[:, jum]
     xqx = np.einsum("ij,ij->i", x, x)
-    k = k0.copy()
-    p_prev = None
-    for j in range(max_iterations):
+
+    def psi_of(k):
         kx = x @ k.T
         ixkx = (x[:, :, None] * kx[:, None, :]).reshape(len(x), n * m)
         ikx = kx[:, ium] * kx[:, jum]
         psi = np.hstack([delta, -2 * ixu - 2 * ixkx, ikx - iuu])
-        rhs = -(xqx + np.einsum("ij,ij->i", kx, kx))
-        theta = np.linalg.lstsq(psi, rhs, rcond=None)[0]
-        p = unvecs(theta[:dn], n)
-        g = theta[dn:dn + n * m].reshape((m, n), order="F")
-        h = unvecs(theta[dn + n * m:], m)
-        k = np.linalg.solve(np.eye(m) + h, g)
-        if p_prev is not None and np.linalg.norm(p - p_prev) < eps:
-            return k, p, j + 1
-        p_prev = p
-    return k, p, max_iterations
+        return psi, -(xqx + np.einsum("ij,ij->i", kx, kx))
+    return iterate(psi_of, k0, n, m, eps, max_iterations)
 
 
 def main():
