@@ -2,6 +2,7 @@
 //: output-error identification of eqs. (1)–(2), Algorithm 2 on RTS-smoothed states of
 // the identified model, cross-checked by Algorithm 1, ρ(A_id − B_id K) ≤ 0.995. The computation
 // is ident::learn_from_window with runtime::window_learning_config(), as in the daemon.
+#include <algorithm>
 #include <chrono>
 #include <iostream>
 #include <optional>
@@ -44,13 +45,14 @@ const char* learn_raw_help() {
          "from CONFIG (--q/--r override Q and R). Exit status 0 when accepted, 1 refused.\n"
          "Options with --raw: --config CONFIG (required), --q LIST (4 values), --r R,\n"
          "--fit LIST (c | cf,cr,iz | ...), --sigma-fix M, --sigma-gyro RADPS,\n"
-         "--substeps N (default 16), --json.\n"
+         "--substeps N (default 16), --repeat N (time N runs: the median), --json.\n"
          "--json keys: K, K_model, P (null when not computed), parameters {name: {value,\n"
          "stderr, initial}}, residual_rms {y, r}, sigma {fix, gyro}, rho_closed_loop,\n"
          "iterations {fit, algorithm2, algorithm1}, relative_disagreement, speed_mps,\n"
          "samples, status ('accepted' or the refusal reason: bad_window, not_converged,\n"
          "not_identifiable, model_does_not_fit, model_based_failed, learner_refused,\n"
-         "algorithms_disagree, closed_loop_margin, bad_config), message, fit_time_s.";
+         "algorithms_disagree, closed_loop_margin, bad_config), message, fit_time_s (the\n"
+         "whole computation; the median of --repeat runs).";
 }
 
 namespace {
@@ -84,6 +86,9 @@ ArgParser learn_raw_parser() {
   p.add_option("--sigma-gyro", "RADPS", "1 sigma of a gyro sample (rad/s), overrides");
   p.add_option("--substeps", "N", "simulation substeps per t_s (default 16)");
   p.add_flag("--json", "print one JSON object instead of the summary");
+  p.add_option("--repeat", "N",
+               "run the whole computation N times and report the median time (default 1; "
+               "tools/run-bench)");
   return p;
 }
 
@@ -237,10 +242,20 @@ int run_learn_raw(const std::vector<std::string>& args) {
   }
   apply_overrides(p, &*c);
 
-  const auto start = std::chrono::steady_clock::now();
-  const ident::WindowLearningResult res = ident::learn_from_window(window, *c);
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const long repeat = p.value("--repeat") ? parse_long("--repeat", *p.value("--repeat")) : 1;
+  if (repeat < 1 || repeat > 100000) {
+    throw UsageError("--repeat must be in [1, 100000]");
+  }
+  ident::WindowLearningResult res;
+  std::vector<double> times;
+  for (long i = 0; i < repeat; ++i) {
+    const auto start = std::chrono::steady_clock::now();
+    res = ident::learn_from_window(window, *c);
+    times.push_back(
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  }
+  std::nth_element(times.begin(), times.begin() + static_cast<long>(times.size() / 2), times.end());
+  const double seconds = times[times.size() / 2];
 
   if (p.has("--json")) {
     print_json(res, *c, seconds);
