@@ -100,6 +100,15 @@ TEST_CASE("adpilot learn --raw --json learns K within 1 % of K* from a simulated
   CHECK(rho[0] <= 0.995);
   CHECK(json_numbers(r.out, "samples") == std::vector<double>{100});
   CHECK(json_numbers(r.out, "iterations").size() == 3);
+  // --repeat N (tools/run-bench) times N runs of the same computation: the same K, a time.
+  const auto again = run("learn --raw " + csv + " --config " + kConfig + " --json --repeat 3");
+  REQUIRE(again.status == 0);
+  CHECK(json_numbers(again.out, "K") == k);
+  REQUIRE(json_numbers(again.out, "fit_time_s").size() == 1);
+  CHECK(json_numbers(again.out, "fit_time_s")[0] > 0.0);
+  const auto bad = run("learn --raw " + csv + " --config " + kConfig + " --repeat 0");
+  CHECK(bad.status != 0);
+  CHECK_THAT(bad.out, Contains("--repeat must be in [1, 100000]"));
 }
 
 TEST_CASE("adpilot learn --raw refuses pure noise and bad files with a one-line reason") {
