@@ -300,6 +300,8 @@ void Controller::decide(const ControllerInput& in, TickState& t) noexcept {
   out_.lateral_valid = t.pose_ok && finite(t.lateral.x);
   t.v_target =
       man.driving_type == 2 ? config_.control.follow_speed_mps : config_.control.cruise_speed_mps;
+  out_.speed_bin = static_cast<int>(gains_.bin_of(t.v_target));
+  out_.speed_bin_mps = t.v_target;
 }
 
 // Item 5 of the learning issue: once the speed bin's gain came from an identified model, x2 and
@@ -310,7 +312,7 @@ void Controller::decide(const ControllerInput& in, TickState& t) noexcept {
 void Controller::observe(const ControllerInput& in, TickState& t) noexcept {
   out_.x_kinematic = t.lateral.x;
   out_.observer_active = false;
-  const auto bin = static_cast<int>(gains_.bin_of(t.v_target));
+  const int bin = out_.speed_bin;
   const BinModel& m = models_[static_cast<std::size_t>(bin)];
   const bool usable = m.valid && !output_mode_ && out_.lateral_valid &&
                       config_.lane.convention == estimation::LateralConvention::kModelYLeft &&
@@ -392,8 +394,6 @@ void Controller::platoon_step(const ControllerInput& in, const TickState& t) noe
 
 // u = −K(speed)·x (or u = −K̃·z, eq. (25)) plus the exploration while the bin collects.
 void Controller::control_law(const ControllerInput& in, TickState& t) noexcept {
-  out_.speed_bin = static_cast<int>(gains_.bin_of(t.v_target));
-  out_.speed_bin_mps = t.v_target;
   const auto bin = static_cast<std::size_t>(out_.speed_bin);
   trial_step(in, t);
   out_.k = gain_for_bin(out_.speed_bin, &out_.k_learned);

@@ -175,16 +175,7 @@ double closed_loop_cost(const runtime::DaemonConfig& c, double speed_mps,
 }
 
 Eigen::RowVector4d best_gain(const runtime::DaemonConfig& c, double speed_mps, int* iterations) {
-  model::LateralParams car = c.vehicle;
-  car.speed_mps = speed_mps;
-  car.sample_time_s = c.control.sample_time_s;
-  const model::LateralModel m = model::zoh_lateral_model(car);
-  const Eigen::MatrixXd q = c.control.q_diag.asDiagonal();
-  const Eigen::MatrixXd r = Eigen::MatrixXd::Constant(1, 1, c.control.r);
-  math::PolicyIterationOptions po;
-  po.epsilon = 1e-12;
-  po.max_iterations = 200;
-  Eigen::RowVector4d k(math::policy_iteration(m.a, m.b, q, r, c.control.k0, po).k);
+  Eigen::RowVector4d k = sim::model_optimal_gain(c, speed_mps);  // K* of the linear model
   const auto cost = [&](const Eigen::RowVector4d& g) { return closed_loop_cost(c, speed_mps, g); };
   int steps = 0;
   double j = cost(k);
