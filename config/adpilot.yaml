@@ -107,6 +107,14 @@ control:                       # u = −K(speed)·x, learning by Algorithm 2
   #                            # then Algorithm 2 on the smoothed states (helper thread);
   #                            # states: Algorithm 2 on the estimator's states (the report's)
   window_timeout_s: 10.0       # a window's learning must finish within this; [0.1, 600]
+  identify: c                  # what the window's identification fits, comma-separated: c (front =
+  #                            # rear stiffness), cf, cr, iz, tau (the servo's lag; needs the key
+  #                            # below > 0 as its start). The servo's and the tyres' lags are two
+  #                            # first-order lags the data cannot tell apart: measure tau instead
+  servo_time_constant_s: 0.0   # the steering servo's lag in the model (tau d/dt delta = u - delta):
+  #                            # 0 = none; measure it on the bench (wheels up, a command step, the
+  #                            # time to 63 %); with it learning uses a 5-state model and the best
+  #                            # 4-entry gain on it (README, "Learning on the car"); [0, 1]
   trial:                       # every gain through the model checks then drives lane keeping under
     #                          # watch; a breach reverts to the previous gain at once (logged)
     duration_s: 10.0           # lane-keeping time watched; 0 = accept after the model checks; [0, 600]

@@ -13,6 +13,7 @@
 #include "adpilot/command.hpp"
 #include "adpilot/experiments/learning_study.hpp"
 #include "adpilot/json.hpp"
+#include "adpilot/runtime/sim_effects.hpp"
 
 namespace adpilot::cli {
 namespace {
@@ -40,6 +41,13 @@ ArgParser study_parser() {
   p.add_flag("--realistic",
              "the simulator's realistic set: servo lag, Fiala tyres, gyro bias, correlated fixes "
              "with dropouts and latency, disturbances (its own sensor noise)");
+  p.add_option("--identify", "LIST",
+               "what the identification fits (control.identify: c, cf, cr, iz, tau); default "
+               "the configuration's");
+  p.add_option("--servo-tau", "S",
+               "the servo's time constant in the model (control.servo_time_constant_s; 0 = "
+               "none); default the configuration's, with --realistic its car's 0.05 s (a bench "
+               "measurement, as mass and I_z are)");
   p.add_flag("--json", "one JSON object instead of the table");
   return p;
 }
@@ -73,6 +81,15 @@ void print_table(const experiments::LearningStudyResult& r,
   } else {
     std::cout << "fixes sigma " << o.position_noise_m << " m, gyro sigma " << o.gyro_noise_radps
               << " rad/s\n";
+  }
+  if (!o.identify.empty()) {
+    std::cout << "identification fits " << o.identify << "\n";
+  }
+  if (o.servo_time_constant_s >= 0.0 || o.realistic) {
+    std::cout << "servo time constant in the model "
+              << (o.servo_time_constant_s >= 0.0 ? o.servo_time_constant_s
+                                                 : runtime::realistic::kServoTimeConstantS)
+              << " s\n";
   }
   std::cout << "seed  result    attempts  speed (m/s)  |K - K*|/|K*|  |K - Kb|/|Kb|  "
                "J(K)/J(Kb) - 1  rho(A - B K)\n";
@@ -117,6 +134,8 @@ void print_json(const experiments::LearningStudyResult& r,
                    .num("position_noise_m", o.position_noise_m)
                    .num("gyro_noise_radps", o.gyro_noise_radps)
                    .boolean("realistic", o.realistic)
+                   .str("identify", o.identify)
+                   .num("servo_time_constant_s", o.servo_time_constant_s)
                    .num("accepted", r.accepted)
                    .num("refused", r.refused)
                    .num("destabilising", r.destabilising)
@@ -157,6 +176,19 @@ int run_study(const std::vector<std::string>& args) {
     throw UsageError("--position-noise in [0, 1] m, --gyro-noise in [0, 10] rad/s");
   }
   o.realistic = p.has("--realistic");
+  if (p.value("--identify")) {
+    o.identify = *p.value("--identify");
+  }
+  if (p.value("--servo-tau")) {
+    o.servo_time_constant_s = parse_double("--servo-tau", *p.value("--servo-tau"));
+    if (!(o.servo_time_constant_s >= 0.0 && o.servo_time_constant_s <= 1.0)) {
+      throw UsageError("--servo-tau in [0, 1] s");
+    }
+  }
+  if (std::vector<ident::FitParameter> fit;
+      !o.identify.empty() && !ident::parse_fit_parameters(o.identify, &fit).empty()) {
+    throw UsageError("--identify: " + ident::parse_fit_parameters(o.identify, &fit));
+  }
   const runtime::DaemonConfig base =
       runtime::load_daemon_config(p.value("--config").value_or("config/sim.yaml"));
   char dir_template[] = "/tmp/adpilot-study-XXXXXX";

@@ -28,6 +28,8 @@ void GainTrial::start(const TrialConfig& config, int ticks,
   ticks_ = ticks < 1 ? 1 : ticks;
   done_ = 0;
   cost_ = 0.0;
+  offset_limit_ = config.max_offset_m;
+  heading_limit_ = config.max_heading_rad;
   budget_ = config.cost_factor * reference_cost_per_tick * static_cast<double>(ticks_);
   reason_.clear();
 }
@@ -38,19 +40,24 @@ TrialVerdict GainTrial::observe(double x1_m, double x3_rad, double stage_cost) n
   }
   ++done_;
   cost_ += stage_cost;
+  if (done_ == 1) {
+    // The first watched state is where the previous gain left the car: the envelope widens to it.
+    offset_limit_ = std::fmax(config_.max_offset_m, std::abs(x1_m));
+    heading_limit_ = std::fmax(config_.max_heading_rad, std::abs(x3_rad));
+  }
   TrialVerdict v = TrialVerdict::kRunning;
   const auto after = [this] {
     reason_.text(" after ").integer(done_).text(" of ").integer(ticks_).text(" ticks");
   };
-  if (!(std::abs(x1_m) <= config_.max_offset_m)) {
+  if (!(std::abs(x1_m) <= offset_limit_)) {
     v = TrialVerdict::kOffset;
-    reason_.text("|x1| ").number(std::abs(x1_m)).text(" m > ").number(config_.max_offset_m);
+    reason_.text("|x1| ").number(std::abs(x1_m)).text(" m > ").number(offset_limit_);
     reason_.text(" m");
     after();
-  } else if (!(std::abs(x3_rad) <= config_.max_heading_rad)) {
+  } else if (!(std::abs(x3_rad) <= heading_limit_)) {
     v = TrialVerdict::kHeading;
     reason_.text("|x3| ").number(std::abs(x3_rad)).text(" rad > ");
-    reason_.number(config_.max_heading_rad).text(" rad");
+    reason_.number(heading_limit_).text(" rad");
     after();
   } else if (!(cost_ <= budget_)) {
     v = TrialVerdict::kCost;

@@ -3,7 +3,6 @@
 
 #include <sys/stat.h>
 
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
@@ -11,9 +10,10 @@
 #include <limits>
 #include <stdexcept>
 
-#include "adpilot/math/expm.hpp"
 #include "adpilot/math/lqr.hpp"
+#include "adpilot/math/partial_state_gain.hpp"
 #include "adpilot/model/lateral.hpp"
+#include "adpilot/runtime/sim_effects.hpp"
 #include "adpilot/sim/run.hpp"
 
 namespace adpilot::experiments {
@@ -32,6 +32,18 @@ runtime::DaemonConfig run_config(const runtime::DaemonConfig& base, const Learni
     c.sim->position_noise_m = runtime::realistic::kPositionNoiseM;
     c.sim->gyro_noise_radps = runtime::realistic::kGyroNoiseRadps;
     c.sim->position_latency_s = runtime::realistic::kPositionLatencyS;
+  }
+  if (!o.identify.empty()) {
+    if (const std::string e = ident::parse_fit_parameters(o.identify, &c.identification.fit);
+        !e.empty()) {
+      throw std::invalid_argument("study: identify: " + e);
+    }
+  }
+  if (o.servo_time_constant_s >= 0.0) {
+    c.identification.servo_time_constant_s = o.servo_time_constant_s;
+  } else if (o.realistic) {
+    // The realistic car's servo, measured on the bench as mass and I_z are.
+    c.identification.servo_time_constant_s = runtime::realistic::kServoTimeConstantS;
   }
   c.sim->seed = seed;
   c.control.learning_samples = o.samples;
@@ -70,16 +82,9 @@ JudgedPlant judged_plant(const runtime::DaemonConfig& c, double speed_mps) {
     p.g = m.b;
     return p;
   }
-  const model::LateralModel mc = model::continuous_lateral_model(car);
-  Eigen::Matrix<double, 6, 6> aug = Eigen::Matrix<double, 6, 6>::Zero();
-  aug.topLeftCorner<4, 4>() = mc.a;
-  aug.block<4, 1>(0, 4) = mc.b;
-  aug(4, 4) = -1.0 / tau;
-  aug(4, 5) = 1.0 / tau;
-  const Eigen::Matrix<double, 6, 6> e =
-      math::expm(Eigen::Matrix<double, 6, 6>(aug * car.sample_time_s));
-  p.f = e.topLeftCorner<5, 5>();
-  p.g = e.block<5, 1>(0, 5);
+  const model::ServoLateralModel m = model::zoh_servo_lateral_model(car, tau);
+  p.f = m.a;
+  p.g = m.b;
   return p;
 }
 
@@ -161,65 +166,20 @@ double median_error(const std::vector<LearningStudyRun>& runs) {
 double closed_loop_cost(const runtime::DaemonConfig& c, double speed_mps,
                         const Eigen::RowVector4d& k) {
   const JudgedPlant p = judged_plant(c, speed_mps);
-  const Eigen::RowVectorXd kz = plant_gain(p, k);
-  const Eigen::MatrixXd closed = p.f - p.g * kz;
-  if (!k.allFinite() || !math::is_schur(closed)) {
-    return std::numeric_limits<double>::infinity();
-  }
-  const Eigen::Index n = p.f.rows();
-  Eigen::MatrixXd q = Eigen::MatrixXd::Zero(n, n);
-  q.topLeftCorner<4, 4>() = c.control.q_diag.asDiagonal();
-  q += kz.transpose() * c.control.r * kz;
-  const Eigen::MatrixXd pk = math::solve_discrete_lyapunov(closed, q);
-  return pk.topLeftCorner<4, 4>().trace();
+  return math::partial_state_cost(p.f, p.g, Eigen::MatrixXd(c.control.q_diag.asDiagonal()),
+                                  c.control.r, k);
 }
 
 Eigen::RowVector4d best_gain(const runtime::DaemonConfig& c, double speed_mps, int* iterations) {
-  Eigen::RowVector4d k = sim::model_optimal_gain(c, speed_mps);  // K* of the linear model
-  const auto cost = [&](const Eigen::RowVector4d& g) { return closed_loop_cost(c, speed_mps, g); };
-  int steps = 0;
-  double j = cost(k);
-  for (; steps < 50; ++steps) {
-    // Central differences: gradient and Hessian of J at k.
-    const double h = 1e-4;
-    Eigen::Vector4d grad;
-    Eigen::Matrix4d hess;
-    for (int a = 0; a < 4; ++a) {
-      Eigen::RowVector4d ea = Eigen::RowVector4d::Zero();
-      ea(a) = h;
-      grad(a) = (cost(k + ea) - cost(k - ea)) / (2 * h);
-      for (int b = a; b < 4; ++b) {
-        Eigen::RowVector4d eb = Eigen::RowVector4d::Zero();
-        eb(b) = h;
-        hess(a, b) = hess(b, a) =
-            (cost(k + ea + eb) - cost(k + ea - eb) - cost(k - ea + eb) + cost(k - ea - eb)) /
-            (4 * h * h);
-      }
-    }
-    const Eigen::LLT<Eigen::Matrix4d> llt(hess);
-    Eigen::RowVector4d step = llt.info() == Eigen::Success
-                                  ? Eigen::RowVector4d(llt.solve(grad).transpose())
-                                  : Eigen::RowVector4d(1e-3 * grad.transpose());
-    // Backtracking: a step that does not lower J is halved.
-    double jn = cost(k - step);
-    for (int halvings = 0; !(jn < j) && halvings < 30; ++halvings) {
-      step *= 0.5;
-      jn = cost(k - step);
-    }
-    if (!(jn < j)) {
-      break;  // no lower point along the step: converged to the differences' resolution
-    }
-    k -= step;
-    j = jn;
-    if (step.norm() < 1e-10 * k.norm()) {
-      ++steps;
-      break;
-    }
-  }
+  const JudgedPlant p = judged_plant(c, speed_mps);
+  // From K* of the linear model.
+  const math::PartialStateGain best =
+      math::best_partial_state_gain(p.f, p.g, Eigen::MatrixXd(c.control.q_diag.asDiagonal()),
+                                    c.control.r, sim::model_optimal_gain(c, speed_mps));
   if (iterations != nullptr) {
-    *iterations = steps;
+    *iterations = best.iterations;
   }
-  return k;
+  return best.k;
 }
 
 LearningStudyResult run_learning_study(const runtime::DaemonConfig& base,

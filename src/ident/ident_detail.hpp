@@ -2,14 +2,61 @@
 // window_learning.cpp). Private to src/ident.
 #pragma once
 
+#include <Eigen/Core>
 #include <sstream>
 #include <string>
 
+#include "adpilot/math/expm.hpp"
+#include "adpilot/model/lateral.hpp"
+
 namespace adpilot::ident::detail {
 
-// At most three physical parameters are fitted (OutputErrorOptions::fit): the fixed capacity of
-// the fit's parameter vectors.
-constexpr int kMaxParams = 3;
+// At most four physical parameters are fitted (OutputErrorOptions::fit: cf, cr, iz, tau): the
+// fixed capacity of the fit's parameter vectors.
+constexpr int kMaxParams = 4;
+
+// The identification's state dimension N: 4 for eqs. (1)–(2), 5 with the steering servo
+// (model::ServoLateralModel, δ the fifth state). These templates serve both.
+template <int N>
+using StateMatrix = Eigen::Matrix<double, N, N>;
+template <int N>
+using StateVector = Eigen::Matrix<double, N, 1>;
+
+template <int N>
+struct ContinuousModel {
+  StateMatrix<N> a;
+  StateVector<N> b;
+};
+
+// The candidate's continuous model: eq. (1) for N = 4 (tau unused), with the servo for N = 5.
+template <int N>
+ContinuousModel<N> continuous_model(const model::LateralParams& p, double tau_s) {
+  static_assert(N == 4 || N == 5, "4 states, or 5 with the servo");
+  if constexpr (N == 4) {
+    const model::LateralModel m = model::continuous_lateral_model(p);
+    return {m.a, m.b};
+  } else {
+    const model::ServoLateralModel m = model::continuous_servo_lateral_model(p, tau_s);
+    return {m.a, m.b};
+  }
+}
+
+// Exact ZOH transition over dt: exp([[Ac, Bc], [0, 0]]·dt) = [[Φ, Γ], [0, 1]].
+template <int N>
+struct TransitionN {
+  StateMatrix<N> phi;
+  StateVector<N> gamma;
+};
+
+template <int N>
+TransitionN<N> zoh_transition_n(const StateMatrix<N>& ac, const StateVector<N>& bc, double dt) {
+  using Aug = Eigen::Matrix<double, N + 1, N + 1>;
+  Aug m = Aug::Zero();
+  m.template topLeftCorner<N, N>() = ac * dt;
+  m.template topRightCorner<N, 1>() = bc * dt;
+  const Aug e = math::expm(m);
+  return {e.template topLeftCorner<N, N>(), e.template topRightCorner<N, 1>()};
+}
 
 // A number in refusal and summary texts: six significant digits.
 inline std::string number(double v) {

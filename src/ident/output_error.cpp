@@ -17,13 +17,18 @@ namespace {
 
 using detail::number;
 
-using Sens = Eigen::Matrix<double, 4, 5>;  // state = Sens·[x0; 1]
 using detail::kMaxParams;
+using detail::StateMatrix;
+using detail::StateVector;
 using ParamVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxParams, 1>;
 using ParamMatrix =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxParams, kMaxParams>;
 
-double initial_value(FitParameter p, const model::LateralParams& n) {
+bool fits_servo(const std::vector<FitParameter>& fit) {
+  return std::find(fit.begin(), fit.end(), FitParameter::kServoLag) != fit.end();
+}
+
+double initial_value(FitParameter p, const model::LateralParams& n, const OutputErrorOptions& o) {
   switch (p) {
     case FitParameter::kCornering:
       return 0.5 * (n.cornering_front_n_per_rad + n.cornering_rear_n_per_rad);
@@ -33,46 +38,44 @@ double initial_value(FitParameter p, const model::LateralParams& n) {
       return n.cornering_rear_n_per_rad;
     case FitParameter::kYawInertia:
       return n.yaw_inertia_kgm2;
+    case FitParameter::kServoLag:
+      return o.servo_time_constant_s;
   }
   return 0.0;
 }
 
-model::LateralParams apply(const std::vector<FitParameter>& fit, const ParamVector& log_theta,
-                           model::LateralParams p) {
+// The candidate θ: the car's parameters and, with "tau", the servo's time constant.
+struct Candidate {
+  model::LateralParams params;
+  double tau_s = 0.0;
+};
+
+Candidate apply(const std::vector<FitParameter>& fit, const ParamVector& log_theta,
+                const model::LateralParams& nominal, const OutputErrorOptions& o) {
+  Candidate c{nominal, o.servo_time_constant_s};
+  std::vector<double> values(fit.size());
   for (std::size_t i = 0; i < fit.size(); ++i) {
-    const double v = std::exp(log_theta(static_cast<Eigen::Index>(i)));
-    switch (fit[i]) {
-      case FitParameter::kCornering:
-        p.cornering_front_n_per_rad = v;
-        p.cornering_rear_n_per_rad = v;
-        break;
-      case FitParameter::kCorneringFront:
-        p.cornering_front_n_per_rad = v;
-        break;
-      case FitParameter::kCorneringRear:
-        p.cornering_rear_n_per_rad = v;
-        break;
-      case FitParameter::kYawInertia:
-        p.yaw_inertia_kgm2 = v;
-        break;
-    }
+    values[i] = std::exp(log_theta(static_cast<Eigen::Index>(i)));
   }
-  return p;
+  set_parameters(fit, values, &c.params, &c.tau_s);
+  return c;
 }
 
-// Predictions ŷ = G·x0 + f of every measurement for the continuous model (ac, bc): the ZOH
-// simulation of eqs. (1)–(2) from u on the substep grid, with an exact partial step from the grid
-// point before each measurement to its own time.
-void simulate(const WindowData& d, const Eigen::Matrix4d& ac, const Eigen::Vector4d& bc,
+// Predictions ŷ = G·z0 + f of every measurement for the continuous model (ac, bc) of N states:
+// the ZOH simulation from u on the substep grid, with an exact partial step from the grid point
+// before each measurement to its own time.
+template <int N>
+void simulate(const WindowData& d, const StateMatrix<N>& ac, const StateVector<N>& bc,
               double sample_time_s, int substeps, Eigen::MatrixXd* g, Eigen::VectorXd* f) {
+  using Sens = Eigen::Matrix<double, N, N + 1>;  // state = Sens·[z0; 1]
   const std::size_t n_meas = d.measurements.size();
-  g->resize(static_cast<Eigen::Index>(n_meas), 4);
+  g->resize(static_cast<Eigen::Index>(n_meas), N);
   f->resize(static_cast<Eigen::Index>(n_meas));
   Sens s = Sens::Zero();
-  s.leftCols<4>().setIdentity();
+  s.template leftCols<N>().setIdentity();
   std::size_t m = 0;
   double cached_h = -1.0;
-  Transition step{};
+  detail::TransitionN<N> step{};
   for (std::size_t i = 0; i < d.u.size(); ++i) {
     const double t0 = d.u[i].t;
     const bool last_interval = i + 1 == d.u.size();
@@ -82,7 +85,7 @@ void simulate(const WindowData& d, const Eigen::Matrix4d& ac, const Eigen::Vecto
     const int n = std::max(1, static_cast<int>(std::lround(duration * substeps / sample_time_s)));
     const double h = duration / n;
     if (h != cached_h) {
-      step = zoh_transition(ac, bc, h);
+      step = detail::zoh_transition_n<N>(ac, bc, h);
       cached_h = h;
     }
     for (int j = 0; j < n; ++j) {
@@ -95,32 +98,36 @@ void simulate(const WindowData& d, const Eigen::Matrix4d& ac, const Eigen::Vecto
         const double delta = meas.t - tg;
         Sens sm = s;
         if (delta > 0.0) {
-          const Transition partial = zoh_transition(ac, bc, delta);
+          const detail::TransitionN<N> partial = detail::zoh_transition_n<N>(ac, bc, delta);
           sm = partial.phi * s;
-          sm.col(4) += partial.gamma * u;
+          sm.col(N) += partial.gamma * u;
         }
         const int row = meas.kind == Measurement::Kind::kFix ? 0 : 3;  // y = x1, r = x4
-        g->row(static_cast<Eigen::Index>(m)) = sm.row(row).head<4>();
-        (*f)(static_cast<Eigen::Index>(m)) = sm(row, 4);
+        g->row(static_cast<Eigen::Index>(m)) = sm.row(row).template head<N>();
+        (*f)(static_cast<Eigen::Index>(m)) = sm(row, N);
         ++m;
       }
       Sens next = step.phi * s;
-      next.col(4) += step.gamma * u;
+      next.col(N) += step.gamma * u;
       s = next;
     }
   }
 }
 
-// One evaluation of the variable-projection residual: weighted residuals with x0 eliminated.
+// One evaluation of the variable-projection residual: weighted residuals with z0 eliminated.
+template <int N>
 struct Evaluation {
   Eigen::VectorXd e;  // weighted residuals
-  Eigen::Vector4d x0 = Eigen::Vector4d::Zero();
+  StateVector<N> x0 = StateVector<N>::Zero();
   double cost = std::numeric_limits<double>::infinity();  // ‖e‖²
   bool finite = false;
 };
 
+template <int N>
 class Problem {
  public:
+  static constexpr int kStates = N;
+
   Problem(const WindowData& d, const model::LateralParams& nominal, const OutputErrorOptions& o)
       : d_(d), nominal_(nominal), o_(o) {
     const auto n = static_cast<Eigen::Index>(d.measurements.size());
@@ -133,22 +140,22 @@ class Problem {
     }
   }
 
-  Evaluation evaluate(const ParamVector& log_theta) const {
-    Evaluation ev;
-    const model::LateralParams p = apply(o_.fit, log_theta, nominal_);
-    const model::LateralModel c = model::continuous_lateral_model(p);
+  Evaluation<N> evaluate(const ParamVector& log_theta) const {
+    Evaluation<N> ev;
+    const Candidate cand = apply(o_.fit, log_theta, nominal_, o_);
+    const detail::ContinuousModel<N> c = detail::continuous_model<N>(cand.params, cand.tau_s);
     Eigen::MatrixXd g;
     Eigen::VectorXd f;
-    simulate(d_, c.a, c.b, nominal_.sample_time_s, o_.substeps, &g, &f);
+    simulate<N>(d_, c.a, c.b, nominal_.sample_time_s, o_.substeps, &g, &f);
     g = w_.asDiagonal() * g;
     const Eigen::VectorXd rhs = z_ - w_.cwiseProduct(f);
     // Columns scaled before the QR: x1's and x4's sensitivities differ by orders of magnitude.
-    Eigen::Vector4d scale = g.colwise().norm().transpose();
-    for (int k = 0; k < 4; ++k) {
+    StateVector<N> scale = g.colwise().norm().transpose();
+    for (int k = 0; k < N; ++k) {
       scale(k) = scale(k) > 0.0 ? scale(k) : 1.0;
     }
     const Eigen::MatrixXd gs = g * scale.cwiseInverse().asDiagonal();
-    const Eigen::Vector4d xs = gs.colPivHouseholderQr().solve(rhs);
+    const StateVector<N> xs = gs.colPivHouseholderQr().solve(rhs);
     ev.x0 = xs.cwiseQuotient(scale);
     ev.e = rhs - g * ev.x0;
     ev.cost = ev.e.squaredNorm();
@@ -165,8 +172,8 @@ class Problem {
       ParamVector plus = log_theta, minus = log_theta;
       plus(i) += kStep;
       minus(i) -= kStep;
-      const Evaluation ep = evaluate(plus);
-      const Evaluation em = evaluate(minus);
+      const Evaluation<N> ep = evaluate(plus);
+      const Evaluation<N> em = evaluate(minus);
       if (!ep.finite || !em.finite) {
         return false;
       }
@@ -187,6 +194,32 @@ class Problem {
 
 }  // namespace
 
+void set_parameters(const std::vector<FitParameter>& fit, const std::vector<double>& values,
+                    model::LateralParams* base, double* tau_s) {
+  model::LateralParams& p = *base;
+  for (std::size_t i = 0; i < fit.size() && i < values.size(); ++i) {
+    const double v = values[i];
+    switch (fit[i]) {
+      case FitParameter::kCornering:
+        p.cornering_front_n_per_rad = v;
+        p.cornering_rear_n_per_rad = v;
+        break;
+      case FitParameter::kCorneringFront:
+        p.cornering_front_n_per_rad = v;
+        break;
+      case FitParameter::kCorneringRear:
+        p.cornering_rear_n_per_rad = v;
+        break;
+      case FitParameter::kYawInertia:
+        p.yaw_inertia_kgm2 = v;
+        break;
+      case FitParameter::kServoLag:
+        *tau_s = v;
+        break;
+    }
+  }
+}
+
 OutputErrorResult fit_output_error(const RawWindow& w, const model::LateralParams& nominal,
                                    const OutputErrorOptions& options) {
   WindowData d;
@@ -204,9 +237,10 @@ namespace {
 
 // Levenberg–Marquardt (Marquardt's diagonal scaling) with steps projected onto the box [lo, hi]
 // of the log-parameters. Updates phi and current; false when a Jacobian is not finite.
-bool levenberg_marquardt(const Problem& problem, const OutputErrorOptions& o, const ParamVector& lo,
-                         const ParamVector& hi, ParamVector& phi, Evaluation& current, int& it,
-                         bool& converged, std::string& error) {
+template <int N>
+bool levenberg_marquardt(const Problem<N>& problem, const OutputErrorOptions& o,
+                         const ParamVector& lo, const ParamVector& hi, ParamVector& phi,
+                         Evaluation<N>& current, int& it, bool& converged, std::string& error) {
   const int p = static_cast<int>(phi.size());
   Eigen::MatrixXd jac;
   double lambda = 1e-3;
@@ -227,7 +261,7 @@ bool levenberg_marquardt(const Problem& problem, const OutputErrorOptions& o, co
       const ParamVector step = damped.ldlt().solve(-grad);
       ParamVector trial = phi + step;
       trial = trial.cwiseMax(lo).cwiseMin(hi);
-      const Evaluation ev = problem.evaluate(trial);
+      const Evaluation<N> ev = problem.evaluate(trial);
       if (ev.finite && ev.cost <= current.cost) {
         const double moved = (trial - phi).cwiseAbs().maxCoeff();
         const double decrease = current.cost - ev.cost;
@@ -251,8 +285,9 @@ bool levenberg_marquardt(const Problem& problem, const OutputErrorOptions& o, co
 }
 
 // The residuals' RMS in physical units, and s² of the weighted residuals.
-void residual_statistics(const WindowData& d, const Problem& problem, const Evaluation& current,
-                         int p, OutputErrorResult& r) {
+template <int N>
+void residual_statistics(const WindowData& d, const Problem<N>& problem,
+                         const Evaluation<N>& current, int p, OutputErrorResult& r) {
   const int n = static_cast<int>(d.measurements.size());
   double sy = 0.0, sr = 0.0;
   for (int i = 0; i < n; ++i) {
@@ -262,7 +297,7 @@ void residual_statistics(const WindowData& d, const Problem& problem, const Eval
   }
   r.rms_y_m = std::sqrt(sy / std::max(1, d.fixes));
   r.rms_r_radps = d.gyro > 0 ? std::sqrt(sr / d.gyro) : 0.0;
-  r.residual_variance = current.cost / static_cast<double>(n - p - 4);
+  r.residual_variance = current.cost / static_cast<double>(n - p - N);
 }
 
 // What the Gauss–Newton Hessian at the optimum says of each parameter: its standard error,
@@ -288,11 +323,12 @@ ParameterQuality standard_errors(const Eigen::MatrixXd& jac, const ParamVector& 
   ParamMatrix cov = ParamMatrix::Zero(p, p);
   if (!q.singular) {
     cov = r.residual_variance * h.ldlt().solve(ParamMatrix::Identity(p, p));
+    r.log_covariance = cov;
   }
   for (int i = 0; i < p; ++i) {
     ParameterEstimate est;
     est.which = o.fit[static_cast<std::size_t>(i)];
-    est.initial = initial_value(est.which, nominal);
+    est.initial = initial_value(est.which, nominal, o);
     est.value = std::exp(phi(i));
     const double rel = q.singular ? std::numeric_limits<double>::infinity() : std::sqrt(cov(i, i));
     est.std_error = rel * est.value;
@@ -355,42 +391,36 @@ std::string refusal(const OutputErrorResult& r, const ParameterQuality& q, bool 
 
 }  // namespace
 
-OutputErrorResult fit_output_error(const WindowData& d, const model::LateralParams& nominal_in,
-                                   const OutputErrorOptions& o) {
-  OutputErrorResult r;
-  model::LateralParams nominal = nominal_in;
-  nominal.speed_mps = d.speed_mps;
-  r.params = nominal;
+namespace {
+
+// The fit with N states (4, or 5 with the servo), from the checks on.
+template <int N>
+OutputErrorResult fit_n(const WindowData& d, const model::LateralParams& nominal,
+                        const OutputErrorOptions& o, OutputErrorResult r) {
   const auto refuse = [&r](IdentStatus s, const std::string& why) {
     r.status = s;
     r.message = why;
     return r;
   };
-  if (const std::string e = validate(o); !e.empty()) {
-    return refuse(IdentStatus::kBadWindow, "options: " + e);
-  }
-  if (const std::string e = model::validate(nominal); !e.empty()) {
-    return refuse(IdentStatus::kBadWindow, "model: " + e);
-  }
   const int p = static_cast<int>(o.fit.size());
   const int n = static_cast<int>(d.measurements.size());
-  if (n <= p + 4) {
+  if (n <= p + N) {
     return refuse(IdentStatus::kBadWindow, std::to_string(n) + " measurements for " +
-                                               std::to_string(p + 4) +
-                                               " unknowns (parameters and x0)");
+                                               std::to_string(p + N) +
+                                               " unknowns (parameters and the initial state)");
   }
   r.fixes_used = d.fixes;
   r.gyro_used = d.gyro;
 
   ParamVector phi(p), lo(p), hi(p);
   for (int i = 0; i < p; ++i) {
-    const double init = initial_value(o.fit[static_cast<std::size_t>(i)], nominal);
+    const double init = initial_value(o.fit[static_cast<std::size_t>(i)], nominal, o);
     phi(i) = std::log(init);
     lo(i) = phi(i) - std::log(o.bound_factor);
     hi(i) = phi(i) + std::log(o.bound_factor);
   }
-  const Problem problem(d, nominal, o);
-  Evaluation current = problem.evaluate(phi);
+  const Problem<N> problem(d, nominal, o);
+  Evaluation<N> current = problem.evaluate(phi);
   if (!current.finite) {
     return refuse(IdentStatus::kNotConverged,
                   "the simulation at the initial parameters is not finite");
@@ -403,8 +433,13 @@ OutputErrorResult fit_output_error(const WindowData& d, const model::LateralPara
     return refuse(IdentStatus::kNotConverged, lm_error);
   }
   r.iterations = it;
-  r.x0 = current.x0;
-  r.params = apply(o.fit, phi, nominal);
+  r.x0 = current.x0.template head<4>();
+  const Candidate cand = apply(o.fit, phi, nominal, o);
+  r.params = cand.params;
+  if constexpr (N == 5) {
+    r.servo_time_constant_s = cand.tau_s;
+    r.delta0_rad = current.x0(4);
+  }
   residual_statistics(d, problem, current, p, r);
   // Standard errors from the Gauss–Newton Hessian at the optimum.
   Eigen::MatrixXd jac;
@@ -420,6 +455,28 @@ OutputErrorResult fit_output_error(const WindowData& d, const model::LateralPara
   r.status = IdentStatus::kAccepted;
   r.message.clear();
   return r;
+}
+
+}  // namespace
+
+OutputErrorResult fit_output_error(const WindowData& d, const model::LateralParams& nominal_in,
+                                   const OutputErrorOptions& o) {
+  OutputErrorResult r;
+  model::LateralParams nominal = nominal_in;
+  nominal.speed_mps = d.speed_mps;
+  r.params = nominal;
+  if (const std::string e = validate(o); !e.empty()) {
+    r.status = IdentStatus::kBadWindow;
+    r.message = "options: " + e;
+    return r;
+  }
+  if (const std::string e = model::validate(nominal); !e.empty()) {
+    r.status = IdentStatus::kBadWindow;
+    r.message = "model: " + e;
+    return r;
+  }
+  return fits_servo(o.fit) || o.servo_time_constant_s > 0.0 ? fit_n<5>(d, nominal, o, r)
+                                                            : fit_n<4>(d, nominal, o, r);
 }
 
 }  // namespace adpilot::ident

@@ -14,7 +14,6 @@ namespace {
 
 using detail::kMaxParams;
 using detail::number;
-using Aug = Eigen::Matrix<double, 5, 5>;
 
 }  // namespace
 
@@ -28,6 +27,8 @@ const char* to_string(FitParameter p) {
       return "cr";
     case FitParameter::kYawInertia:
       return "iz";
+    case FitParameter::kServoLag:
+      return "tau";
   }
   return "?";
 }
@@ -50,8 +51,10 @@ std::string parse_fit_parameters(const std::string& text, std::vector<FitParamet
       p = FitParameter::kCorneringRear;
     } else if (name == "iz") {
       p = FitParameter::kYawInertia;
+    } else if (name == "tau") {
+      p = FitParameter::kServoLag;
     } else {
-      return "unknown parameter '" + name + "' (allowed: c, cf, cr, iz)";
+      return "unknown parameter '" + name + "' (allowed: c, cf, cr, iz, tau)";
     }
     if (std::find(fit.begin(), fit.end(), p) != fit.end()) {
       return "parameter '" + name + "' given twice";
@@ -76,7 +79,7 @@ std::string validate(const OutputErrorOptions& o) {
     names += (names.empty() ? "" : ",") + std::string(to_string(p));
   }
   if (o.fit.empty()) {
-    return "fit: at least one parameter (c, cf, cr, iz) is needed";
+    return "fit: at least one parameter (c, cf, cr, iz, tau) is needed";
   }
   if (o.fit.size() > static_cast<std::size_t>(kMaxParams)) {
     return "fit: at most 3 parameters";
@@ -92,6 +95,13 @@ std::string validate(const OutputErrorOptions& o) {
   }
   if (!(o.sigma_gyro_radps > 0.0 && o.sigma_gyro_radps <= 10.0)) {
     return bad("sigma_gyro_radps", o.sigma_gyro_radps, "(0, 10]");
+  }
+  if (!(o.servo_time_constant_s >= 0.0 && o.servo_time_constant_s <= 1.0)) {
+    return bad("servo_time_constant_s", o.servo_time_constant_s, "[0, 1]");
+  }
+  if (std::find(o.fit.begin(), o.fit.end(), FitParameter::kServoLag) != o.fit.end() &&
+      !(o.servo_time_constant_s > 0.0)) {
+    return "fit: 'tau' needs servo_time_constant_s > 0 (where its fit starts)";
   }
   if (o.substeps < 1 || o.substeps > 1000) {
     return bad("substeps", o.substeps, "[1, 1000]");
@@ -179,11 +189,8 @@ std::string prepare_window(const RawWindow& w, double sample_time_s, WindowData*
 }
 
 Transition zoh_transition(const Eigen::Matrix4d& ac, const Eigen::Vector4d& bc, double dt) {
-  Aug m = Aug::Zero();
-  m.topLeftCorner<4, 4>() = ac * dt;
-  m.topRightCorner<4, 1>() = bc * dt;
-  const Aug e = math::expm(m);
-  return {e.topLeftCorner<4, 4>(), e.topRightCorner<4, 1>()};
+  const detail::TransitionN<4> t = detail::zoh_transition_n<4>(ac, bc, dt);
+  return {t.phi, t.gamma};
 }
 
 const char* to_string(IdentStatus s) {

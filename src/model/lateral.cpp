@@ -94,6 +94,31 @@ LateralModel zoh_lateral_model(const LateralParams& p) {
   return d;
 }
 
+ServoLateralModel continuous_servo_lateral_model(const LateralParams& p, double tau_s) {
+  const LateralModel c = continuous_lateral_model(p);
+  ServoLateralModel m;
+  m.a.setZero();
+  m.a.topLeftCorner<4, 4>() = c.a;
+  m.a.topRightCorner<4, 1>() = c.b;
+  m.a(4, 4) = -1.0 / tau_s;
+  m.b.setZero();
+  m.b(4) = 1.0 / tau_s;
+  return m;
+}
+
+ServoLateralModel zoh_servo_lateral_model(const LateralParams& p, double tau_s) {
+  const ServoLateralModel c = continuous_servo_lateral_model(p, tau_s);
+  Eigen::Matrix<double, 6, 6> aug = Eigen::Matrix<double, 6, 6>::Zero();
+  aug.topLeftCorner<5, 5>() = c.a;
+  aug.topRightCorner<5, 1>() = c.b;
+  const Eigen::Matrix<double, 6, 6> e =
+      math::expm(Eigen::Matrix<double, 6, 6>(aug * p.sample_time_s));
+  ServoLateralModel d;
+  d.a = e.topLeftCorner<5, 5>();
+  d.b = e.topRightCorner<5, 1>();
+  return d;
+}
+
 LateralModel discrete_lateral_model(const LateralParams& p, Discretisation d) {
   return d == Discretisation::kEuler ? euler_lateral_model(p) : zoh_lateral_model(p);
 }

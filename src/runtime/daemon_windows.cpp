@@ -173,7 +173,9 @@ void Daemon::restore_bin_models() {
         const ident::RawWindow w = read_raw_window_file(windows_dir_ + "/" + name);
         const ident::WindowLearningResult res =
             ident::learn_from_window(w, window_learning_config(config_, &w));
-        bool same = res.ok() && loaded.size() == 4;
+        // The observer has the 4-state model only: a gain learned with the servo in the model
+        // keeps the kinematic x2 and x4 (ident/window_learning.hpp, WindowLearningResult::servo).
+        bool same = res.ok() && !res.servo && loaded.size() == 4;
         for (std::size_t i = 0; same && i < 4; ++i) {
           same = res.k(static_cast<Eigen::Index>(i)) == loaded[i];
         }
@@ -216,10 +218,13 @@ std::string Daemon::learn_from_window(const ident::RawWindow& window, const Wind
       c.q(3, 3) = 0.0;
     }
     const ident::WindowLearningResult res = ident::learn_from_window(window, c);
-    r.ok = res.ok();
+    // Output feedback's K̃ = K·Θ needs a 4-state model: with the servo in the fit it is refused.
+    const bool servo_output = res.ok() && res.servo && controller_->output_feedback();
+    r.ok = res.ok() && !servo_output;
     r.identified_rho = res.rho_closed_loop;
     r.iterations = res.learner_iterations;
-    r.model_valid = res.ok();
+    // The observer runs the 4-state model: not installed when the servo is in it.
+    r.model_valid = r.ok && !res.servo;
     r.a_id = res.identified.a;
     r.b_id = res.identified.b;
     r.model_speed_mps = res.ident.params.speed_mps;
@@ -240,12 +245,23 @@ std::string Daemon::learn_from_window(const ident::RawWindow& window, const Wind
     for (const ident::ParameterEstimate& p : res.ident.parameters) {
       o << ", " << ident::to_string(p.which) << " = " << p.value << " +- " << p.std_error;
     }
+    if (res.servo) {
+      o << ", gain spread " << 100.0 * res.gain_spread << " %";
+    } else if (!res.servo_dropped.empty()) {
+      o << " (without the servo's lag: " << res.servo_dropped << ")";
+    }
     if (res.ok()) {
       o << ", K = [" << res.k << "], rho(A_id - B_id K) = " << res.rho_closed_loop;
     } else if (!res.message.empty()) {
       o << " (" << res.message << ")";
     }
     reason = res.ok() ? "accepted" : res.reason() + (res.message.empty() ? "" : ": " + res.message);
+    if (servo_output) {
+      reason =
+          "output feedback has no form for the model with the servo (control.identify "
+          "with tau): use feedback: state or identify without tau";
+      o << "; refused: " << reason;
+    }
     emit(o.str());
   } catch (const std::exception& e) {
     r.ok = false;

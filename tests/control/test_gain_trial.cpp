@@ -91,3 +91,26 @@ TEST_CASE("a trial breaches on the first tick out of bounds, over budget or not 
     CHECK(t.ticks_done() == 2);
   }
 }
+
+TEST_CASE("a trial that starts outside the envelope is judged from where it started") {
+  TrialConfig c;
+  c.max_offset_m = 0.1;
+  c.max_heading_rad = 0.2;
+  c.cost_factor = 1e9;  // the envelope alone decides here
+  GainTrial t;
+  t.start(c, 5, 1.0);
+  // The previous gain left the car at 0.136 m and 0.25 rad: that is the envelope now.
+  CHECK(t.observe(0.136, -0.25, 0.0) == TrialVerdict::kRunning);
+  CHECK(t.observe(0.130, 0.24, 0.0) == TrialVerdict::kRunning);
+  CHECK(t.observe(-0.136, 0.25, 0.0) == TrialVerdict::kRunning);
+  CHECK(t.observe(0.1361, 0.0, 0.0) == TrialVerdict::kOffset);  // worse than where it began
+  CHECK(std::string(t.reason()) == "|x1| 0.136 m > 0.136 m after 4 of 5 ticks");
+
+  t.start(c, 5, 1.0);  // a new trial starts from the configured envelope again
+  CHECK(t.observe(0.05, 0.0, 0.0) == TrialVerdict::kRunning);
+  CHECK(t.observe(0.101, 0.0, 0.0) == TrialVerdict::kOffset);
+  t.start(c, 5, 1.0);
+  CHECK(t.observe(0.0, 0.25, 0.0) == TrialVerdict::kRunning);
+  CHECK(t.observe(0.0, -0.26, 0.0) == TrialVerdict::kHeading);
+  CHECK(std::string(t.reason()) == "|x3| 0.26 rad > 0.25 rad after 2 of 5 ticks");
+}

@@ -80,8 +80,8 @@ TEST_CASE("with the realistic simulated car no accepted gain destabilises its se
   const runtime::DaemonConfig base = runtime::load_daemon_config(test::config_dir() + "/sim.yaml");
   test::TempDir dir;
   experiments::LearningStudyOptions o;
-  o.seeds = 1;  // seed 1 learns (measured: 19 % from the linear model's K*, rho 0.9756)
-  o.realistic = true;
+  o.seeds = 1;         // seed 1 learns (measured: 0.18 % from K_best, 7.3 % from the lag-free K*)
+  o.realistic = true;  // with the servo's τ in the model (the study's default for the set)
   o.work_dir = dir.path();
   const experiments::LearningStudyResult r = experiments::run_learning_study(base, o);
   REQUIRE(r.runs.size() == 1);
@@ -89,6 +89,9 @@ TEST_CASE("with the realistic simulated car no accepted gain destabilises its se
   INFO(run.outcome);
   REQUIRE(run.accepted);
   CHECK(r.destabilising == 0);
+  // The model with the servo learns the realistic car's own best 4-entry gain (the bar: ≤ 5 %);
+  // without the servo in the model it was 12.6 % off (session 10's figure).
+  CHECK(run.error_best < 0.01);
   // Second method for the study's ρ: the sampled loop of ẋ = A_c x + B_c δ, δ̇ = (u − δ)/τ with
   // u = −K x held over t_s, built column by column with RK4 (2000 substeps) instead of expm,
   // for the gain the daemon installed (its gain file, kept in the run's folder).

@@ -10,6 +10,7 @@
 #include "adpilot/ident/output_error.hpp"
 #include "adpilot/ident/window_learning.hpp"
 #include "adpilot/math/lqr.hpp"
+#include "adpilot/math/partial_state_gain.hpp"
 #include "ident/window_sim.hpp"
 
 using adpilot::ident::FitParameter;
@@ -279,4 +280,116 @@ TEST_CASE("Study (20 seeds)", "[.study20]") {
   report(study(20), &med, &max_err, &accepted);
   CHECK(accepted >= 19);
   CHECK(max_err <= 0.05);
+}
+
+TEST_CASE(
+    "With a servo lag the fit recovers C and tau and the gain is the true car's best 4-entry "
+    "gain") {
+  // A window from a car whose road wheel lags the command (τ = 0.05 s), with sensors 20× finer
+  // than the car's (1 mm fixes, 1e-4 rad/s gyro): C and τ within 4 standard errors and 1 %, and
+  // the learned gain to 1e-3 against the best 4-entry gain of the true 5-state model
+  // (math::best_partial_state_gain on model::zoh_servo_lateral_model of the true car).
+  WindowSim s;
+  s.seed = 2;
+  s.servo_tau_s = 0.05;
+  s.sigma_fix_m = 1e-3;
+  s.sigma_gyro_radps = 1e-4;
+  s.quantum_m = 1e-9;
+  const auto w = adpilot::test::simulate_window(s);
+  WindowLearningConfig c = learning_config(s, 7.0);  // C configured 40 % high
+  REQUIRE(adpilot::ident::parse_fit_parameters("c,tau", &c.ident.fit).empty());
+  c.ident.servo_time_constant_s = 0.08;  // τ 60 % high
+  const auto res = adpilot::ident::learn_from_window(w, c);
+  INFO(res.reason() << ": " << res.message);
+  REQUIRE(res.ok());
+  REQUIRE(res.servo);
+  REQUIRE(res.ident.parameters.size() == 2);
+  const auto& c_fit = res.ident.parameters[0];
+  const auto& tau_fit = res.ident.parameters[1];
+  INFO("C = " << c_fit.value << " ± " << c_fit.std_error << ", tau = " << tau_fit.value << " ± "
+              << tau_fit.std_error);
+  CHECK(std::abs(c_fit.value - 5.0) < 4.0 * c_fit.std_error);
+  CHECK(std::abs(tau_fit.value - 0.05) < 4.0 * tau_fit.std_error);
+  CHECK(std::abs(c_fit.value - 5.0) < 0.01 * 5.0);
+  CHECK(std::abs(tau_fit.value - 0.05) < 0.01 * 0.05);
+  CHECK(res.ident.servo_time_constant_s == res.ident.parameters[1].value);
+  // Algorithm 2 on the smoothed (x, δ) agrees with Algorithm 1 on the identified model.
+  CHECK(res.relative_disagreement < 1e-3);
+  adpilot::model::LateralParams truth = s.car;
+  truth.speed_mps = 0.2903;
+  const auto plant = adpilot::model::zoh_servo_lateral_model(truth, 0.05);
+  const auto best = adpilot::math::best_partial_state_gain(
+      plant.a, plant.b, Eigen::MatrixXd::Identity(4, 4), 1.0, Eigen::RowVectorXd(s.k0));
+  const Eigen::RowVector4d k_best = best.k;
+  INFO("K " << res.k << "  K_best " << k_best);
+  CHECK(relative_error(res.k, k_best) < 1e-3);
+  // It is not K* of the lag-free model (the servo matters: several per cent here).
+  CHECK(relative_error(k_best, adpilot::test::true_optimal_gain(s)) > 0.03);
+  CHECK(res.gain_spread < c.max_gain_spread);
+  CHECK(res.rho_closed_loop <= 0.995);
+  Eigen::Matrix<double, 1, 5> kz = Eigen::Matrix<double, 1, 5>::Zero();
+  kz.head<4>() = res.k;
+  CHECK(adpilot::math::spectral_radius(plant.a - plant.b * kz) < 0.995);
+}
+
+TEST_CASE("With a servo lag a window that does not determine the gain is refused with the spread") {
+  // Realistic sensors (2 cm fixes, 0.01 rad/s gyro), 100 samples: C and τ lie on a ridge (c/τ is
+  // what the data fix). Whatever the seed gives, the verdict must match the spread: accepted
+  // only when the gain moves by at most max_gain_spread over the 1σ ellipsoid.
+  int accepted = 0, refused = 0;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    WindowSim s;
+    s.seed = seed;
+    s.servo_tau_s = 0.05;
+    const auto w = adpilot::test::simulate_window(s);
+    WindowLearningConfig c = learning_config(s, 5.0);
+    REQUIRE(adpilot::ident::parse_fit_parameters("c,tau", &c.ident.fit).empty());
+    c.ident.servo_time_constant_s = 0.05;
+    const auto res = adpilot::ident::learn_from_window(w, c);
+    INFO("seed " << seed << ": " << res.reason() << ": " << res.message);
+    if (res.ok()) {
+      ++accepted;
+      CHECK(res.gain_spread <= c.max_gain_spread);
+    } else if (res.ident.status == IdentStatus::kNotIdentifiable) {
+      ++refused;
+      CHECK(res.gain_spread > c.max_gain_spread);
+      CHECK(res.message.find("the gain is not determined") != std::string::npos);
+    }
+  }
+  CHECK(accepted + refused == 4);
+  // "tau" needs where its fit starts.
+  WindowLearningConfig bad = learning_config(WindowSim{}, 5.0);
+  REQUIRE(adpilot::ident::parse_fit_parameters("c,tau", &bad.ident.fit).empty());
+  CHECK(adpilot::ident::validate(bad).find("'tau' needs servo_time_constant_s > 0") !=
+        std::string::npos);
+}
+
+TEST_CASE("With the servo's time constant known the fit of C alone gives the best 4-entry gain") {
+  // τ from a bench measurement (control.servo_time_constant_s), C fitted: the ridge between the
+  // two lags is gone, so the car's sensors (2 cm fixes, 0.01 rad/s gyro) give the true car's best
+  // 4-entry gain to about the lag-free case's precision.
+  WindowSim s;
+  s.seed = 1;
+  s.servo_tau_s = 0.05;
+  const auto w = adpilot::test::simulate_window(s);
+  WindowLearningConfig c = learning_config(s, 10.0);
+  c.ident.servo_time_constant_s = 0.05;
+  const auto res = adpilot::ident::learn_from_window(w, c);
+  INFO(res.reason() << ": " << res.message);
+  REQUIRE(res.ok());
+  CHECK(res.servo);
+  REQUIRE(res.ident.parameters.size() == 1);
+  CHECK(std::abs(res.ident.parameters[0].value - 5.0) < 4.0 * res.ident.parameters[0].std_error);
+  adpilot::model::LateralParams truth = s.car;
+  const auto plant = adpilot::model::zoh_servo_lateral_model(truth, 0.05);
+  const auto best = adpilot::math::best_partial_state_gain(
+      plant.a, plant.b, Eigen::MatrixXd::Identity(4, 4), 1.0, Eigen::RowVectorXd(s.k0));
+  INFO("K " << res.k << "  K_best " << best.k);
+  CHECK(relative_error(res.k, Eigen::RowVector4d(best.k)) < 0.02);
+  // Without the servo in the model the same window gives a gain far from it.
+  c.ident.servo_time_constant_s = 0.0;
+  const auto plain = adpilot::ident::learn_from_window(w, c);
+  if (plain.ok()) {
+    CHECK(relative_error(plain.k, Eigen::RowVector4d(best.k)) > 0.05);
+  }
 }

@@ -35,6 +35,10 @@ struct WindowSim {
   double max_steering_rad = 0.5235987755982988;
   double gyro_scale = 1.0;  // 10 = a gyro the model does not describe
   bool zero_input = false;  // u ≡ 0 and x0 = 0: the outputs are pure noise
+  // A first-order steering servo, τ·δ̇ = u − δ (0 = none): per 0.5 ms step δ moves exactly
+  // toward u and eq. (1) is driven by δ's mean over the step (an O(h²) scheme, independent of
+  // the identification's 5-state matrix exponential).
+  double servo_tau_s = 0.0;
   Eigen::RowVector4d k0{0.0047, -0.0447, 2.0002, 0.0002};  // the report's K0 (Table 2)
   Eigen::Vector4d x0{0.3, 0.0, 0.0, 0.0};
   std::uint64_t seed = 1;
@@ -65,6 +69,7 @@ inline ident::RawWindow simulate_window(const WindowSim& s,
                 {"software_version", "test"}};
   Eigen::Vector4d x = s.zero_input ? Eigen::Vector4d::Zero() : s.x0;
   double u = 0.0;
+  double delta = 0.0;  // the road wheel, at rest
   const int steps = s.samples * kStepsPerControl;
   for (int i = 0; i <= steps; ++i) {
     const double t = i * kStep;
@@ -85,7 +90,14 @@ inline ident::RawWindow simulate_window(const WindowSim& s,
     if (i % kStepsPerGyro == 0) {
       w.r.push_back({t, s.gyro_scale * x(3) + s.sigma_gyro_radps * rng.normal()});
     }
-    x = plant.a * x + plant.b * u;
+    if (s.servo_tau_s > 0.0) {
+      const double decay = std::exp(-kStep / s.servo_tau_s);
+      const double mean = u + (delta - u) * (s.servo_tau_s / kStep) * (1.0 - decay);
+      x = plant.a * x + plant.b * mean;
+      delta = u + (delta - u) * decay;
+    } else {
+      x = plant.a * x + plant.b * u;
+    }
   }
   return w;
 }

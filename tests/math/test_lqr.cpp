@@ -2,7 +2,10 @@
 // (scipy.linalg.solve_discrete_are / solve_discrete_lyapunov, NumPy 2.4.6), recorded here.
 #include <catch2/catch.hpp>
 
+#include <cmath>
+
 #include "adpilot/math/lqr.hpp"
+#include "adpilot/math/partial_state_gain.hpp"
 
 using namespace adpilot::math;
 
@@ -113,4 +116,56 @@ TEST_CASE("Policy iteration rejects a non-stabilising K0 and bad weights") {
   CHECK_THROWS_AS(policy_iteration(a, b, q, -r, rowmajor(1, 2, {1.0, -0.5})),
                   std::invalid_argument);
   CHECK_THROWS_AS(policy_iteration(a, b, q, r, Eigen::MatrixXd::Zero(1, 3)), std::invalid_argument);
+}
+
+TEST_CASE("The best gain on the whole state is the LQR gain of the Riccati equation") {
+  // A 2-state plant with a scalar input: with m = n, J(K) = trace P_K is least at the DARE gain
+  // (Algorithm 1, policy_iteration, checked against SciPy above).
+  const Eigen::MatrixXd a = rowmajor(2, 2, {1.1, 0.2, 0.0, 0.9});
+  const Eigen::MatrixXd b = rowmajor(2, 1, {0.0, 1.0});
+  const Eigen::MatrixXd q = Eigen::MatrixXd::Identity(2, 2);
+  Eigen::RowVectorXd start(2);
+  start << 1.0, 0.5;
+  const PolicyIterationResult pi =
+      policy_iteration(a, b, q, Eigen::MatrixXd::Identity(1, 1), start, {1e-13, 200});
+  REQUIRE(pi.converged);
+  const Eigen::MatrixXd lqr = pi.k;
+  const PartialStateGain best = best_partial_state_gain(a, b, q, 1.0, start);
+  CHECK(best.converged);
+  CHECK(rel(best.k, lqr) < 1e-6);
+  CHECK(partial_state_cost(a, b, q, 1.0, start) > best.cost);
+  // Not stabilising: +inf.
+  Eigen::RowVectorXd zero = Eigen::RowVectorXd::Zero(2);
+  CHECK(std::isinf(partial_state_cost(a, b, q, 1.0, zero)));
+}
+
+TEST_CASE("The best gain on part of the state is a minimum of the cost over unit initial states") {
+  // 3 states, the third not fed back: check J against its definition by simulation (a second
+  // method: the summed stage cost of the closed loop from each unit initial state) and that no
+  // small change of any entry lowers it.
+  const Eigen::MatrixXd a = rowmajor(3, 3, {1.0, 0.1, 0.0, 0.0, 1.0, 0.08, 0.0, 0.0, 0.6});
+  const Eigen::MatrixXd b = rowmajor(3, 1, {0.0, 0.0, 0.4});
+  const Eigen::MatrixXd q = Eigen::MatrixXd::Identity(2, 2);
+  Eigen::RowVectorXd start(2);
+  start << 0.5, 1.0;
+  const PartialStateGain best = best_partial_state_gain(a, b, q, 1.0, start);
+  REQUIRE(std::isfinite(best.cost));
+  double simulated = 0.0;
+  for (int i = 0; i < 2; ++i) {
+    Eigen::Vector3d z = Eigen::Vector3d::Zero();
+    z(i) = 1.0;
+    for (int k = 0; k < 20000; ++k) {
+      const double u = -best.k.dot(z.head<2>());
+      simulated += z.head<2>().squaredNorm() + u * u;
+      z = a * z + b * u;
+    }
+  }
+  CHECK(std::abs(simulated - best.cost) < 1e-9 * best.cost);
+  for (int i = 0; i < 2; ++i) {
+    for (const double d : {-1e-3, 1e-3}) {
+      Eigen::RowVectorXd k = best.k;
+      k(i) += d;
+      CHECK(partial_state_cost(a, b, q, 1.0, k) > best.cost);
+    }
+  }
 }

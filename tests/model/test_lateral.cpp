@@ -4,6 +4,9 @@
 #include <catch2/catch.hpp>
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include <algorithm>
+#include <cmath>
+
 #include "adpilot/math/expm.hpp"
 #include "adpilot/model/lateral.hpp"
 #include "support/default_car.hpp"
@@ -113,4 +116,53 @@ TEST_CASE("Discretisation names round-trip") {
   REQUIRE(parse_discretisation("zoh", &d));
   CHECK(std::string(to_string(d)) == "zoh");
   CHECK_FALSE(parse_discretisation("exact", &d));
+}
+
+TEST_CASE(
+    "The servo model's ZOH matches RK4 integration of tau·d(delta)/dt = u - delta with eq. (1)") {
+  // A second method: eq. (1) driven by the road wheel δ, δ by the servo, integrated by classic
+  // RK4 over t_s in 20,000 steps from each unit state and from u = 1.
+  LateralParams p = default_car();
+  p.speed_mps = 0.2903;
+  p.sample_time_s = 0.083;
+  const double tau = 0.05;
+  const LateralModel c = continuous_lateral_model(p);
+  const ServoLateralModel zoh = zoh_servo_lateral_model(p, tau);
+  const auto rhs = [&](const Eigen::Matrix<double, 5, 1>& z, double u) {
+    Eigen::Matrix<double, 5, 1> dz;
+    dz.head<4>() = c.a * z.head<4>() + c.b * z(4);
+    dz(4) = (u - z(4)) / tau;
+    return dz;
+  };
+  const int n = 20000;
+  const double h = p.sample_time_s / n;
+  for (int col = 0; col <= 5; ++col) {
+    Eigen::Matrix<double, 5, 1> z = Eigen::Matrix<double, 5, 1>::Zero();
+    const double u = col == 5 ? 1.0 : 0.0;
+    if (col < 5) {
+      z(col) = 1.0;
+    }
+    for (int i = 0; i < n; ++i) {
+      const auto k1 = rhs(z, u);
+      const auto k2 = rhs(z + 0.5 * h * k1, u);
+      const auto k3 = rhs(z + 0.5 * h * k2, u);
+      const auto k4 = rhs(z + h * k3, u);
+      z += h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4);
+    }
+    const Eigen::Matrix<double, 5, 1> expected = col == 5 ? zoh.b : zoh.a.col(col);
+    INFO("column " << col);
+    CHECK((z - expected).norm() < 1e-10 * std::max(1.0, expected.norm()));
+  }
+}
+
+TEST_CASE("The servo model tends to eqs. (1)-(2) with delta = u as tau goes to zero") {
+  LateralParams p = default_car();
+  p.speed_mps = 0.2903;
+  p.sample_time_s = 0.083;
+  const LateralModel plain = zoh_lateral_model(p);
+  const ServoLateralModel fast = zoh_servo_lateral_model(p, 1e-6);
+  // The road wheel reaches u within microseconds: x follows the plain ZOH model from δ = u.
+  CHECK((fast.b.head<4>() - plain.b).norm() < 1e-5 * plain.b.norm());
+  CHECK((fast.a.topLeftCorner<4, 4>() - plain.a).norm() < 1e-9 * plain.a.norm());
+  CHECK(std::abs(fast.b(4) - 1.0) < 1e-9);
 }

@@ -64,6 +64,9 @@ TEST_CASE("The car's configuration loads with the values written in it") {
   CHECK(c.control.trial.max_offset_m == 0.1);
   CHECK(c.control.trial.max_heading_rad == 0.2);
   CHECK(c.control.trial.cost_factor == 3.0);
+  CHECK(c.identification.fit ==
+        std::vector<adpilot::ident::FitParameter>{adpilot::ident::FitParameter::kCornering});
+  CHECK(c.identification.servo_time_constant_s == 0.0);
   CHECK(c.control.exploration.omega_max_rad_s == 30.0);
   CHECK(c.control.speed_bin_edges_mps == std::vector<double>{0.0, 0.4, 1.0});
   CHECK(c.schedule.empty());
@@ -228,6 +231,12 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
        "control.follow_speed_mps", "[0.01, 1]", nullptr},
       {"adpilot.yaml", "    duration_s: 10.0 ", "    duration_s: 601 ", "control.trial.duration_s",
        "[0, 600]", nullptr},
+      {"adpilot.yaml", "  identify: c ", "  identify: c,k ", "control.identify",
+       "unknown parameter 'k' (allowed: c, cf, cr, iz, tau)", nullptr},
+      {"adpilot.yaml", "  identify: c ", "  identify: c,tau ", "control.identify",
+       "'tau' needs servo_time_constant_s > 0", nullptr},
+      {"adpilot.yaml", "  servo_time_constant_s: 0.0 ", "  servo_time_constant_s: 2 ",
+       "control.servo_time_constant_s", "[0, 1]", nullptr},
       {"adpilot.yaml", "    max_offset_m: 0.1 ", "    max_offset_m: 0.15 ",
        "control.trial.max_offset_m", "below half the lane width (0.150000 m)", nullptr},
       {"adpilot.yaml", "    cost_factor: 3.0 ", "    cost_factor: 0.5 ",

@@ -146,9 +146,10 @@ class StateFeedbackLearner {
 }  // namespace adpilot::adp
 
 namespace adpilot::adp {
-// Compiled once in src/adp/state_feedback_learner.cpp.
+// Compiled once in src/adp/state_feedback_learner*.cpp.
 extern template class StateFeedbackLearner<2, 1>;
 extern template class StateFeedbackLearner<3, 1>;
 extern template class StateFeedbackLearner<4, 1>;
+extern template class StateFeedbackLearner<5, 1>;
 extern template class StateFeedbackLearner<2, 2>;
 }  // namespace adpilot::adp

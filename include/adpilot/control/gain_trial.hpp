@@ -4,7 +4,10 @@
 // window also on the identified model) is still only a prediction: the model may be wrong. So
 // it first drives lane keeping for control.trial.duration_s while this monitor watches, each tick
 // the trial gain drives:
-//   - the envelope: |x1| ≤ max_offset_m and |x3| ≤ max_heading_rad about the lane centre;
+//   - the envelope: |x1| ≤ max_offset_m and |x3| ≤ max_heading_rad about the lane centre, each
+//     widened to its value on the first watched tick (the state the previous gain left the car
+//     in, before the trial gain has acted: a trial that starts outside is judged on not making it
+//     worse, and the cost below on bringing it back);
 //   - the measured cost: Σ (xᵀQx + uᵀRu) over the trial (the stage cost of eq. (7); with
 //     output feedback yᵀQy + uᵀRu on y = (x1, x3), eq. (20)) must stay within cost_factor × the
 //     cost the previous gain had per tick (measured while the bin collected its data, exploration
@@ -47,7 +50,8 @@ class GainTrial {
   int ticks_total() const noexcept { return ticks_; }
   double cost() const noexcept { return cost_; }
   double cost_budget() const noexcept { return budget_; }
-  // Why the last trial ended, with the numbers ("|x1| 0.123 m > 0.1 m after 7 of 121 ticks");
+  // Why the last trial ended, with the numbers ("|x1| 0.123 m > 0.1 m after 7 of 121 ticks", the
+  // bound being the envelope in force);
   // valid until the next start().
   const char* reason() const noexcept { return reason_.c_str(); }
 
@@ -58,6 +62,7 @@ class GainTrial {
   int done_ = 0;
   double cost_ = 0.0;
   double budget_ = 0.0;
+  double offset_limit_ = 0.0, heading_limit_ = 0.0;  // the envelope, set on the first tick
   TextBuffer<160> reason_;
 };
 

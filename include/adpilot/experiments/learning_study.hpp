@@ -26,6 +26,11 @@ struct LearningStudyOptions {
   // correlated fixes with dropouts and 50 ms latency, disturbances; its own sensor noise
   // (fixes 2 cm, gyro 0.002 rad/s) replaces the two above.
   bool realistic = false;
+  // control.identify for the runs (ident::parse_fit_parameters); empty: the configuration's.
+  std::string identify;
+  // control.servo_time_constant_s for the runs (the model's servo lag; 0 = none); < 0: the
+  // configuration's, or with `realistic` its car's (runtime::realistic::kServoTimeConstantS).
+  double servo_time_constant_s = -1.0;
   std::string work_dir;  // each run's gain file and windows go to <work_dir>/seed-<n>/ (exists)
 };
 

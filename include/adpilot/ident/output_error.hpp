@@ -2,13 +2,13 @@
 //: the applied steering u (known exactly), the position fixes y = x1 and the
 // gyro samples r = x4, each at its own time.
 //
-// For a candidate parameter vector θ (cornering stiffness C_f = C_r by default; C_f, C_r and I_z
-// separately on request) the continuous model (Ac(θ), Bc(θ)) of eq. (1) is simulated from u with
-// a zero-order hold between u rows, on a substep grid (`substeps` per t_s, each step the exact
-// ZOH exp([[Ac, Bc], [0, 0]]·h)), and each measurement is predicted at its own time by an exact
-// partial step from the grid point before it. The prediction is affine in the initial state x0,
-// ŷ = G(θ)·x0 + f(θ), so x0 is solved by weighted linear least squares for every θ (variable
-// projection, Golub & Pereyra), leaving a cost in θ alone:
+// For a candidate parameter vector θ (cornering stiffness C_f = C_r by default; C_f, C_r, I_z
+// and the steering servo's time constant τ on request) the continuous model (Ac(θ), Bc(θ)) of eq.
+// (1) is simulated from u with a zero-order hold between u rows, on a substep grid (`substeps` per
+// t_s, each step the exact ZOH exp([[Ac, Bc], [0, 0]]·h)), and each measurement is predicted at its
+// own time by an exact partial step from the grid point before it. The prediction is affine in the
+// initial state x0, ŷ = G(θ)·x0 + f(θ), so x0 is solved by weighted linear least squares for every
+// θ (variable projection, Golub & Pereyra), leaving a cost in θ alone:
 //     J(θ) = min_x0 Σ_fixes ((y − ŷ)/σ_fix)² + Σ_gyro ((r − r̂)/σ_gyro)².
 // J is minimised over log θ by Levenberg–Marquardt with box bounds (steps projected onto
 // [θ_init/bound_factor, θ_init·bound_factor]), the Jacobian by central differences.
@@ -37,18 +37,28 @@ enum class FitParameter {
   kCorneringFront,  // "cf": C_αf
   kCorneringRear,   // "cr": C_αr
   kYawInertia,      // "iz": I_z
+  kServoLag,  // "tau": the steering servo's time constant τ (τ·δ̇ = u − δ); with it the
+              // model is model::ServoLateralModel, 5 states, δ at the window start solved
+              // with x0
 };
 
 const char* to_string(FitParameter p);
 
-// Parses a comma-separated list of "c", "cf", "cr", "iz" (e.g. "c" or "cf,cr,iz"). Returns an
-// empty string on success, else what is wrong (unknown name, repeated, "c" with "cf"/"cr").
+// Parses a comma-separated list of "c", "cf", "cr", "iz", "tau" (e.g. "c", "c,tau" or "cf,cr,iz").
+// Returns an empty string on success, else what is wrong (unknown name, repeated, "c" with
+// "cf"/"cr").
 std::string parse_fit_parameters(const std::string& text, std::vector<FitParameter>* out);
 
 struct OutputErrorOptions {
   std::vector<FitParameter> fit{FitParameter::kCornering};
-  double sigma_fix_m = 0.02;          // 1σ of a position fix (weight 1/σ)
-  double sigma_gyro_radps = 0.01;     // 1σ of a gyro sample
+  double sigma_fix_m = 0.02;       // 1σ of a position fix (weight 1/σ)
+  double sigma_gyro_radps = 0.01;  // 1σ of a gyro sample
+  // The steering servo's time constant τ: 0 = no servo in the model (4 states); > 0 = the model
+  // has it (5 states), fixed at this value (a bench measurement) or, with "tau" in `fit`, where
+  // its fit starts. [0, 1]; "tau" needs it > 0. Why fixing it matters: the servo's lag and the
+  // tyres' (m·V/(2(C_f + C_r))) are two first-order lags the data cannot tell apart — on a car
+  // without a servo lag the fit of c and τ swaps them (c → its bound, τ → the tyres' 43 ms).
+  double servo_time_constant_s = 0.0;
   int substeps = 16;                  // simulation substeps per t_s; [1, 1000]
   int max_iterations = 50;            // Levenberg–Marquardt iterations; [1, 10000]
   double bound_factor = 20.0;         // θ ∈ [θ_init/f, θ_init·f]; (1, 1e6]
@@ -114,15 +124,26 @@ struct OutputErrorResult {
                                 // is the window's mean speed
   std::vector<ParameterEstimate> parameters;     // in the order of options.fit
   Eigen::Vector4d x0 = Eigen::Vector4d::Zero();  // state at the first u row's time
-  double rms_y_m = 0.0;                          // RMS of y − ŷ over the fixes used
-  double rms_r_radps = 0.0;                      // RMS of r − r̂ over the gyro samples used
+  // With "tau": the fitted servo time constant (also in `parameters`) and the road wheel's angle
+  // at the first u row's time; 0 and 0 without a servo in the model.
+  double servo_time_constant_s = 0.0;
+  double delta0_rad = 0.0;
+  bool has_servo() const { return servo_time_constant_s > 0.0; }
+  double rms_y_m = 0.0;            // RMS of y − ŷ over the fixes used
+  double rms_r_radps = 0.0;        // RMS of r − r̂ over the gyro samples used
   double residual_variance = 0.0;  // s² of the weighted residuals (≈ 1 when the σ are right)
+  // Cov(log θ) = s²(JᵀJ)⁻¹ in the order of options.fit (empty when the Hessian is singular).
+  Eigen::MatrixXd log_covariance;
   int fixes_used = 0;
   int gyro_used = 0;
   int iterations = 0;
   bool converged = false;
   bool ok() const { return status == IdentStatus::kAccepted; }
 };
+
+// `base` with the parameters `fit` set to `values` (same order; "tau" goes to *tau_s).
+void set_parameters(const std::vector<FitParameter>& fit, const std::vector<double>& values,
+                    model::LateralParams* base, double* tau_s);
 
 // Fits options.fit starting from `nominal` (mass, I_z, C, l_f, l_r from the configuration;
 // sample_time_s = the control period t_s, which is also how long the last u row holds).

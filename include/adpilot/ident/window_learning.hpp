@@ -13,6 +13,8 @@
 //     agreement_tolerance (relative, ‖K − K_model‖/‖K_model‖), else the gain is refused.
 //  4. Stability with margin: ρ(A_id − B_id·K) ≤ max_closed_loop_rho, else refused. P ≻ 0 alone
 //     is not a stability test.
+// With the steering servo's lag in the fit ("tau"), steps 2–4 run on the 5-state model with the
+// road wheel's angle δ (WindowLearningResult::servo says how the 4-entry gain follows).
 // Both iterations start from K0 when it stabilises the identified model, else from the gain of
 // the Riccati difference equation (value iteration, which needs no stabilising start).
 //
@@ -50,6 +52,14 @@ struct WindowLearningConfig {
   // A control interval (between consecutive u rows) further than this fraction from t_s (a
   // missed tick) does not give an Algorithm 2 sample: the learner assumes one fixed t_s.
   double max_interval_deviation = 0.25;
+  // With "tau" in the fit the parameters' own standard errors do not decide: the servo's lag and
+  // the tyres' (m·V/(2(C_f + C_r)), 43 ms on the default car) are two first-order lags of about
+  // the same length, which the data tell apart poorly (c/τ is well determined, c and τ alone
+  // within ±20–100 % from 100 samples), while the gain hardly moves along that ridge (c and τ
+  // both 20 % low: 2.3 % in K). What must be determined is the gain: its spread over the
+  // parameters' 1σ ellipsoid, max over the 2p points log θ̂ ± √λ_i·v_i of Cov(log θ) = VΛVᵀ of
+  // ‖K(θ) − K‖/‖K‖, must not exceed this (refused as not_identifiable).
+  double max_gain_spread = 0.05;
 };
 
 // Empty when valid, else the first bad field and its allowed range.
@@ -84,6 +94,26 @@ struct WindowLearningResult {
   int model_iterations = 0;
   std::vector<double> grid_times;                // u rows' times, then t_end
   std::vector<Eigen::Vector4d> smoothed_states;  // RTS-smoothed x at grid_times
+  // With the steering servo in the identified model (ident.has_servo(), fit "tau"): steps 2–4
+  // on z = (x, δ), model::ServoLateralModel. Algorithm 2 (StateFeedbackLearner<5, 1>) on the
+  // smoother's z and Algorithm 1 on (F, G) give the LQR gain of z, which needs δ; the car feeds
+  // back x only, so k is the best 4-entry gain on the identified (F, G)
+  // (math::best_partial_state_gain: least J over the unit initial states, δ at rest), p the
+  // leading 4×4 block of its closed loop's value, k_model = k, and rho_closed_loop
+  // ρ(F − G·[K 0]). relative_disagreement compares the two 5-entry gains.
+  bool servo = false;
+  Eigen::Matrix<double, 5, 5> servo_f = Eigen::Matrix<double, 5, 5>::Zero();
+  Eigen::Matrix<double, 5, 1> servo_g = Eigen::Matrix<double, 5, 1>::Zero();
+  Eigen::Matrix<double, 1, 5> k_servo = Eigen::Matrix<double, 1, 5>::Zero();        // Alg. 2
+  Eigen::Matrix<double, 1, 5> k_servo_model = Eigen::Matrix<double, 1, 5>::Zero();  // Alg. 1
+  double partial_cost = 0.0;  // J(k) on (F, G)
+  int partial_iterations = 0;
+  double gain_spread = 0.0;  // ‖K(θ) − K‖/‖K‖ at the worst 1σ point (max_gain_spread)
+  // With "tau" in the fit: why the model with the servo was not used — its identification was
+  // refused with τ below t_s/10 or on its lower bound (servo_time_constant_s / bound_factor): a
+  // servo too fast for the window to see — the result being the fit without "tau"; empty when the
+  // servo's model was used or not asked for. Other refusals with "tau" stay refusals.
+  std::string servo_dropped;
   bool ok() const { return status == WindowLearningStatus::kAccepted; }
   // "accepted" or the refusal reason: the identification's reason (not_converged,
   // not_identifiable, model_does_not_fit, bad_window) or bad_config, model_based_failed,

@@ -51,4 +51,17 @@ LateralModel zoh_lateral_model(const LateralParams& p);
 
 LateralModel discrete_lateral_model(const LateralParams& p, Discretisation d);
 
+// Eqs. (1)–(2) behind a first-order steering servo: the road wheel δ follows the commanded
+// angle u as τ·δ̇ = u − δ, and δ is what eq. (1) is driven by. State z = [x1, x2, x3, x4, δ]:
+//   ż = [[Ac, Bc], [0, −1/τ]]·z + [0; 1/τ]·u.
+// τ > 0 (the ÷τ); as τ → 0 it tends to eqs. (1)–(2) with δ = u.
+struct ServoLateralModel {
+  Eigen::Matrix<double, 5, 5> a;
+  Eigen::Matrix<double, 5, 1> b;
+};
+
+ServoLateralModel continuous_servo_lateral_model(const LateralParams& p, double tau_s);
+// Exact ZOH of u at p.sample_time_s: exp([[A5, B5], [0, 0]]·t_s) = [[F, G], [0, 1]].
+ServoLateralModel zoh_servo_lateral_model(const LateralParams& p, double tau_s);
+
 }  // namespace adpilot::model

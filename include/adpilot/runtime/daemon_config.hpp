@@ -17,6 +17,7 @@
 #include "adpilot/control/config.hpp"
 #include "adpilot/drivers/pca9685.hpp"
 #include "adpilot/hal/joystick.hpp"
+#include "adpilot/ident/output_error.hpp"
 #include "adpilot/model/lateral.hpp"
 #include "adpilot/runtime/realtime.hpp"
 #include "adpilot/runtime/sim_effects.hpp"
@@ -140,6 +141,9 @@ struct DaemonConfig {
   double vehicle_length_m = 0.5;  // body length (L default); the hedgehog sits at its centre
   LaneConfig lane;
   ControlConfig control;
+  // control.identify, control.servo_time_constant_s: what the raw window's identification fits
+  // (ident/output_error.hpp); only `fit` and `servo_time_constant_s` come from the file.
+  ident::OutputErrorOptions identification;
   std::vector<ScheduledRequest> schedule;  // lane-change requests from the config
   SafetyConfig safety;
   DepthConfig depth;

@@ -12,7 +12,8 @@
 
 namespace adpilot::runtime {
 
-// The configured car (vehicle; t_s = control.sample_time_s), the cost (control.q_diag, r_diag),
+// The configured car (vehicle; t_s = control.sample_time_s), what the identification fits
+// (control.identify, servo_time_constant_s), the cost (control.q_diag, r_diag),
 // K0 (control.k0), the learner's options (control.epsilon, max_iterations, rank_tolerance) and
 // the sensor σ: the window's own "# sigma_fix_m:" / "# sigma_gyro_radps:" metadata (what the
 // recording daemon was configured with) when present and valid, else estimator.position_std_m
@@ -28,6 +29,8 @@ inline ident::WindowLearningConfig window_learning_config(
   c.r = config.control.r;
   c.k0 = config.control.k0;
   c.learner = config.control.learner;
+  c.ident.fit = config.identification.fit;
+  c.ident.servo_time_constant_s = config.identification.servo_time_constant_s;
   c.ident.sigma_fix_m = config.estimator.position_std_m;
   c.ident.sigma_gyro_radps = config.estimator.yaw_rate_std_radps;
   if (window != nullptr) {
