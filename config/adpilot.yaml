@@ -121,6 +121,10 @@ control:                       # u = −K(speed)·x, learning by Algorithm 2
     max_offset_m: 0.1          # |x1| about the lane centre; [0.001, lane.width_m / 2)
     max_heading_rad: 0.2       # |x3|; [0.001, pi/2]
     cost_factor: 3.0           # measured cost <= factor x the previous gain's per tick; [1, 1e6]
+    wait_s: 10.0               # it starts once |x1|, |x3| are within half the bounds, waiting at
+    #                          # most this (the previous gain drives); then it starts where the car
+    #                          # is, each bound widened to the start + half of it; 0 = start at
+    #                          # once against the bounds as written; [0, 600]
   cruise_speed_mps: 0.3        # driving type 1 (Table 1); [0.01, pwm.esc.forward_max_speed_mps]
   follow_speed_mps: 0.5        # driving type 2 (Table 1); [0.01, pwm.esc.forward_max_speed_mps]
   max_steering_rad: 0.5235987755982988  # |u| clamp; [0.001, pwm.steering.limit_deg in rad]

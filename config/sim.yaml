@@ -46,6 +46,7 @@ control:
   learn_from: window                       # (with the truth as learning state: from states)
   trial:                                   # the guarded trial of each learned gain
     duration_s: 1.5                        # short here: the scenarios request a change 2 s after learning
+    wait_s: 1.5
   cruise_speed_mps: 0.3
   follow_speed_mps: 0.5
   max_steering_rad: 0.5235987755982988

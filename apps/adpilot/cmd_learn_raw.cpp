@@ -42,14 +42,20 @@ const char* learn_raw_help() {
          "smoother with the identified model; (3) Algorithm 1 on the identified model as\n"
          "the cross-check: refused unless they agree to 1e-3; (4) refused when\n"
          "rho(A_id - B_id K) > 0.995. Car, t_s, K0, Q, R and the learner's options come\n"
-         "from CONFIG (--q/--r override Q and R). Exit status 0 when accepted, 1 refused.\n"
+         "from CONFIG (--q/--r override Q and R). With the steering servo's lag in the\n"
+         "model (control.servo_time_constant_s > 0 or --servo-tau S; --fit c,tau fits it)\n"
+         "(2)-(4) run on the 5-state model z = (x, delta), and K is the best 4-entry gain\n"
+         "on it; refused when K moves by more than 5 % over the parameters' 1-sigma\n"
+         "ellipsoid. Exit status 0 when accepted, 1 refused.\n"
          "Options with --raw: --config CONFIG (required), --q LIST (4 values), --r R,\n"
-         "--fit LIST (c | cf,cr,iz | ...), --sigma-fix M, --sigma-gyro RADPS,\n"
+         "--fit LIST (c | cf,cr,iz | c,tau | ...), --servo-tau S, --sigma-fix M,\n"
+         "--sigma-gyro RADPS,\n"
          "--substeps N (default 16), --repeat N (time N runs: the median), --json.\n"
          "--json keys: K, K_model, P (null when not computed), parameters {name: {value,\n"
          "stderr, initial}}, residual_rms {y, r}, sigma {fix, gyro}, rho_closed_loop,\n"
          "iterations {fit, algorithm2, algorithm1}, relative_disagreement, speed_mps,\n"
-         "samples, status ('accepted' or the refusal reason: bad_window, not_converged,\n"
+         "samples, servo (null, or {tau, gain_spread, K_z, K_z_model}), servo_dropped,\n"
+         "status ('accepted' or the refusal reason: bad_window, not_converged,\n"
          "not_identifiable, model_does_not_fit, model_based_failed, learner_refused,\n"
          "algorithms_disagree, closed_loop_margin, bad_config), message, fit_time_s (the\n"
          "whole computation; the median of --repeat runs).";
@@ -81,7 +87,10 @@ ArgParser learn_raw_parser() {
   p.add_option("--config", "CONFIG", "daemon configuration (car, t_s, K0, Q, R; required)");
   p.add_option("--q", "LIST", "diagonal of Q, 4 values (default: control.q_diag)");
   p.add_option("--r", "R", "R, 1 value (default: control.r_diag)");
-  p.add_option("--fit", "LIST", "parameters to fit: c (C_f = C_r, default) or from cf,cr,iz");
+  p.add_option("--fit", "LIST", "parameters to fit: c (C_f = C_r, default) or from cf,cr,iz,tau");
+  p.add_option("--servo-tau", "S",
+               "the servo's time constant in the model, s (0 = none; default: "
+               "control.servo_time_constant_s); with --fit ...,tau where its fit starts");
   p.add_option("--sigma-fix", "M", "1 sigma of a position fix (m), overrides the window/config");
   p.add_option("--sigma-gyro", "RADPS", "1 sigma of a gyro sample (rad/s), overrides");
   p.add_option("--substeps", "N", "simulation substeps per t_s (default 16)");
@@ -147,6 +156,9 @@ void apply_overrides(const ArgParser& p, ident::WindowLearningConfig* c) {
       throw UsageError("--fit: " + e);
     }
   }
+  if (p.value("--servo-tau")) {
+    c->ident.servo_time_constant_s = parse_double("--servo-tau", *p.value("--servo-tau"));
+  }
   if (p.value("--sigma-fix")) {
     c->ident.sigma_fix_m = parse_double("--sigma-fix", *p.value("--sigma-fix"));
   }
@@ -193,6 +205,15 @@ void print_json(const ident::WindowLearningResult& res, const ident::WindowLearn
   obj.raw("iterations", iterations.done());
   obj.num("speed_mps", res.ident.params.speed_mps);
   obj.num("samples", res.samples).num("skipped_transitions", res.skipped_transitions);
+  if (res.servo) {
+    json::Object servo;
+    servo.num("tau", res.ident.servo_time_constant_s).num("gain_spread", res.gain_spread);
+    servo.raw("K_z", json::matrix(res.k_servo)).raw("K_z_model", json::matrix(res.k_servo_model));
+    obj.raw("servo", servo.done());
+  } else {
+    obj.raw("servo", "null");
+  }
+  obj.str("servo_dropped", res.servo_dropped);
   obj.num("fixes", res.ident.fixes_used).num("gyro_samples", res.ident.gyro_used);
   obj.num("fit_time_s", seconds);
   std::cout << obj.done() << "\n";
@@ -221,6 +242,14 @@ void print_text(const ident::WindowLearningResult& res, const ident::WindowLearn
     std::cout << "K (Alg. 1)     " << row_text(res.k_model) << "  (relative difference "
               << res.relative_disagreement << ")\n";
     std::cout << "rho(A-BK)      " << res.rho_closed_loop << "\n";
+  }
+  if (res.servo) {
+    std::cout << "servo          tau = " << res.ident.servo_time_constant_s
+              << " s in the model; K on z = (x, delta): Alg. 2 " << row_text(res.k_servo)
+              << ", Alg. 1 " << row_text(res.k_servo_model) << "; gain spread "
+              << 100.0 * res.gain_spread << " %\n";
+  } else if (!res.servo_dropped.empty()) {
+    std::cout << "servo          not in the model: " << res.servo_dropped << "\n";
   }
   std::cout << "status         " << res.reason() << "\n";
 }

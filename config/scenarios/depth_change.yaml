@@ -16,4 +16,4 @@ neighbours:
 obstacles:
   - lane: 0
     position_m: 5.0            # reached (1 m ahead) at about t = 14.6 s, after the learning
-duration_s: 35.0
+duration_s: 37.0

@@ -18,7 +18,9 @@ BinLearning::BinLearning(const Config& config, int bin, bool learned)
       learns_(config.control.learn && !learned),
       trial_config_(config.control.trial),
       trial_ticks_(static_cast<int>(
-          std::ceil(config.control.trial.duration_s / config.control.sample_time_s - 1e-9))) {
+          std::ceil(config.control.trial.duration_s / config.control.sample_time_s - 1e-9))),
+      trial_wait_ticks_(static_cast<int>(
+          std::ceil(config.control.trial.wait_s / config.control.sample_time_s - 1e-9))) {
   Eigen::Matrix<double, 1, 1> r;
   r(0, 0) = config.control.r;
   if (output_mode_) {
@@ -150,7 +152,8 @@ BinLearning::Outcome BinLearning::conclude(bool ok, const ScheduleGain& k, const
     trial_k_ = k;
     trial_.start(
         trial_config_, trial_ticks_,
-        reference_ticks_ > 0 ? reference_cost_ / static_cast<double>(reference_ticks_) : 0.0);
+        reference_ticks_ > 0 ? reference_cost_ / static_cast<double>(reference_ticks_) : 0.0,
+        trial_wait_ticks_);
     st.message = "on trial: drives lane keeping under watch";
     learns_ = false;
     outcome.trial = true;
@@ -204,7 +207,20 @@ bool BinLearning::observe_trial(double x1_m, double x3_rad, double stage_cost, G
     return false;
   }
   const TrialVerdict v = trial_.observe(x1_m, x3_rad, stage_cost);
+  if (v == TrialVerdict::kWaiting) {
+    trial_message_.clear();
+    trial_message_.text("on trial, not started: ").text(trial_.reason());
+    status_.message = trial_message_.c_str();
+    return false;
+  }
   if (v == TrialVerdict::kRunning) {
+    if (trial_.ticks_done() == 1 && trial_.ticks_waited() > 0) {
+      trial_message_.clear();
+      trial_message_.text("on trial: drives lane keeping under watch (started after ")
+          .integer(trial_.ticks_waited())
+          .text(" ticks waiting)");
+      status_.message = trial_message_.c_str();
+    }
     return false;
   }
   *outcome = Outcome{};

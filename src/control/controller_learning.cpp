@@ -105,8 +105,11 @@ void Controller::report_learning(int bin, const BinLearning::Outcome& outcome,
   out_.learned_bin = bin;
   out_.gain_accepted = outcome.accepted;
   out_.trial_started = outcome.trial;
-  // A schedule's after_learning requests count from the decision: the model checks' verdict.
-  if (outcome.finished || outcome.trial) {
+  // A schedule's after_learning requests count from the bin's final verdict: accepted after its
+  // trial, or failed. (Not from the trial's start: the trial would be paused by the lane change
+  // — its ticks count only in lane keeping — and, waiting for the car to come back inside half
+  // its envelope, it can outlast the request's delay.)
+  if (outcome.finished) {
     settle(now_us);
   }
 }
@@ -148,7 +151,7 @@ void Controller::trial_step(const ControllerInput& in, TickState& t) noexcept {
     out_.trial_ended = true;
     return;
   }
-  out_.on_trial = true;
+  out_.on_trial = !unit.trial_waiting();  // until the trial starts the previous gain drives
 }
 
 void Controller::install_model(int bin, const Eigen::Matrix4d& a, const Eigen::Vector4d& b,

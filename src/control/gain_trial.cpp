@@ -9,6 +9,8 @@ const char* to_string(TrialVerdict v) noexcept {
   switch (v) {
     case TrialVerdict::kRunning:
       return "running";
+    case TrialVerdict::kWaiting:
+      return "waiting";
     case TrialVerdict::kPassed:
       return "passed";
     case TrialVerdict::kOffset:
@@ -21,13 +23,15 @@ const char* to_string(TrialVerdict v) noexcept {
   return "?";
 }
 
-void GainTrial::start(const TrialConfig& config, int ticks,
-                      double reference_cost_per_tick) noexcept {
+void GainTrial::start(const TrialConfig& config, int ticks, double reference_cost_per_tick,
+                      int wait_ticks) noexcept {
   config_ = config;
   active_ = true;
   ticks_ = ticks < 1 ? 1 : ticks;
   done_ = 0;
   cost_ = 0.0;
+  waited_ = 0;
+  wait_ticks_ = wait_ticks < 0 ? 0 : wait_ticks;
   offset_limit_ = config.max_offset_m;
   heading_limit_ = config.max_heading_rad;
   budget_ = config.cost_factor * reference_cost_per_tick * static_cast<double>(ticks_);
@@ -38,17 +42,33 @@ TrialVerdict GainTrial::observe(double x1_m, double x3_rad, double stage_cost) n
   if (!active_) {
     return TrialVerdict::kRunning;
   }
+  const bool outside_half = std::abs(x1_m) > 0.5 * config_.max_offset_m ||
+                            std::abs(x3_rad) > 0.5 * config_.max_heading_rad;
+  if (done_ == 0 && outside_half && waited_ < wait_ticks_) {
+    // Not started yet: the previous gain drives until the car is inside half the envelope.
+    ++waited_;
+    reason_.clear();
+    reason_.text("waiting for |x1| <= ").number(0.5 * config_.max_offset_m).text(" m and |x3| <= ");
+    reason_.number(0.5 * config_.max_heading_rad).text(" rad (|x1| ").number(std::abs(x1_m));
+    reason_.text(" m, |x3| ").number(std::abs(x3_rad)).text(" rad)");
+    return TrialVerdict::kWaiting;
+  }
+  if (done_ == 0 && wait_ticks_ > 0) {
+    // Started: inside half the envelope, or after the wait wherever the car is, the envelope
+    // then reaching half of itself beyond the start.
+    offset_limit_ = std::fmax(config_.max_offset_m, std::abs(x1_m) + 0.5 * config_.max_offset_m);
+    heading_limit_ =
+        std::fmax(config_.max_heading_rad, std::abs(x3_rad) + 0.5 * config_.max_heading_rad);
+  }
   ++done_;
   cost_ += stage_cost;
-  if (done_ == 1) {
-    // The first watched state is where the previous gain left the car: the envelope widens to it.
-    offset_limit_ = std::fmax(config_.max_offset_m, std::abs(x1_m));
-    heading_limit_ = std::fmax(config_.max_heading_rad, std::abs(x3_rad));
-  }
   TrialVerdict v = TrialVerdict::kRunning;
   const auto after = [this] {
     reason_.text(" after ").integer(done_).text(" of ").integer(ticks_).text(" ticks");
   };
+  if (done_ == 1) {
+    reason_.clear();  // the waiting text
+  }
   if (!(std::abs(x1_m) <= offset_limit_)) {
     v = TrialVerdict::kOffset;
     reason_.text("|x1| ").number(std::abs(x1_m)).text(" m > ").number(offset_limit_);

@@ -61,7 +61,9 @@ std::uint64_t tick_budget(const runtime::DaemonConfig& c) {
   const double ts = c.control.sample_time_s;
   const auto trial = static_cast<std::uint64_t>(std::ceil(c.control.trial.duration_s / ts));
   const auto start = static_cast<std::uint64_t>(std::ceil(4.0 / ts));  // engage + 2 s settling
-  return start + 3 * (static_cast<std::uint64_t>(c.control.learning_samples) + trial + 2);
+  // Each attempt: its samples, at most a trial's length waiting for the car to come inside half
+  // the envelope (gain_trial.hpp), the trial.
+  return start + 3 * (static_cast<std::uint64_t>(c.control.learning_samples) + 2 * trial + 2);
 }
 
 // The plant a gain is judged on (closed_loop_cost()): z_{k+1} = F z_k + G u_k with z = x, or

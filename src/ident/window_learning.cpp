@@ -239,6 +239,12 @@ std::vector<Eigen::Vector4d> rts_smooth(const WindowData& d, const Eigen::Matrix
 
 namespace {
 
+// The smoother's absolute process noise intensity (units²/s) from the relative setting.
+double process_noise(const WindowLearningConfig& c) {
+  return c.smoother_process_noise * c.ident.sigma_fix_m * c.ident.sigma_fix_m /
+         c.nominal.sample_time_s;
+}
+
 // Why a step refused; no value when it passed.
 struct Refusal {
   WindowLearningStatus status;
@@ -286,9 +292,8 @@ StepResult learn_on_smoothed_states(const WindowData& d, const WindowLearningCon
                                     WindowLearningResult& res) {
   const double ts = c.nominal.sample_time_s;
   const model::LateralModel cont = model::continuous_lateral_model(res.ident.params);
-  res.smoothed_states =
-      rts_smooth(d, cont.a, cont.b, res.ident.x0, c.smoother_initial_std, c.smoother_process_noise,
-                 c.ident.sigma_fix_m, c.ident.sigma_gyro_radps);
+  res.smoothed_states = rts_smooth(d, cont.a, cont.b, res.ident.x0, c.smoother_initial_std,
+                                   process_noise(c), c.ident.sigma_fix_m, c.ident.sigma_gyro_radps);
   for (const TimedValue& u : d.u) {
     res.grid_times.push_back(u.t);
   }
@@ -426,7 +431,7 @@ StepResult learn_with_servo(const WindowData& d, const WindowLearningConfig& c,
   Eigen::Matrix<double, 5, 1> z0;
   z0 << res.ident.x0, res.ident.delta0_rad;
   const std::vector<Eigen::Matrix<double, 5, 1>> z =
-      rts_smooth_n<5>(d, cont.a, cont.b, z0, c.smoother_initial_std, c.smoother_process_noise,
+      rts_smooth_n<5>(d, cont.a, cont.b, z0, c.smoother_initial_std, process_noise(c),
                       c.ident.sigma_fix_m, c.ident.sigma_gyro_radps);
   for (const TimedValue& u : d.u) {
     res.grid_times.push_back(u.t);

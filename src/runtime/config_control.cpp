@@ -113,7 +113,7 @@ void read_trial(const Reader& r, const YAML::Node& ctl, DaemonConfig& c) {
   const std::string tp = "control.trial";
   const YAML::Node n =
       r.map(ctl, "control", "trial",
-            {"duration_s", "max_offset_m", "max_heading_rad", "cost_factor"}, false);
+            {"duration_s", "max_offset_m", "max_heading_rad", "cost_factor", "wait_s"}, false);
   control::TrialConfig& t = c.control.trial;
   t.duration_s = r.real_or(n, tp, "duration_s", 0.0, 600.0, t.duration_s);
   const double half_lane = 0.5 * c.lane.width_m;
@@ -126,6 +126,7 @@ void read_trial(const Reader& r, const YAML::Node& ctl, DaemonConfig& c) {
   }
   t.max_heading_rad = r.real_or(n, tp, "max_heading_rad", 1e-3, kPi / 2, t.max_heading_rad);
   t.cost_factor = r.real_or(n, tp, "cost_factor", 1.0, 1e6, t.cost_factor);
+  t.wait_s = r.real_or(n, tp, "wait_s", 0.0, 600.0, t.wait_s);
 }
 
 }  // namespace

@@ -54,7 +54,8 @@ TEST_CASE("a trial passes after its ticks within bounds and budget") {
   GainTrial t;
   t.start(c, 5, 2.0);  // budget 3 × 2 × 5 = 30
   CHECK(t.cost_budget() == 30.0);
-  for (int i = 1; i < 5; ++i) {
+  REQUIRE(t.observe(0.0, 0.0, 6.0) == TrialVerdict::kRunning);  // starts inside half of it
+  for (int i = 2; i < 5; ++i) {
     REQUIRE(t.observe(0.099, -0.199, 6.0) == TrialVerdict::kRunning);  // 6 per tick: 30 at the end
   }
   CHECK(t.observe(-0.099, 0.199, 6.0) == TrialVerdict::kPassed);  // exactly the budget
@@ -90,27 +91,49 @@ TEST_CASE("a trial breaches on the first tick out of bounds, over budget or not 
     CHECK(t.observe(0.0, 0.0, 0.0) == TrialVerdict::kRunning);  // over: nothing more happens
     CHECK(t.ticks_done() == 2);
   }
+  // Not finite on the very first tick: a breach, never a wait.
+  GainTrial t;
+  t.start(c, 5, 2.0);
+  CHECK(t.observe(std::nan(""), 0.0, 0.0) == TrialVerdict::kOffset);
+  t.start(c, 5, 2.0);
+  CHECK(t.observe(0.0, std::nan(""), 0.0) == TrialVerdict::kHeading);
 }
 
-TEST_CASE("a trial that starts outside the envelope is judged from where it started") {
+TEST_CASE("a trial starts only once the car is inside half the envelope") {
   TrialConfig c;
   c.max_offset_m = 0.1;
   c.max_heading_rad = 0.2;
   c.cost_factor = 1e9;  // the envelope alone decides here
   GainTrial t;
-  t.start(c, 5, 1.0);
-  // The previous gain left the car at 0.136 m and 0.25 rad: that is the envelope now.
-  CHECK(t.observe(0.136, -0.25, 0.0) == TrialVerdict::kRunning);
-  CHECK(t.observe(0.130, 0.24, 0.0) == TrialVerdict::kRunning);
-  CHECK(t.observe(-0.136, 0.25, 0.0) == TrialVerdict::kRunning);
-  CHECK(t.observe(0.1361, 0.0, 0.0) == TrialVerdict::kOffset);  // worse than where it began
-  CHECK(std::string(t.reason()) == "|x1| 0.136 m > 0.136 m after 4 of 5 ticks");
-
-  t.start(c, 5, 1.0);  // a new trial starts from the configured envelope again
-  CHECK(t.observe(0.05, 0.0, 0.0) == TrialVerdict::kRunning);
-  CHECK(t.observe(0.101, 0.0, 0.0) == TrialVerdict::kOffset);
-  t.start(c, 5, 1.0);
-  CHECK(t.observe(0.0, 0.25, 0.0) == TrialVerdict::kRunning);
-  CHECK(t.observe(0.0, -0.26, 0.0) == TrialVerdict::kHeading);
-  CHECK(std::string(t.reason()) == "|x3| 0.26 rad > 0.25 rad after 2 of 5 ticks");
+  t.start(c, 3, 1.0, 3);  // waits at most 3 ticks
+  // The previous gain left the car at 0.136 m: not started, nothing counted, not a breach.
+  CHECK(t.observe(0.136, 0.0, 5.0) == TrialVerdict::kWaiting);
+  CHECK(t.waiting());
+  CHECK(std::string(t.reason()) ==
+        "waiting for |x1| <= 0.05 m and |x3| <= 0.1 rad (|x1| 0.136 m, |x3| 0 rad)");
+  CHECK(t.observe(0.04, 0.11, 5.0) == TrialVerdict::kWaiting);  // the heading too
+  CHECK(t.ticks_done() == 0);
+  CHECK(t.ticks_waited() == 2);
+  CHECK(t.cost() == 0.0);
+  // Inside half the envelope on both: it starts, and from then on the whole envelope applies.
+  CHECK(t.observe(0.05, -0.1, 1.0) == TrialVerdict::kRunning);
+  CHECK_FALSE(t.waiting());
+  CHECK(t.observe(0.09, 0.19, 1.0) == TrialVerdict::kRunning);
+  CHECK(t.observe(0.101, 0.0, 1.0) == TrialVerdict::kOffset);
+  CHECK(std::string(t.reason()) == "|x1| 0.101 m > 0.1 m after 3 of 3 ticks");
+  CHECK(t.cost() == 3.0);
+  // A car that does not come back within the wait (3 ticks) gets its trial where it is, each
+  // bound half of itself beyond the start: 0.136 + 0.05 m, 0.2 rad (0 + 0.1 < 0.2).
+  t.start(c, 3, 1.0, 3);
+  for (int i = 0; i < 3; ++i) {
+    REQUIRE(t.observe(0.136, 0.0, 1.0) == TrialVerdict::kWaiting);
+  }
+  CHECK(t.observe(0.136, 0.0, 1.0) == TrialVerdict::kRunning);
+  CHECK(t.observe(0.18, 0.2, 1.0) == TrialVerdict::kRunning);
+  CHECK(t.observe(0.1861, 0.0, 1.0) == TrialVerdict::kOffset);
+  CHECK(std::string(t.reason()) == "|x1| 0.186 m > 0.186 m after 3 of 3 ticks");
+  // No wait: it starts at once against the envelope as configured.
+  t.start(c, 3, 1.0, 0);
+  CHECK(t.observe(0.136, 0.0, 1.0) == TrialVerdict::kOffset);
+  CHECK(std::string(t.reason()) == "|x1| 0.136 m > 0.1 m after 1 of 3 ticks");
 }

@@ -393,3 +393,27 @@ TEST_CASE("With the servo's time constant known the fit of C alone gives the bes
     CHECK(relative_error(plain.k, Eigen::RowVector4d(best.k)) > 0.05);
   }
 }
+
+TEST_CASE("Sensors 2000x finer than the car's still learn: the smoother's noise is relative") {
+  // Defect found with the servo work: with an absolute process noise (1e-12 units²/s) the
+  // smoother followed 10 µm fixes instead of the identified model, and Algorithm 2 on its states
+  // was refused (algorithms disagree below σ_fix = 3e-5 m, "P not positive definite" with the
+  // servo below 1e-4 m): better sensors made the car refuse to learn.
+  for (const double tau : {0.0, 0.05}) {
+    for (const double sigma : {1e-3, 1e-5}) {
+      WindowSim s;
+      s.seed = 2;
+      s.servo_tau_s = tau;
+      s.sigma_fix_m = sigma;
+      s.sigma_gyro_radps = sigma / 10;
+      s.quantum_m = 1e-9;
+      const auto w = adpilot::test::simulate_window(s);
+      WindowLearningConfig c = learning_config(s, 7.0);
+      c.ident.servo_time_constant_s = tau;
+      const auto res = adpilot::ident::learn_from_window(w, c);
+      INFO("tau " << tau << ", sigma_fix " << sigma << ": " << res.reason() << ": " << res.message);
+      CHECK(res.ok());
+      CHECK(res.relative_disagreement < 1e-3);
+    }
+  }
+}

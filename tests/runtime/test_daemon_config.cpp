@@ -64,6 +64,7 @@ TEST_CASE("The car's configuration loads with the values written in it") {
   CHECK(c.control.trial.max_offset_m == 0.1);
   CHECK(c.control.trial.max_heading_rad == 0.2);
   CHECK(c.control.trial.cost_factor == 3.0);
+  CHECK(c.control.trial.wait_s == 10.0);
   CHECK(c.identification.fit ==
         std::vector<adpilot::ident::FitParameter>{adpilot::ident::FitParameter::kCornering});
   CHECK(c.identification.servo_time_constant_s == 0.0);
@@ -231,6 +232,8 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
        "control.follow_speed_mps", "[0.01, 1]", nullptr},
       {"adpilot.yaml", "    duration_s: 10.0 ", "    duration_s: 601 ", "control.trial.duration_s",
        "[0, 600]", nullptr},
+      {"adpilot.yaml", "    wait_s: 10.0 ", "    wait_s: -1 ", "control.trial.wait_s", "[0, 600]",
+       nullptr},
       {"adpilot.yaml", "  identify: c ", "  identify: c,k ", "control.identify",
        "unknown parameter 'k' (allowed: c, cf, cr, iz, tau)", nullptr},
       {"adpilot.yaml", "  identify: c ", "  identify: c,tau ", "control.identify",

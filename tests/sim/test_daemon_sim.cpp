@@ -1198,8 +1198,10 @@ TEST_CASE("a gain that breaches its guarded trial is dropped, published and neve
   const std::string gains = dir.path() + "/gains.txt";
   DaemonConfig c = sim_config(gains, "learn_and_change.yaml");
   // K* itself (learned from the true state) against an envelope tighter than the millimetres the
-  // exploration leaves behind at the start of the trial: the trial breaches on the offset.
+  // exploration leaves behind at the start of the trial, starting at once (wait_s = 0): the
+  // trial breaches on the offset.
   c.control.trial.max_offset_m = 1e-4;
+  c.control.trial.wait_s = 0.0;
   SimRunOptions o;
   std::int8_t last_result = -1;
   std::int8_t phase_during_trial = -1;
@@ -1215,9 +1217,9 @@ TEST_CASE("a gain that breaches its guarded trial is dropped, published and neve
   REQUIRE(r.daemon.exit_code == 0);
   REQUIRE(r.bins.size() >= 1);
   CHECK_FALSE(r.bins[0].learned);
-  // One attempt: the scheduled change (2 s after the decision) then drives with K0, whose very
-  // slow loop (ρ = 0.99994) leaves no steady lane keeping to collect a second window in.
-  CHECK(r.bins[0].attempts == 1);
+  // Three attempts, each K* and each breaching: the scheduled change waits for the bin's final
+  // verdict (2 s after the third breach).
+  CHECK(r.bins[0].attempts == 3);
   CHECK(log_has(r, "learning in speed bin 0: ok, 12 iterations, K = [0.753518"));
   CHECK(log_has(r, "on trial (on trial: drives lane keeping under watch)"));
   CHECK(log_has(r, "REVERTED to the previous gain (trial breached (lateral offset): |x1| "));

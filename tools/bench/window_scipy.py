@@ -128,8 +128,11 @@ def fit_residuals(log_c, window, car, sigma_fix, sigma_gyro):
     return z - g @ x0
 
 
-def rts_states(window, a, b, sigma_fix, sigma_gyro, initial_std=1.0, process_noise=1e-12):
-    """Forward Kalman filter over the events, backward RTS pass; the states at the u rows."""
+def rts_states(window, a, b, sigma_fix, sigma_gyro, ts, initial_std=1.0, relative_noise=2e-10):
+    """Forward Kalman filter over the events, backward RTS pass; the states at the u rows.
+
+    Process noise relative to the fixes' variance, as adpilot's: q * sigma_fix^2 / t_s per s."""
+    process_noise = relative_noise * sigma_fix**2 / ts
     cache = {}
     x, p = np.zeros(4), np.eye(4) * initial_std**2
     xs_f, ps_f, xs_p, ps_p, steps = [], [], [], [], []
@@ -171,7 +174,7 @@ def pipeline(series, car, ts, q, r, k0, c0, sigma_fix, sigma_gyro):
         bounds=([np.log(c0 / 20)], [np.log(c0 * 20)]), x_scale=[1.0], xtol=1e-10)
     c = float(np.exp(fit.x[0]))
     a, b = continuous_model(car, c, window.speed)
-    states = rts_states(window, a, b, sigma_fix, sigma_gyro)
+    states = rts_states(window, a, b, sigma_fix, sigma_gyro, ts)
     ad, bd = zoh(a, b, ts)
     bd = bd.reshape(4, 1)
     p = scipy.linalg.solve_discrete_are(ad, bd, q, r)

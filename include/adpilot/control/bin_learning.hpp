@@ -138,6 +138,8 @@ class BinLearning {
   // observe_trial(), which installs the gain in `gains` when the trial passes and refuses the
   // attempt on a breach (the gain is dropped: the fallback drives from that tick on).
   bool on_trial() const noexcept { return trial_.active(); }
+  // On trial but not started (gain_trial.hpp): the previous gain drives.
+  bool trial_waiting() const noexcept { return trial_.waiting(); }
   const ScheduleGain& trial_gain() const noexcept { return trial_k_; }
   const GainTrial& trial() const noexcept { return trial_; }
   // The measured stage cost of one collecting tick under the bin's current gain: the trial's
@@ -179,7 +181,8 @@ class BinLearning {
   Eigen::Vector4d nominal_b_ = Eigen::Vector4d::Zero();
   Eigen::Matrix<double, 6, 6> nominal_z_loop_ = Eigen::Matrix<double, 6, 6>::Zero();
   TrialConfig trial_config_;
-  int trial_ticks_ = 0;  // control.trial.duration_s in ticks; 0 = no trial
+  int trial_ticks_ = 0;       // control.trial.duration_s in ticks; 0 = no trial
+  int trial_wait_ticks_ = 0;  // control.trial.wait_s in ticks
   GainTrial trial_;
   ScheduleGain trial_k_ = ScheduleGain::Zero(1, 4);
   double reference_cost_ = 0.0;  // Σ stage cost of the collecting ticks

@@ -40,12 +40,17 @@ struct WindowLearningConfig {
   double r = 1.0;
   Eigen::RowVector4d k0 = Eigen::RowVector4d::Zero();  // the gain the window was driven with
   adp::LearnerOptions learner;
-  // RTS smoother process noise: white noise of this intensity on every state, Q_d = q·Δt·I
-  // (units²/s). The identified model is trusted: with q → 0 the smoothed states are the model's
-  // own trajectory from the fitted x0 and Algorithm 2 returns Algorithm 1's K (measured on the
-  // default car, 100 samples: relative difference ~1e-11 at q = 0, ~1e-6 at 1e-12, ~2e-4 at
-  // 1e-10, ~1e-2 at 1e-8 — the regression (16) amplifies any state noise).
-  double smoother_process_noise = 1e-12;
+  // RTS smoother process noise relative to the fixes' variance: white noise on every state,
+  // Q_d = q·σ_fix²·(Δt/t_s)·I, so over one control period q·σ_fix² (the default 2e-10 at 2 cm
+  // fixes and t_s = 0.083 s: 0.96e-12 units²/s). The identified model is trusted: with q → 0 the
+  // smoothed states are the model's own trajectory from the fitted x0 and Algorithm 2 returns
+  // Algorithm 1's K (measured on the default car, 100 samples, in the absolute form q·Δt
+  // this replaced: relative difference ~1e-11 at 0, ~1e-6 at 1e-12, ~2e-4 at 1e-10, ~1e-2 at
+  // 1e-8 units²/s — the regression (16) amplifies any state noise). Relative because what keeps
+  // the states consistent with the model is process against measurement noise: the absolute
+  // 1e-12 was refused below σ_fix = 3e-5 m (algorithms disagree; the 5-state model below 1e-4 m),
+  // i.e. better sensors made the car refuse to learn.
+  double smoother_process_noise = 2e-10;
   double smoother_initial_std = 1.0;   // prior σ on each state at the window start (diffuse)
   double agreement_tolerance = 1e-3;   // Algorithm 2 vs Algorithm 1, relative
   double max_closed_loop_rho = 0.995;  // stability margin of the accepted gain
