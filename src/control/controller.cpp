@@ -326,10 +326,14 @@ void Controller::observe(const ControllerInput& in, TickState& t) noexcept {
   const double origin = lateral_sign() * out_.lane_centre_y_m;
   z(0) += origin;
   if (!observer_.initialised() || observer_bin_ != bin) {
-    observer_.initialise(z, t.lateral.covariance);
+    observer_.initialise(z, t.lateral.covariance, applied_rad_);  // the road wheel near u
     observer_bin_ = bin;
   } else {
-    observer_.predict(m.a, m.b, applied_rad_);
+    if (m.servo) {
+      observer_.predict(m.f, m.g, applied_rad_);
+    } else {
+      observer_.predict(m.a, m.b, applied_rad_);
+    }
     if (!observer_.update(z, t.lateral.covariance)) {
       observer_.reset();
       return;

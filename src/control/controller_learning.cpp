@@ -162,11 +162,30 @@ void Controller::install_model(int bin, const Eigen::Matrix4d& a, const Eigen::V
   }
   BinModel& m = models_[static_cast<std::size_t>(bin)];
   m.valid = true;
+  m.servo = false;
   m.a = a;
   m.b = b;
   m.speed_mps = speed_mps;
   if (observer_bin_ == bin) {
     observer_.reset();  // a new model starts from the kinematic estimate again
+  }
+}
+
+void Controller::install_servo_model(int bin, const Eigen::Matrix<double, 5, 5>& f,
+                                     const Eigen::Matrix<double, 5, 1>& g,
+                                     double speed_mps) noexcept {
+  if (bin < 0 || bin >= bin_count_ || !f.allFinite() || !g.allFinite() ||
+      !(std::isfinite(speed_mps) && speed_mps > 0.0)) {
+    return;
+  }
+  BinModel& m = models_[static_cast<std::size_t>(bin)];
+  m.valid = true;
+  m.servo = true;
+  m.f = f;
+  m.g = g;
+  m.speed_mps = speed_mps;
+  if (observer_bin_ == bin) {
+    observer_.reset();
   }
 }
 
@@ -179,7 +198,11 @@ void Controller::window_learning(const ControllerInput& in) noexcept {
     if (r->bin >= 0 && r->bin < bin_count_ &&
         bins_[static_cast<std::size_t>(r->bin)].finish_window(*r, gains_, &outcome)) {
       if (r->model_valid && (outcome.trial || outcome.accepted)) {
-        install_model(r->bin, r->a_id, r->b_id, r->model_speed_mps);
+        if (r->model_servo) {
+          install_servo_model(r->bin, r->f_id, r->g_id, r->model_speed_mps);
+        } else {
+          install_model(r->bin, r->a_id, r->b_id, r->model_speed_mps);
+        }
       }
       report_learning(r->bin, outcome, in.now_us);
       return;  // one learning event per tick

@@ -173,15 +173,18 @@ void Daemon::restore_bin_models() {
         const ident::RawWindow w = read_raw_window_file(windows_dir_ + "/" + name);
         const ident::WindowLearningResult res =
             ident::learn_from_window(w, window_learning_config(config_, &w));
-        // The observer has the 4-state model only: a gain learned with the servo in the model
-        // keeps the kinematic x2 and x4 (ident/window_learning.hpp, WindowLearningResult::servo).
-        bool same = res.ok() && !res.servo && loaded.size() == 4;
+        bool same = res.ok() && loaded.size() == 4;
         for (std::size_t i = 0; same && i < 4; ++i) {
           same = res.k(static_cast<Eigen::Index>(i)) == loaded[i];
         }
         if (same) {
-          controller_->install_model(bin, res.identified.a, res.identified.b,
-                                     res.ident.params.speed_mps);
+          if (res.servo) {
+            controller_->install_servo_model(bin, res.servo_f, res.servo_g,
+                                             res.ident.params.speed_mps);
+          } else {
+            controller_->install_model(bin, res.identified.a, res.identified.b,
+                                       res.ident.params.speed_mps);
+          }
           std::ostringstream o;
           o.precision(6);
           o << "speed bin " << bin << ": identified model restored from " << name;
@@ -223,10 +226,12 @@ std::string Daemon::learn_from_window(const ident::RawWindow& window, const Wind
     r.ok = res.ok() && !servo_output;
     r.identified_rho = res.rho_closed_loop;
     r.iterations = res.learner_iterations;
-    // The observer runs the 4-state model: not installed when the servo is in it.
-    r.model_valid = r.ok && !res.servo;
+    r.model_valid = r.ok;
     r.a_id = res.identified.a;
     r.b_id = res.identified.b;
+    r.model_servo = res.servo;
+    r.f_id = res.servo_f;
+    r.g_id = res.servo_g;
     r.model_speed_mps = res.ident.params.speed_mps;
     if (controller_->output_feedback()) {
       // K̃ = K·Θ of eq. (25) on the identified model: the same control law as K where the

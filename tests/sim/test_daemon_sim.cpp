@@ -1088,6 +1088,42 @@ TEST_CASE("once bin 0 is identified its observer gives x2 and x4 closer to the c
   CHECK(observer_x4 <= kinematic_x4);
 }
 
+TEST_CASE("behind a steering servo the observer with the servo's model beats the kinematic x2",
+          "[daemon][sim][learning][observer]") {
+  // The simulated car's road wheel lags the command (τ = 0.05 s) and the configuration says so
+  // (control.servo_time_constant_s, a bench measurement): the window's model has the servo, and
+  // from the gate's verdict on the observer runs on z = (x, δ). Truth: the simulated car's state.
+  test::TempDir dir;
+  DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+  on_car_sensors(c);
+  c.sim->effects.servo_time_constant_s = 0.05;
+  c.identification.servo_time_constant_s = 0.05;
+  SimRunOptions o;
+  o.max_ticks = 300;
+  int after = 0;
+  double observer_x2 = 0.0, kinematic_x2 = 0.0;
+  o.on_tick = [&](const runtime::Daemon& d, sim::SimBridge& bridge) {
+    const control::ControllerOutput& out = d.controller().output();
+    if (!out.lateral_valid || !out.observer_active) {
+      return;
+    }
+    ++after;
+    Eigen::Vector4d truth;
+    bridge.true_lateral_state(out.lane_centre_y_m, &truth);
+    observer_x2 += std::pow(out.x(1) - truth(1), 2);
+    kinematic_x2 += std::pow(out.x_kinematic(1) - truth(1), 2);
+  };
+  const SimRunResult r = sim::run_simulation(c, o);
+  INFO(sim::format_summary(r));
+  REQUIRE(r.bins[0].learned);
+  CHECK(log_has(r, "gain spread"));  // the servo's model was used
+  REQUIRE(after > 100);
+  INFO("x2 RMS error: observer " << std::sqrt(observer_x2 / after) << " m/s, kinematic "
+                                 << std::sqrt(kinematic_x2 / after) << " m/s over " << after
+                                 << " ticks");
+  CHECK(observer_x2 < 0.5 * kinematic_x2);
+}
+
 TEST_CASE("after a restart a loaded gain gets its identified model back from its window",
           "[daemon][sim][learning][observer]") {
   test::TempDir dir;

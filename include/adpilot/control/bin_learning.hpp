@@ -78,6 +78,11 @@ struct WindowResult {
   Eigen::Matrix4d a_id = Eigen::Matrix4d::Identity();
   Eigen::Vector4d b_id = Eigen::Vector4d::Zero();
   double model_speed_mps = 0.0;
+  // With the steering servo in the model (model::ServoLateralModel): its 5-state ZOH (F, G) on
+  // z = (x, δ), which the observer then uses instead of (A_id, B_id).
+  bool model_servo = false;
+  Eigen::Matrix<double, 5, 5> f_id = Eigen::Matrix<double, 5, 5>::Identity();
+  Eigen::Matrix<double, 5, 1> g_id = Eigen::Matrix<double, 5, 1>::Zero();
 };
 
 class BinLearning {

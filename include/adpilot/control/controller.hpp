@@ -235,6 +235,9 @@ class Controller {
   // shell restores it at start for a loaded gain from the window that gave that gain). RT-safe.
   void install_model(int bin, const Eigen::Matrix4d& a, const Eigen::Vector4d& b,
                      double speed_mps) noexcept;
+  // The same with the steering servo in the model: its ZOH (F, G) on z = (x, δ).
+  void install_servo_model(int bin, const Eigen::Matrix<double, 5, 5>& f,
+                           const Eigen::Matrix<double, 5, 1>& g, double speed_mps) noexcept;
   bool has_model(int bin) const noexcept {
     return bin >= 0 && bin < bin_count_ && models_[static_cast<std::size_t>(bin)].valid;
   }
@@ -355,8 +358,11 @@ class Controller {
   // gain passed the gate, dropped when its trial breached), and the observer that uses it.
   struct BinModel {
     bool valid = false;
+    bool servo = false;  // f, g (on z = (x, δ)) instead of a, b
     Eigen::Matrix4d a = Eigen::Matrix4d::Identity();
     Eigen::Vector4d b = Eigen::Vector4d::Zero();
+    Eigen::Matrix<double, 5, 5> f = Eigen::Matrix<double, 5, 5>::Identity();
+    Eigen::Matrix<double, 5, 1> g = Eigen::Matrix<double, 5, 1>::Zero();
     double speed_mps = 0.0;
   };
   std::array<BinModel, kMaxBins> models_{};

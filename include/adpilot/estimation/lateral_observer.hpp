@@ -13,6 +13,11 @@
 // lane change does not step the observer's state: A's first column is zero (eq. (1)), the
 // dynamics do not depend on where x1 is measured from.
 //
+// With the steering servo in the identified model (model::ServoLateralModel, τ·δ̇ = u − δ) the
+// road wheel's angle δ is a fifth state: z = (x, δ), predicted with the 5-state ZOH (F, G). The
+// filter always carries z; a 4-state model is the 5-state one with δ = u (F = [[A, 0], [0, 0]],
+// G = [B; 1]), which gives exactly the 4-state filter on x.
+//
 // Real-time: fixed-size Eigen, no allocation, never throws.
 #pragma once
 
@@ -33,6 +38,10 @@ struct LateralObserverConfig {
   // At the start, x2 is the kinematic v·sin ψ, off by the side slip: this much is added to its
   // standard deviation so that the first updates can correct it.
   double x2_initial_std_mps = 0.05;
+  // δ with the servo: it starts at the applied steering with this σ, and the servo's model is
+  // taken as this good per sample.
+  double delta_initial_std_rad = 0.05;
+  double delta_process_std_rad = 0.002;
 };
 
 class LateralObserver {
@@ -42,23 +51,32 @@ class LateralObserver {
   void reset() noexcept { initialised_ = false; }
   bool initialised() const noexcept { return initialised_; }
 
-  // Starts at x with covariance p (the kinematic estimate's).
-  void initialise(const Eigen::Vector4d& x, const Eigen::Matrix4d& p) noexcept;
+  using Matrix5 = Eigen::Matrix<double, 5, 5>;
+  using Vector5 = Eigen::Matrix<double, 5, 1>;
+
+  // Starts at x with covariance p (the kinematic estimate's) and the road wheel at delta_rad.
+  void initialise(const Eigen::Vector4d& x, const Eigen::Matrix4d& p,
+                  double delta_rad = 0.0) noexcept;
   // One sample ahead: x ← A·x + B·u, u the steering applied over the sample (zero-order hold).
   void predict(const Eigen::Matrix4d& a, const Eigen::Vector4d& b, double u_rad) noexcept;
+  // The same with the servo: z ← F·z + G·u.
+  void predict(const Matrix5& f, const Vector5& g, double u_rad) noexcept;
   // Measurement update with x1, x3, x4 of `measured` (x2 is not used) and their covariance
   // block of `covariance`. Returns false (state unchanged) when the innovation covariance is not
   // positive definite or the result is not finite.
   bool update(const Eigen::Vector4d& measured, const Eigen::Matrix4d& covariance) noexcept;
 
-  const Eigen::Vector4d& x() const noexcept { return x_; }
-  const Eigen::Matrix4d& covariance() const noexcept { return p_; }
+  Eigen::Vector4d x() const noexcept { return z_.head<4>(); }
+  Eigen::Matrix4d covariance() const noexcept { return p_.topLeftCorner<4, 4>(); }
+  double delta_rad() const noexcept { return z_(4); }
 
  private:
+  void predict_z(const Matrix5& f, const Vector5& g, double u_rad) noexcept;
+
   LateralObserverConfig config_;
   bool initialised_ = false;
-  Eigen::Vector4d x_ = Eigen::Vector4d::Zero();
-  Eigen::Matrix4d p_ = Eigen::Matrix4d::Zero();
+  Vector5 z_ = Vector5::Zero();
+  Matrix5 p_ = Matrix5::Zero();
 };
 
 }  // namespace adpilot::estimation
