@@ -284,6 +284,9 @@ runtime:
   cpu_affinity: [2]            # CPUs for the loop thread, distinct [0, 1023]; [] = leave alone
   health_rate_hz: 2.0          # health_t window; [0.01, 1/t_s]
   watchdog_margin: 0.5         # WATCHDOG=1 every margin·WatchdogSec; [0.05, 0.9]
+  log_level: info              # least important log priority written: error | warning | notice |
+  #                            # info | debug; under systemd each line carries its priority
+  #                            # (journalctl -u adpilotd -p warning: faults, refusals, reverts)
 
 storage:
   gains_path: /var/lib/adpilot/gains.txt  # (required) learned gains, kept across restarts

@@ -2,8 +2,11 @@
 // against the simulated car (pty Marvelmind, mock PCA9685, scripted LCM neighbours).
 #include <lcm/lcm-cpp.hpp>
 
+#include <unistd.h>
+
 #include <atomic>
 #include <csignal>
+#include <cstdlib>
 #include <exception>
 #include <fstream>
 #include <initializer_list>
@@ -18,6 +21,7 @@
 #include "adpilot/runtime/daemon_config.hpp"
 #include "adpilot/runtime/fatal_neutral.hpp"
 #include "adpilot/runtime/hardware_bridge.hpp"
+#include "adpilot/runtime/journal_log.hpp"
 #include "adpilot/runtime/realtime.hpp"
 #include "adpilot/runtime/systemd_notify.hpp"
 #include "adpilot/sim/run.hpp"
@@ -97,6 +101,10 @@ class SystemdAdapter final : public runtime::ServiceNotifier {
 
 int run_car(const runtime::DaemonConfig& config, const std::string& lock_dir) {
   install_signals();
+  // Every line with its journald priority when stderr is the journal (systemd sets
+  // $JOURNAL_STREAM), written from spdlog's own thread (runtime/journal_log.hpp).
+  runtime::JournalLog log(config.runtime.log_level,
+                          runtime::stream_is_journal(STDERR_FILENO, std::getenv("JOURNAL_STREAM")));
   // The fleet key is part of the configuration: a missing or too permissive key is refused
   // before any device is opened or locked (the Inbound reads it again when it is built).
   if (config.telemetry.auth.enabled) {
@@ -107,7 +115,7 @@ int run_car(const runtime::DaemonConfig& config, const std::string& lock_dir) {
   const hal::linux_::DeviceLock lock(
       {config.devices.i2c_device, config.devices.pca9685_address, lock_dir});
   if (!lock.warning().empty()) {
-    std::cerr << "adpilotd: warning: " << lock.warning() << "\n";
+    log.write("adpilotd: warning: " + lock.warning());
   }
   // Real-time set-up first (before any thread exists, so mlockall covers everything).
   runtime::PosixRealtimeSyscalls sys;
@@ -117,8 +125,8 @@ int run_car(const runtime::DaemonConfig& config, const std::string& lock_dir) {
   telemetry::Telemetry telemetry(config.telemetry, lcm);
   std::string error;
   if (!lcm.good() || !telemetry.start(&error)) {
-    std::cerr << "telemetry unavailable (the car still drives): "
-              << (lcm.good() ? error : "LCM could not start on " + config.telemetry.url) << "\n";
+    log.write("telemetry unavailable (the car still drives): " +
+              (lcm.good() ? error : "LCM could not start on " + config.telemetry.url));
   }
   runtime::HardwareBridge bridge(config);
   // Neutral on a crash: the same pulses as the daemon's own neutral and ExecStopPost=. Declared
@@ -133,10 +141,15 @@ int run_car(const runtime::DaemonConfig& config, const std::string& lock_dir) {
   runtime::Daemon daemon(config, bridge, &telemetry, &notifier);
   runtime::DaemonOptions options;
   options.stop = &g_stop;
+  options.log = [&log](const std::string& line) { log.write(line); };
   const runtime::DaemonResult r = daemon.run(options);
   telemetry.stop();
   report_stop_signal();
-  std::cerr << "adpilotd: " << r.reason << " after " << r.ticks << " ticks; outputs neutral\n";
+  log.write("adpilotd: stopping: " + r.reason + " after " + std::to_string(r.ticks) +
+            " ticks; outputs neutral");
+  if (log.dropped() > 0) {
+    std::cerr << "adpilotd: " << log.dropped() << " log lines were lost to a full queue\n";
+  }
   return r.exit_code;
 }
 

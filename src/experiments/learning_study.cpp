@@ -131,6 +131,22 @@ LearningStudyRun one_run(const runtime::DaemonConfig& base, const LearningStudyO
   run.accepted = b.learned;
   run.attempts = b.attempts;
   run.outcome = b.outcome;
+  if (!run.accepted) {
+    // Why a run did not learn is often elsewhere in the run: say how it ended and its last fault.
+    const std::string* last_fault = nullptr;
+    for (const std::string& line : r.log) {
+      if (line.find("FAULT") != std::string::npos) {
+        last_fault = &line;
+      }
+    }
+    if (last_fault != nullptr) {
+      run.outcome += "; last fault: " + *last_fault;
+    }
+    if (r.daemon.exit_code != 0) {
+      run.outcome +=
+          "; the run ended after " + std::to_string(r.daemon.ticks) + " ticks: " + r.daemon.reason;
+    }
+  }
   run.speed_mps = b.speed_mps;
   run.error = b.relative_error;
   const Eigen::RowVector4d k(b.k);

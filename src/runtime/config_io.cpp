@@ -147,7 +147,7 @@ void read_runtime_and_storage(const Reader& r, DaemonConfig& c) {
   const YAML::Node rt =
       r.map(r.yaml().root(), "", p,
             {"realtime_policy", "lock_memory", "stack_prefault_bytes", "fifo_priority",
-             "cpu_affinity", "health_rate_hz", "watchdog_margin"},
+             "cpu_affinity", "health_rate_hz", "watchdog_margin", "log_level"},
             false);
   RealtimeRequest& q = c.runtime.realtime;
   q.policy = r.choice_or(rt, p, "realtime_policy", {"enforce", "warn"}, "warn") == "enforce"
@@ -169,6 +169,9 @@ void read_runtime_and_storage(const Reader& r, DaemonConfig& c) {
       }
     }
   }
+  const std::string level =
+      r.choice_or(rt, p, "log_level", {"error", "warning", "notice", "info", "debug"}, "info");
+  parse_log_priority(level, &c.runtime.log_level);
   const double loop_hz = 1.0 / c.control.sample_time_s;
   c.runtime.health_rate_hz =
       r.real_or(rt, p, "health_rate_hz", 0.01, loop_hz, c.runtime.health_rate_hz);

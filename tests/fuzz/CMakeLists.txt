@@ -77,7 +77,8 @@ set(adpilot_yaml_support runtime/gain_file_format.cpp runtime/gain_store.cpp con
     model/lateral.cpp follow/basis.cpp follow/controller.cpp follow/feedforward.cpp
     follow/geometry.cpp follow/platoon.cpp safety/fix_plausibility.cpp safety/gap_checker.cpp
     safety/manoeuvre.cpp estimation/pose_filter.cpp actuation/actuator.cpp hal/i2c_bus.cpp
-    hal/joystick.cpp drivers/pca9685.cpp telemetry/config.cpp)
+    hal/joystick.cpp drivers/pca9685.cpp telemetry/config.cpp ident/output_error_window.cpp
+    runtime/log_priority.cpp)
 list(TRANSFORM adpilot_yaml_sources PREPEND ${adpilot_src}/)
 list(TRANSFORM adpilot_yaml_support PREPEND ${adpilot_src}/)
 adpilot_add_fuzz(yaml_config HARNESS ${adpilot_fuzz_dir}/yaml_config_fuzz.cpp

@@ -10,6 +10,9 @@ adpilot_add_test(test_daemon_parts LAYERS runtime
 # systemd: the notifier, and the install tree of cmake/install.cmake (check_install.sh).
 adpilot_add_test(test_systemd_notify LAYERS runtime SOURCES test_systemd_notify.cpp)
 
+# The car's log for the journal: priorities, $JOURNAL_STREAM, the asynchronous writer.
+adpilot_add_test(test_journal_log LAYERS runtime SOURCES test_journal_log.cpp)
+
 # The I/O seam: the input and output stages (the simulator's Marvelmind encoder makes the frames).
 adpilot_add_test(test_io_stages LAYERS runtime sim SOURCES test_io_stages.cpp)
 add_test(NAME check_install

@@ -19,6 +19,7 @@
 #include "adpilot/hal/joystick.hpp"
 #include "adpilot/ident/output_error.hpp"
 #include "adpilot/model/lateral.hpp"
+#include "adpilot/runtime/log_priority.hpp"
 #include "adpilot/runtime/realtime.hpp"
 #include "adpilot/runtime/sim_effects.hpp"
 #include "adpilot/telemetry/config.hpp"
@@ -65,6 +66,8 @@ struct RuntimeConfig {
   RealtimeRequest realtime;      // policy enforce/warn, mlockall, prefault, priority, affinity
   double health_rate_hz = 2.0;   // health_t window
   double watchdog_margin = 0.5;  // WATCHDOG=1 every margin·WatchdogSec (systemd)
+  // The least important priority the car's log writes (runtime/journal_log.hpp).
+  LogPriority log_level = LogPriority::kInfo;
 };
 
 // storage: persistent files.
