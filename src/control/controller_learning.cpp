@@ -154,38 +154,35 @@ void Controller::trial_step(const ControllerInput& in, TickState& t) noexcept {
   out_.on_trial = !unit.trial_waiting();  // until the trial starts the previous gain drives
 }
 
-void Controller::install_model(int bin, const Eigen::Matrix4d& a, const Eigen::Vector4d& b,
-                               double speed_mps) noexcept {
-  if (bin < 0 || bin >= bin_count_ || !a.allFinite() || !b.allFinite() ||
-      !(std::isfinite(speed_mps) && speed_mps > 0.0)) {
-    return;
+Controller::BinModel* Controller::model_slot(int bin, bool finite, double speed_mps) noexcept {
+  if (bin < 0 || bin >= bin_count_ || !finite || !(std::isfinite(speed_mps) && speed_mps > 0.0)) {
+    return nullptr;
+  }
+  if (observer_bin_ == bin) {
+    observer_.reset();  // a new model starts from the kinematic estimate again
   }
   BinModel& m = models_[static_cast<std::size_t>(bin)];
   m.valid = true;
-  m.servo = false;
-  m.a = a;
-  m.b = b;
   m.speed_mps = speed_mps;
-  if (observer_bin_ == bin) {
-    observer_.reset();  // a new model starts from the kinematic estimate again
+  return &m;
+}
+
+void Controller::install_model(int bin, const Eigen::Matrix4d& a, const Eigen::Vector4d& b,
+                               double speed_mps) noexcept {
+  if (BinModel* m = model_slot(bin, a.allFinite() && b.allFinite(), speed_mps)) {
+    m->servo = false;
+    m->a = a;
+    m->b = b;
   }
 }
 
 void Controller::install_servo_model(int bin, const Eigen::Matrix<double, 5, 5>& f,
                                      const Eigen::Matrix<double, 5, 1>& g,
                                      double speed_mps) noexcept {
-  if (bin < 0 || bin >= bin_count_ || !f.allFinite() || !g.allFinite() ||
-      !(std::isfinite(speed_mps) && speed_mps > 0.0)) {
-    return;
-  }
-  BinModel& m = models_[static_cast<std::size_t>(bin)];
-  m.valid = true;
-  m.servo = true;
-  m.f = f;
-  m.g = g;
-  m.speed_mps = speed_mps;
-  if (observer_bin_ == bin) {
-    observer_.reset();
+  if (BinModel* m = model_slot(bin, f.allFinite() && g.allFinite(), speed_mps)) {
+    m->servo = true;
+    m->f = f;
+    m->g = g;
   }
 }
 

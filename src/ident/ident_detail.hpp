@@ -3,9 +3,12 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <sstream>
 #include <string>
+#include <vector>
 
+#include "adpilot/ident/output_error.hpp"
 #include "adpilot/math/expm.hpp"
 #include "adpilot/model/lateral.hpp"
 
@@ -56,6 +59,11 @@ TransitionN<N> zoh_transition_n(const StateMatrix<N>& ac, const StateVector<N>& 
   m.template topRightCorner<N, 1>() = bc * dt;
   const Aug e = math::expm(m);
   return {e.template topLeftCorner<N, N>(), e.template topRightCorner<N, 1>()};
+}
+
+// Whether `fit` holds parameter p.
+inline bool fits(const std::vector<FitParameter>& fit, FitParameter p) {
+  return std::find(fit.begin(), fit.end(), p) != fit.end();
 }
 
 // A number in refusal and summary texts: six significant digits.

@@ -25,7 +25,7 @@ using ParamMatrix =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxParams, kMaxParams>;
 
 bool fits_servo(const std::vector<FitParameter>& fit) {
-  return std::find(fit.begin(), fit.end(), FitParameter::kServoLag) != fit.end();
+  return detail::fits(fit, FitParameter::kServoLag);
 }
 
 double initial_value(FitParameter p, const model::LateralParams& n, const OutputErrorOptions& o) {

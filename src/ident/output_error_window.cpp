@@ -56,16 +56,14 @@ std::string parse_fit_parameters(const std::string& text, std::vector<FitParamet
     } else {
       return "unknown parameter '" + name + "' (allowed: c, cf, cr, iz, tau)";
     }
-    if (std::find(fit.begin(), fit.end(), p) != fit.end()) {
+    if (detail::fits(fit, p)) {
       return "parameter '" + name + "' given twice";
     }
     fit.push_back(p);
   }
-  const auto has = [&](FitParameter p) {
-    return std::find(fit.begin(), fit.end(), p) != fit.end();
-  };
-  if (has(FitParameter::kCornering) &&
-      (has(FitParameter::kCorneringFront) || has(FitParameter::kCorneringRear))) {
+  if (detail::fits(fit, FitParameter::kCornering) &&
+      (detail::fits(fit, FitParameter::kCorneringFront) ||
+       detail::fits(fit, FitParameter::kCorneringRear))) {
     return "'c' (front = rear) cannot be combined with 'cf' or 'cr'";
   }
   *out = fit;
@@ -99,8 +97,7 @@ std::string validate(const OutputErrorOptions& o) {
   if (!(o.servo_time_constant_s >= 0.0 && o.servo_time_constant_s <= 1.0)) {
     return bad("servo_time_constant_s", o.servo_time_constant_s, "[0, 1]");
   }
-  if (std::find(o.fit.begin(), o.fit.end(), FitParameter::kServoLag) != o.fit.end() &&
-      !(o.servo_time_constant_s > 0.0)) {
+  if (detail::fits(o.fit, FitParameter::kServoLag) && !(o.servo_time_constant_s > 0.0)) {
     return "fit: 'tau' needs servo_time_constant_s > 0 (where its fit starts)";
   }
   if (o.substeps < 1 || o.substeps > 1000) {

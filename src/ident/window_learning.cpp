@@ -157,8 +157,7 @@ StepResult check_agreement(const WindowLearningConfig& c, WindowLearningResult& 
 namespace {
 
 bool fits_servo(const WindowLearningConfig& c) {
-  return std::find(c.ident.fit.begin(), c.ident.fit.end(), FitParameter::kServoLag) !=
-         c.ident.fit.end();
+  return detail::fits(c.ident.fit, FitParameter::kServoLag);
 }
 
 // Steps 1–4 on a prepared window.

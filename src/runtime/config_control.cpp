@@ -162,10 +162,10 @@ void read_control(const Reader& r, DaemonConfig& c, const YAML::Node& vehicle_no
                      ? ControlConfig::LearnFrom::kStates
                      : ControlConfig::LearnFrom::kWindow;
   k.window_timeout_s = r.real_or(ctl, p, "window_timeout_s", 0.1, 600.0, k.window_timeout_s);
-  if (const std::string text = r.string_or(ctl, p, "identify", false, "c");
-      !ident::parse_fit_parameters(text, &c.identification.fit).empty()) {
-    r.fail_key(ctl, p, "identify",
-               "'" + text + "': " + ident::parse_fit_parameters(text, &c.identification.fit));
+  const std::string identify = r.string_or(ctl, p, "identify", false, "c");
+  if (const std::string e = ident::parse_fit_parameters(identify, &c.identification.fit);
+      !e.empty()) {
+    r.fail_key(ctl, p, "identify", "'" + identify + "': " + e);
   }
   c.identification.servo_time_constant_s =
       r.real_or(ctl, p, "servo_time_constant_s", 0.0, 1.0, c.identification.servo_time_constant_s);

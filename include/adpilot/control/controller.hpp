@@ -366,6 +366,9 @@ class Controller {
     double speed_mps = 0.0;
   };
   std::array<BinModel, kMaxBins> models_{};
+  // The slot of `bin` marked valid at speed_mps (the observer reset if it ran on it), or null
+  // when the bin, the model (`finite`) or the speed is not usable.
+  BinModel* model_slot(int bin, bool finite, double speed_mps) noexcept;
   estimation::LateralObserver observer_;
   int observer_bin_ = -1;
   double applied_rad_ = 0.0;       // the steering applied over the last tick (observer's input)
