@@ -287,6 +287,14 @@ runtime:
   log_level: info              # least important log priority written: error | warning | notice |
   #                            # info | debug; under systemd each line carries its priority
   #                            # (journalctl -u adpilotd -p warning: faults, refusals, reverts)
+  tick_sync: fix               # fix: each tick just after a position fix arrives (it wakes 2 ms
+  #                            # before the expected arrival and reads the port until the fix
+  #                            # comes), so the steering is computed from a fix < 1 ms old
+  #                            # instead of up to a fix period (16 Hz: 62.5 ms); ticks are then
+  #                            # 1 or 2 fix periods apart, 1/t_s on average. grid: every t_s.
+  #                            # fix needs control.feedback: state and learn_from: window.
+  #                            # Default: fix here, grid with a sim: section
+  tick_margin_s: 0.002         # how long past the expected arrival a tick waits for its fix; [0, 0.05]
 
 storage:
   gains_path: /var/lib/adpilot/gains.txt  # (required) learned gains, kept across restarts

@@ -143,6 +143,8 @@ runtime:
   lock_memory: false
   fifo_priority: 0
   cpu_affinity: []
+  # tick_sync: grid            # the default with a sim: section; fix runs the car's
+  #                            # fix-synchronous ticks (needs sim.learning_state: estimate)
 
 storage:
   gains_path: results/sim-gains.txt   # relative to the working directory (not to this file)

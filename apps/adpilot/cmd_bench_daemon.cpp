@@ -68,8 +68,8 @@ std::string stats_json(const Stats& s) {
 
 std::string case_name(const BenchCase& c) {
   std::ostringstream o;
-  o << c.rate_hz << " Hz, " << (c.fifo ? "SCHED_FIFO 80" : "SCHED_OTHER")
-    << (c.hog ? ", CPU hog" : "");
+  o << c.rate_hz << " Hz" << (c.fix_sync ? " fix-sync" : "") << ", "
+    << (c.fifo ? "SCHED_FIFO 80" : "SCHED_OTHER") << (c.hog ? ", CPU hog" : "");
   return o.str();
 }
 
@@ -88,12 +88,17 @@ void print_json(const std::vector<BenchCaseResult>& results, const BenchContext&
     const BenchCaseResult& r = results[i];
     json::Object o;
     o.num("rate_hz", r.c.rate_hz).boolean("cpu_hog", r.c.hog);
+    o.str("tick_sync", r.c.fix_sync ? "fix" : "grid");
     o.str("policy", r.c.fifo ? "SCHED_FIFO" : "SCHED_OTHER");
     o.num("seconds", r.seconds).num("period_s", r.period_s);
     o.num("ticks", static_cast<double>(r.ticks));
     o.raw("compute", stats_json(r.compute)).raw("jitter", stats_json(r.jitter));
     o.raw("fix_age_at_pca_write", stats_json(r.fix_age));
     o.raw("frame_written_to_pca_write", stats_json(r.fix_age_true));
+    if (r.c.fix_sync) {
+      o.raw("frame_written_to_pca_write_placed", stats_json(r.fix_age_placed));
+      o.num("ticks_not_placed", static_cast<double>(r.ticks_unplaced));
+    }
     o.num("overruns", static_cast<double>(r.overruns));
     o.num("missed_deadlines", static_cast<double>(r.missed));
     o.num("allocations", static_cast<double>(r.allocations));
@@ -162,8 +167,11 @@ void print_table(const std::vector<BenchCaseResult>& results, const BenchContext
                   r.ticks > 0 ? static_cast<double>(r.allocations) / r.ticks : 0.0);
     std::cout << "| " << case_name(r.c) << " | " << r.ticks << " | " << triple(r.compute) << " | "
               << triple(r.jitter) << " | " << ms(r.fix_age)
-              << " (frame written: " << ms(r.fix_age_true) << ") | " << r.overruns << " | "
-              << allocs << " | "
+              << " (frame written: " << ms(r.fix_age_true)
+              << (r.c.fix_sync ? "; placed ticks: " + ms(r.fix_age_placed) + ", " +
+                                     std::to_string(r.ticks_unplaced) + " not placed"
+                               : std::string())
+              << ") | " << r.overruns << " | " << allocs << " | "
               << (r.learning_compute.n > 0 ? fmt_us(r.learning_compute.max) : "none") << " | "
               << mem << " |\n";
   }
@@ -172,7 +180,9 @@ void print_table(const std::vector<BenchCaseResult>& results, const BenchContext
          "control and learning, PCA9685 write, fill telemetry); jitter: wake-up lateness of\n"
          "every loop sleep; fix age: the daemon's age of the newest fix at the tick plus tick\n"
          "start to PCA9685 write (in brackets: from the frame's write into the pty to the\n"
-         "PCA9685 write); memory: the whole process after each configuration (VmHWM is the\n"
+         "PCA9685 write; fix-sync: the same over the ticks the sync placed, and how many ticks\n"
+         "it did not place: start-up until it locks onto the stream); memory: the whole process "
+         "after each configuration (VmHWM is the\n"
          "process peak so far, and mlockall under SCHED_FIFO locks the hog threads' stacks\n"
          "too)\n";
   std::cout << "\ncompute by stage, p50 / p99 / max [us] (read: serial and LCM input; estimate: "

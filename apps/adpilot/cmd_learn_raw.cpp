@@ -204,7 +204,7 @@ void print_json(const ident::WindowLearningResult& res, const ident::WindowLearn
   obj.num("relative_disagreement", res.relative_disagreement);
   obj.raw("iterations", iterations.done());
   obj.num("speed_mps", res.ident.params.speed_mps);
-  obj.num("samples", res.samples).num("skipped_transitions", res.skipped_transitions);
+  obj.num("samples", res.samples).boolean("resampled", res.resampled);
   if (res.servo) {
     json::Object servo;
     servo.num("tau", res.ident.servo_time_constant_s).num("gain_spread", res.gain_spread);

@@ -226,7 +226,8 @@ cli::ArgParser daemon_parser() {
       "--learning-state", "WHICH",
       "--sim: learn from the estimator (estimate, as on the car) or the simulated truth");
   args.add_option("--feedback", "WHICH",
-                  "lane controller: state (u = -K x) or output (u = -K~ z, outputs only)");
+                  "lane controller: state (u = -K x) or output (u = -K~ z, outputs only; its "
+                  "history needs ticks t_s apart: runtime.tick_sync becomes grid)");
   args.add_option("--gains", "FILE",
                   "gain file instead of storage.gains_path (output_gains_path with output "
                   "feedback)");
@@ -255,6 +256,7 @@ runtime::DaemonConfig run_config(const cli::ArgParser& args) {
       config.control.feedback = runtime::ControlConfig::Feedback::kState;
     } else if (*v == "output") {
       config.control.feedback = runtime::ControlConfig::Feedback::kOutput;
+      config.runtime.tick_sync = runtime::RuntimeConfig::TickSync::kGrid;
     } else {
       throw cli::UsageError("--feedback: state or output, not '" + *v + "'");
     }
@@ -285,6 +287,7 @@ runtime::DaemonConfig run_config(const cli::ArgParser& args) {
   if (auto v = args.value("--learning-state")) {
     if (*v == "truth") {
       config.sim->learning_state = runtime::SimConfig::LearningState::kTruth;
+      config.runtime.tick_sync = runtime::RuntimeConfig::TickSync::kGrid;  // states t_s apart
     } else if (*v == "estimate") {
       config.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
     } else {

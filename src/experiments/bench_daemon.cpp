@@ -95,6 +95,7 @@ class BenchBridge final : public runtime::Bridge {
     return epoch_offset_us_ + monotonic_ns / 1000;
   }
   hal::ByteStream& serial() override { return *serial_; }
+  bool serial_waits() const override { return true; }
   hal::I2cBus& i2c() override { return bus_; }
 
   // Wake-up lateness of every sleep while recording is on (the LoopTimer's own histogram is
@@ -284,6 +285,10 @@ class TickProbe {
     }
     res_.positions_at_last_tick = bridge_.positions_written();
     res_.imu_at_last_tick = bridge_.imu_written();
+    // What the daemon had parsed by then (a fix-synchronous loop reads on in its wait for the
+    // next fix, after the last tick).
+    res_.fixes = d.counters().fixes;
+    res_.imu = d.counters().imu_samples;
     const control::ControllerOutput& o = d.controller().output();
     if (o.learning_event) {
       ++res_.learning_ticks;
@@ -296,6 +301,11 @@ class TickProbe {
       const std::int64_t written = bridge_.position_written_ns(d.counters().fixes);
       if (written > 0) {
         age_true_.record(write_ns - written);  // frame written to the pty → PCA9685 write
+        if (d.fix_sync() != nullptr && d.fix_sync()->placed()) {
+          age_placed_.record(write_ns - written);
+        } else if (d.fix_sync() != nullptr) {
+          ++res_.ticks_unplaced;
+        }
       }
     }
   }
@@ -307,6 +317,7 @@ class TickProbe {
     res_.jitter = stats_of(bridge_.lateness());
     res_.fix_age = stats_of(age_);
     res_.fix_age_true = stats_of(age_true_);
+    res_.fix_age_placed = stats_of(age_placed_);
     res_.learning_compute = stats_of(learn_compute_);
     for (std::size_t s = 0; s < stages_.size(); ++s) {
       res_.stages[s] = stats_of(stages_[s]);
@@ -314,8 +325,6 @@ class TickProbe {
     const runtime::LoopHealth h = daemon.timer().health();
     res_.overruns = h.overruns;
     res_.missed = h.missed_deadlines;
-    res_.fixes = daemon.counters().fixes;
-    res_.imu = daemon.counters().imu_samples;
     res_.fault_activations = daemon.counters().fault_activations;
     res_.positions_written = bridge_.positions_written();
     res_.imu_written = bridge_.imu_written();
@@ -325,7 +334,7 @@ class TickProbe {
  private:
   BenchBridge& bridge_;
   BenchCaseResult& res_;
-  DurationHistogram compute_, age_, age_true_, learn_compute_;
+  DurationHistogram compute_, age_, age_true_, age_placed_, learn_compute_;
   std::array<DurationHistogram, runtime::Daemon::TickProfile::kStages> stages_{};
   bool started_ = false;
   std::int64_t begin_ns_ = 0;
@@ -421,8 +430,12 @@ std::vector<BenchCase> bench_cases(bool fifo) {
       continue;
     }
     for (const double rate : {12.0, 100.0}) {
-      for (const bool hog : {false, true}) {
-        cases.push_back({rate, hog, f});
+      for (const bool sync : {false, true}) {
+        for (const bool hog : {false, true}) {
+          if (!sync || rate < kPositionRateHz) {
+            cases.push_back({rate, hog, f, sync});
+          }
+        }
       }
     }
   }
@@ -435,6 +448,8 @@ BenchCaseResult run_bench_case(const runtime::DaemonConfig& base, const BenchCas
   config.control.sample_time_s = 1.0 / c.rate_hz;
   config.vehicle.sample_time_s = config.control.sample_time_s;
   config.storage.gains_path = gains_path;
+  config.runtime.tick_sync =
+      c.fix_sync ? runtime::RuntimeConfig::TickSync::kFix : runtime::RuntimeConfig::TickSync::kGrid;
   std::remove(gains_path.c_str());  // every case starts unlearned, so it learns once
 
   BenchCaseResult res;

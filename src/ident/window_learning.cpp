@@ -19,6 +19,8 @@ namespace adpilot::ident {
 namespace {
 
 using detail::learn_with_servo;
+using detail::learning_grid;
+using detail::LearningGrid;
 using detail::number;
 using detail::process_noise;
 using detail::Refusal;
@@ -92,7 +94,13 @@ std::vector<Eigen::Vector4d> rts_smooth(const WindowData& d, const Eigen::Matrix
                                         const Eigen::Vector4d& bc, const Eigen::Vector4d& x0,
                                         double initial_std, double process_noise,
                                         double sigma_fix_m, double sigma_gyro_radps) {
-  return rts_smooth_n<4>(d, ac, bc, x0, initial_std, process_noise, sigma_fix_m, sigma_gyro_radps);
+  std::vector<double> times;
+  for (const TimedValue& u : d.u) {
+    times.push_back(u.t);
+  }
+  times.push_back(d.t_end);
+  return rts_smooth_n<4>(d, ac, bc, x0, initial_std, process_noise, sigma_fix_m, sigma_gyro_radps,
+                         times);
 }
 
 namespace {
@@ -118,18 +126,17 @@ StepResult model_based_gain(const WindowLearningConfig& c, WindowLearningResult&
   return std::nullopt;
 }
 
-// Step 3: Algorithm 2 on the window's states from the RTS smoother of the identified model;
-// transitions whose interval is off t_s by more than max_interval_deviation are skipped.
+// Step 3: Algorithm 2 on the window's states from the RTS smoother of the identified model, on
+// the u rows' times or, when the intervals are not t_s, resampled onto the control grid
+// (learning_grid).
 StepResult learn_on_smoothed_states(const WindowData& d, const WindowLearningConfig& c,
                                     WindowLearningResult& res) {
   const model::LateralModel cont = model::continuous_lateral_model(res.ident.params);
-  res.smoothed_states = rts_smooth(d, cont.a, cont.b, res.ident.x0, c.smoother_initial_std,
-                                   process_noise(c), c.ident.sigma_fix_m, c.ident.sigma_gyro_radps);
-  for (const TimedValue& u : d.u) {
-    res.grid_times.push_back(u.t);
-  }
-  res.grid_times.push_back(d.t_end);
-  return run_algorithm2<4>(d, c, c.q, res.smoothed_states, res.k_initial, res, &res.k, &res.p);
+  const LearningGrid g = learning_grid(d, c.nominal.sample_time_s, c.max_interval_deviation);
+  res.smoothed_states =
+      rts_smooth_n<4>(d, cont.a, cont.b, res.ident.x0, c.smoother_initial_std, process_noise(c),
+                      c.ident.sigma_fix_m, c.ident.sigma_gyro_radps, g.times);
+  return run_algorithm2<4>(g, c, c.q, res.smoothed_states, res.k_initial, res, &res.k, &res.p);
 }
 
 // Step 4: the two gains agree, and the learned one closes the identified loop with margin.

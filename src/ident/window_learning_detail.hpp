@@ -43,13 +43,63 @@ inline bool riccati_gain(const StateMatrix<N>& a, const StateVector<N>& b, const
   return false;
 }
 
-// A node of the smoother: every distinct time of a u row, of t_end or of a measurement.
+// The transitions Algorithm 2 learns from: z at t, the steering u held over [t, t + t_s], z at
+// t + t_s (each exactly x_{k+1} = A x_k + B u_k of eq. (5) with the ZOH at t_s).
+//  - A window recorded on the grid (every interval between u rows within max_interval_deviation
+//    of t_s): one transition per u row, to the next u row (resampled = false).
+//  - Otherwise — a fix-synchronous window (runtime.tick_sync: fix: ticks right after a fix, held
+//    P or 2P of the fix period, e.g. 62.5 and 125 ms at 12 Hz with a 16 Hz stream), or missed
+//    ticks: one transition of exactly t_s from each u row whose u is held at least t_s, none
+//    from the shorter holds (within them u changes before t_s has passed, and a mean of the two
+//    inputs is not the ZOH input of any interval: Algorithm 2 refused such data as inconsistent).
+//    The smoother still switches u exactly at every u row, so z(t) and z(t + t_s) are the
+//    identified model's states at those times.
+struct LearningGrid {
+  struct Transition {
+    std::size_t from = 0, to = 0;  // indices into times
+    double u = 0.0;
+  };
+  std::vector<double> times;  // the smoother's output times, increasing
+  std::vector<Transition> transitions;
+  bool resampled = false;
+};
+
+inline LearningGrid learning_grid(const WindowData& d, double ts, double max_deviation) {
+  LearningGrid g;
+  bool regular = true;
+  for (std::size_t i = 0; i < d.u.size(); ++i) {
+    const double next = i + 1 < d.u.size() ? d.u[i + 1].t : d.t_end;
+    regular = regular && std::abs(next - d.u[i].t - ts) <= max_deviation * ts;
+  }
+  if (regular) {
+    for (std::size_t i = 0; i < d.u.size(); ++i) {
+      g.times.push_back(d.u[i].t);
+      g.transitions.push_back({i, i + 1, d.u[i].value});
+    }
+    g.times.push_back(d.t_end);
+    return g;
+  }
+  g.resampled = true;
+  for (std::size_t i = 0; i < d.u.size(); ++i) {
+    const double next = i + 1 < d.u.size() ? d.u[i + 1].t : d.t_end;
+    if (next - d.u[i].t >= ts * (1.0 - 1e-9)) {
+      g.times.push_back(d.u[i].t);
+      g.times.push_back(d.u[i].t + ts);
+      g.transitions.push_back({g.times.size() - 2, g.times.size() - 1, d.u[i].value});
+    }
+  }
+  return g;
+}
+
+// A node of the smoother: every distinct time of a u row, of an output time (the learning
+// grid), of t_end or of a measurement.
 template <int N>
 struct SmootherNode {
   using Mat = StateMatrix<N>;
   using Vec = StateVector<N>;
   double t = 0.0;
-  int grid = -1;  // index into the grid (u rows, then t_end), or -1
+  int grid = -1;  // the u row that is held from here (index into d.u), or -1
+  int out = -1;   // index into the output times, or -1
   std::size_t meas_begin = 0, meas_end = 0;
   Mat phi = Mat::Identity();  // transition from the previous node
   Vec x_pred = Vec::Zero();
@@ -58,24 +108,27 @@ struct SmootherNode {
   Mat p_filt = Mat::Zero();
 };
 
-// The nodes in time order, from the grid (u rows and t_end) and the measurements.
+// The nodes in time order, from the u rows, the output times and the measurements.
 template <int N>
-std::vector<SmootherNode<N>> smoother_nodes(const WindowData& d, const std::vector<double>& grid) {
+std::vector<SmootherNode<N>> smoother_nodes(const WindowData& d, const std::vector<double>& out) {
+  constexpr double kNever = std::numeric_limits<double>::infinity();
   std::vector<SmootherNode<N>> nodes;
-  std::size_t ig = 0, im = 0;
-  while (ig < grid.size() || im < d.measurements.size()) {
-    const double tg = ig < grid.size() ? grid[ig] : std::numeric_limits<double>::infinity();
-    const double tm =
-        im < d.measurements.size() ? d.measurements[im].t : std::numeric_limits<double>::infinity();
-    const double t = std::min(tg, tm);
+  std::size_t iu = 0, io = 0, im = 0;
+  while (iu < d.u.size() || io < out.size() || im < d.measurements.size()) {
+    const double tu = iu < d.u.size() ? d.u[iu].t : kNever;
+    const double to = io < out.size() ? out[io] : kNever;
+    const double tm = im < d.measurements.size() ? d.measurements[im].t : kNever;
+    const double t = std::min({tu, to, tm});
     if (nodes.empty() || nodes.back().t != t) {
       SmootherNode<N> n;
       n.t = t;
       n.meas_begin = n.meas_end = im;
       nodes.push_back(n);
     }
-    if (tg <= tm) {
-      nodes.back().grid = static_cast<int>(ig++);
+    if (tu == t) {
+      nodes.back().grid = static_cast<int>(iu++);
+    } else if (to == t) {
+      nodes.back().out = static_cast<int>(io++);
     } else {
       ++im;
       nodes.back().meas_end = im;
@@ -108,20 +161,17 @@ void measurement_update(const WindowData& d, SmootherNode<N>& n, double sigma_fi
   n.p_filt = 0.5 * (p + p.transpose());
 }
 
-// The smoother of rts_smooth() for N states (4, or 5 with the servo's δ).
+// The smoother of rts_smooth() for N states (4, or 5 with the servo's δ), its smoothed states
+// at the times `out` (sorted, within [u.front().t, t_end]).
 template <int N>
 std::vector<StateVector<N>> rts_smooth_n(const WindowData& d, const StateMatrix<N>& ac,
                                          const StateVector<N>& bc, const StateVector<N>& x0,
                                          double initial_std, double process_noise,
-                                         double sigma_fix_m, double sigma_gyro_radps) {
+                                         double sigma_fix_m, double sigma_gyro_radps,
+                                         const std::vector<double>& out_times) {
   using Mat = StateMatrix<N>;
   using Vec = StateVector<N>;
-  std::vector<double> grid;
-  for (const TimedValue& u : d.u) {
-    grid.push_back(u.t);
-  }
-  grid.push_back(d.t_end);
-  std::vector<SmootherNode<N>> nodes = smoother_nodes<N>(d, grid);
+  std::vector<SmootherNode<N>> nodes = smoother_nodes<N>(d, out_times);
 
   // Forward Kalman filter.
   double u = d.u.front().value;
@@ -154,10 +204,10 @@ std::vector<StateVector<N>> rts_smooth_n(const WindowData& d, const StateMatrix<
     const Mat c = next.p_pred.ldlt().solve(next.phi * n.p_filt).transpose();
     smoothed[k] = n.x_filt + c * (smoothed[k + 1] - next.x_pred);
   }
-  std::vector<Vec> out(grid.size(), Vec::Zero());
+  std::vector<Vec> out(out_times.size(), Vec::Zero());
   for (std::size_t k = 0; k < nodes.size(); ++k) {
-    if (nodes[k].grid >= 0) {
-      out[static_cast<std::size_t>(nodes[k].grid)] = smoothed[k];
+    if (nodes[k].out >= 0) {
+      out[static_cast<std::size_t>(nodes[k].out)] = smoothed[k];
     }
   }
   return out;
@@ -176,27 +226,23 @@ struct Refusal {
 };
 using StepResult = std::optional<Refusal>;
 
-// Algorithm 2 (StateFeedbackLearner<N, 1>) on the window's smoothed states `z` at the grid
-// (res.grid_times): transitions whose interval is off t_s by more than max_interval_deviation
-// are skipped (the learner assumes one fixed t_s). Fills res.samples, skipped_transitions and
-// learner_iterations; *k and *p get the learned gain and its P.
+// Algorithm 2 (StateFeedbackLearner<N, 1>) on the window's smoothed states `z` at the learning
+// grid's times, one sample per transition of `g` (learning_grid()). Fills
+// res.samples, grid_times, resampled and learner_iterations; *k and *p get the learned
+// gain and its P.
 template <int N>
-StepResult run_algorithm2(const WindowData& d, const WindowLearningConfig& c,
+StepResult run_algorithm2(const LearningGrid& g, const WindowLearningConfig& c,
                           const Eigen::Matrix<double, N, N>& q,
                           const std::vector<Eigen::Matrix<double, N, 1>>& z,
                           const Eigen::Matrix<double, 1, N>& k_start, WindowLearningResult& res,
                           Eigen::Matrix<double, 1, N>* k, Eigen::Matrix<double, N, N>* p) {
-  const double ts = c.nominal.sample_time_s;
   using Learner = adp::StateFeedbackLearner<N, 1>;
   try {
     Learner learner(q, Learner::InputMatrix::Constant(c.r), c.learner);
-    for (std::size_t i = 0; i < d.u.size(); ++i) {
-      const double dt = res.grid_times[i + 1] - res.grid_times[i];
-      if (std::abs(dt - ts) > c.max_interval_deviation * ts) {
-        ++res.skipped_transitions;
-        continue;
-      }
-      learner.add_sample(z[i], Learner::Input::Constant(d.u[i].value), z[i + 1]);
+    res.grid_times = g.times;
+    res.resampled = g.resampled;
+    for (const LearningGrid::Transition& tr : g.transitions) {
+      learner.add_sample(z[tr.from], Learner::Input::Constant(tr.u), z[tr.to]);
     }
     res.samples = learner.sample_count();
     const typename Learner::Result lr = learner.learn(k_start);

@@ -79,18 +79,15 @@ StepResult learn_with_servo(const WindowData& d, const WindowLearningConfig& c,
       model::continuous_servo_lateral_model(res.ident.params, tau);
   Eigen::Matrix<double, 5, 1> z0;
   z0 << res.ident.x0, res.ident.delta0_rad;
+  const LearningGrid grid = learning_grid(d, c.nominal.sample_time_s, c.max_interval_deviation);
   const std::vector<Eigen::Matrix<double, 5, 1>> z =
       rts_smooth_n<5>(d, cont.a, cont.b, z0, c.smoother_initial_std, process_noise(c),
-                      c.ident.sigma_fix_m, c.ident.sigma_gyro_radps);
-  for (const TimedValue& u : d.u) {
-    res.grid_times.push_back(u.t);
-  }
-  res.grid_times.push_back(d.t_end);
+                      c.ident.sigma_fix_m, c.ident.sigma_gyro_radps, grid.times);
   for (const auto& zk : z) {
     res.smoothed_states.emplace_back(zk.head<4>());
   }
   Mat5 p_learned;
-  if (StepResult r = run_algorithm2<5>(d, c, q5, z, k_start, res, &res.k_servo, &p_learned)) {
+  if (StepResult r = run_algorithm2<5>(grid, c, q5, z, k_start, res, &res.k_servo, &p_learned)) {
     return r;
   }
   res.relative_disagreement = (res.k_servo - res.k_servo_model).norm() / res.k_servo_model.norm();

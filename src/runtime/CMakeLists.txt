@@ -14,7 +14,7 @@ adpilot_add_layer(runtime
           config_sim_effects.cpp daemon.cpp
           daemon_events.cpp daemon_telemetry.cpp daemon_windows.cpp input_stage.cpp output_stage.cpp
           daemon_config.cpp device_clock.cpp fatal_neutral.cpp
-          gain_file_format.cpp gain_store.cpp hardware_bridge.cpp loop_timer.cpp raw_window_file.cpp realtime.cpp
+          gain_file_format.cpp gain_store.cpp hardware_bridge.cpp fix_sync.cpp loop_timer.cpp raw_window_file.cpp realtime.cpp
           journal_log.cpp log_priority.cpp sample_csv.cpp
           stop_path_config.cpp systemd_notify.cpp yaml_reader.cpp
   LAYERS math model adp ident follow safety estimation actuation control hal drivers telemetry

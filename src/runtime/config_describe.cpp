@@ -56,6 +56,12 @@ void describe_control(std::ostringstream& o, const DaemonConfig& c) {
     << (c.runtime.realtime.policy == RealtimePolicy::kEnforce ? "enforce" : "warn")
     << ", SCHED_FIFO " << c.runtime.realtime.fifo_priority << ", mlockall "
     << (c.runtime.realtime.lock_memory ? "on" : "off") << "\n";
+  if (c.runtime.tick_sync == RuntimeConfig::TickSync::kFix) {
+    o << "  ticks: fix-synchronous (each just after a position fix, waiting at most "
+      << c.runtime.tick_margin_s * 1e3 << " ms past its expected arrival; 1/t_s on average)\n";
+  } else {
+    o << "  ticks: on the grid, every t_s\n";
+  }
   o << "lane: " << c.lane.count << " lanes of " << c.lane.width_m << " m, start lane "
     << c.lane.start_lane << ", convention "
     << (c.lane.convention == estimation::LateralConvention::kModelYLeft ? "model_y_left"

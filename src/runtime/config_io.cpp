@@ -144,11 +144,11 @@ void read_telemetry(const Reader& r, DaemonConfig& c) {
 
 void read_runtime_and_storage(const Reader& r, DaemonConfig& c) {
   const std::string p = "runtime";
-  const YAML::Node rt =
-      r.map(r.yaml().root(), "", p,
-            {"realtime_policy", "lock_memory", "stack_prefault_bytes", "fifo_priority",
-             "cpu_affinity", "health_rate_hz", "watchdog_margin", "log_level"},
-            false);
+  const YAML::Node rt = r.map(
+      r.yaml().root(), "", p,
+      {"realtime_policy", "lock_memory", "stack_prefault_bytes", "fifo_priority", "cpu_affinity",
+       "health_rate_hz", "watchdog_margin", "log_level", "tick_sync", "tick_margin_s"},
+      false);
   RealtimeRequest& q = c.runtime.realtime;
   q.policy = r.choice_or(rt, p, "realtime_policy", {"enforce", "warn"}, "warn") == "enforce"
                  ? RealtimePolicy::kEnforce
@@ -195,6 +195,23 @@ void read_runtime_and_storage(const Reader& r, DaemonConfig& c) {
                "must differ from gains_path (the two feedback modes keep separate gains)");
   }
   c.storage.windows_dir = r.string_or(st, "storage", "windows_dir", false, "");
+}
+
+void read_tick_sync(const Reader& r, DaemonConfig& c) {
+  const std::string p = "runtime";
+  const YAML::Node rt = r.yaml().root()[p];
+  // Algorithm 2 on the estimator's states and Algorithm 4's output history (z of eq. (25))
+  // assume ticks t_s apart; the raw window keeps every tick's real time.
+  const char* uniform = uniform_ticks_required_by(c);
+  const char* dflt = c.sim || uniform != nullptr ? "grid" : "fix";
+  const bool fix = r.choice_or(rt, p, "tick_sync", {"grid", "fix"}, dflt) == "fix";
+  if (fix && uniform != nullptr) {
+    r.fail_key(rt, p, "tick_sync",
+               std::string("fix needs state feedback learning from raw windows, not ") + uniform +
+                   ", which assumes ticks t_s apart; allowed here: grid");
+  }
+  c.runtime.tick_sync = fix ? RuntimeConfig::TickSync::kFix : RuntimeConfig::TickSync::kGrid;
+  c.runtime.tick_margin_s = r.real_or(rt, p, "tick_margin_s", 0.0, 0.05, c.runtime.tick_margin_s);
 }
 
 }  // namespace adpilot::runtime::config

@@ -420,6 +420,8 @@ void read_platoon(const Reader& r, DaemonConfig& c);
 void read_estimator(const Reader& r, DaemonConfig& c);
 void read_telemetry(const Reader& r, DaemonConfig& c);
 void read_runtime_and_storage(const Reader& r, DaemonConfig& c);
+// runtime.tick_sync and tick_margin_s, after the sim section (the default depends on it).
+void read_tick_sync(const Reader& r, DaemonConfig& c);
 // The simulator's section and its scenario file (config_scenario.cpp).
 void read_sim(const Reader& r, DaemonConfig& c);
 void read_scenario(const DaemonConfig& c, const std::string& path, SimConfig& sim);

@@ -48,10 +48,18 @@ Daemon::Daemon(const DaemonConfig& config, Bridge& bridge, telemetry::Telemetry*
       output_(config, bridge.i2c()),
       timer_(bridge.clock(),
              static_cast<std::int64_t>(std::llround(config.control.sample_time_s * 1e9))),
+      tick_sync_(config.runtime.tick_sync == RuntimeConfig::TickSync::kFix),
+      fix_sync_(static_cast<std::int64_t>(std::llround(config.runtime.tick_margin_s * 1e6)),
+                bridge.serial_waits()),
       window_mailbox_(control::WindowRecorder::for_window(config.control.learning_samples,
                                                           config.control.sample_time_s)),
       window_scratch_(window_mailbox_),
       windows_dir_(windows_dir(config)) {
+  if (const char* uniform = uniform_ticks_required_by(config); tick_sync_ && uniform != nullptr) {
+    throw std::invalid_argument(std::string("runtime.tick_sync: fix needs state feedback learning "
+                                            "from raw windows, not ") +
+                                uniform + "; set runtime.tick_sync: grid");
+  }
   gain_cleanup_ = store_.remove_orphan_temp_files().message;  // before the saver thread starts
   gain_load_ = store_.load();
   controller_ = std::make_unique<control::Controller>(control_config(config_), store_.schedule());
@@ -174,16 +182,30 @@ bool Daemon::bring_up_pwm(const DaemonOptions& options, DaemonResult& result) {
   return true;
 }
 
-// The fixes and gyro samples decoded this tick reach the filter in the order they arrived.
+// The fixes and gyro samples decoded this tick reach the filter in the order they arrived; every
+// position frame's time goes to the tick placement.
 void Daemon::feed_estimator(const Inputs& in) noexcept {
   for (std::size_t i = 0; i < in.sample_count; ++i) {
     const InputSample& sample = in.samples[i];
     if (sample.kind == InputSample::Kind::kFix) {
+      fix_sync_.add_fix(sample.fix.utime_us, sample.fix_latency_us);
       controller_->add_fix(sample.fix);
     } else {
       controller_->add_imu(sample.imu);
     }
   }
+}
+
+// The time since the previous tick: t_s on the grid; with fix-synchronous ticks the real
+// interval (P or 2P of the fix period), within [t_s/4, 4·t_s].
+double Daemon::tick_interval_s(std::int64_t now_us) noexcept {
+  const double ts = config_.control.sample_time_s;
+  const std::int64_t previous = previous_tick_us_;
+  previous_tick_us_ = now_us;
+  if (!tick_sync_ || previous < 0) {
+    return ts;
+  }
+  return std::clamp(static_cast<double>(now_us - previous) * 1e-6, 0.25 * ts, 4.0 * ts);
 }
 
 // The faults the shell sees: the serial link, the PCA9685, the loop's overruns.
@@ -317,7 +339,7 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
       in.reference_valid = options.state_reference->lateral_state(0.0, &in.reference_x);
     }
     output_.step(in.now_us);
-    in.dt_s = config_.control.sample_time_s;
+    in.dt_s = tick_interval_s(in.now_us);
     in.shell_faults = shell_faults(read, tick);
     in.window_result = take_window_result();
     const Steady::time_point p2 = Steady::now();
@@ -356,7 +378,12 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
       reason = "simulation finished";
       break;
     }
-    tick = timer_.wait_next();
+    tick = timer_.wait_next(tick_sync_ ? &fix_sync_ : nullptr);
+    if (tick_sync_ && fix_sync_.await_until_ns() > 0) {
+      // Part of the sleep: the tick starts when its fix has come (or the margin has passed).
+      input_.await_fix(fix_sync_.awaited_fix_after_us(), fix_sync_.await_until_ns(), inputs_);
+      timer_.restart_compute();
+    }
   }
   shut_down(options, exit_code, reason);
   result.exit_code = exit_code;

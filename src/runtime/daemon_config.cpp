@@ -45,8 +45,22 @@ DaemonConfig load_daemon_config(const std::string& path) {
   read_telemetry(r, c);
   read_runtime_and_storage(r, c);
   read_sim(r, c);
+  read_tick_sync(r, c);
   r.check_no_bad_values();
   return c;
+}
+
+const char* uniform_ticks_required_by(const DaemonConfig& c) {
+  if (c.control.feedback == ControlConfig::Feedback::kOutput) {
+    return "control.feedback: output (Algorithm 4's output history)";
+  }
+  if (c.control.learn_from == ControlConfig::LearnFrom::kStates) {
+    return "control.learn_from: states (Algorithm 2 on the estimator's states)";
+  }
+  if (c.sim && c.sim->learning_state == SimConfig::LearningState::kTruth) {
+    return "sim.learning_state: truth (Algorithm 2 on the simulated states)";
+  }
+  return nullptr;
 }
 
 control::Config control_config(const DaemonConfig& c) {

@@ -43,6 +43,7 @@ class InputStage::Collector final : public drivers::marvelmind::Sink {
     InputSample& out = next(InputSample::Kind::kFix);
     const std::int64_t latency_us = static_cast<std::int64_t>(s.latency_ms) * 1000;
     out.fix.utime_us = stage_.position_time_.map(s.device_time_us, s.receive_utime_us - latency_us);
+    out.fix_latency_us = latency_us;
     out.fix.x_m = s.x_m;
     out.fix.y_m = s.y_m;
     out.fix.valid = drivers::marvelmind::is_fix(s);
@@ -86,7 +87,10 @@ ReadStatus InputStage::read(std::int64_t now_ns, Inputs& in) noexcept {
   c.now_us = now_ns / 1000;
   c.now_epoch_us = bridge_.epoch_us(now_ns);
   in.wall_us = bridge_.wall_us(now_ns);
-  in.sample_count = 0;
+  if (!awaited_) {
+    in.sample_count = 0;
+  }
+  awaited_ = false;
 
   read_serial(c.now_us, in);
   drain_inbound(in);
@@ -117,30 +121,64 @@ ReadStatus InputStage::read(std::int64_t now_ns, Inputs& in) noexcept {
   return status;
 }
 
+// One read's bytes into the parser, or the link's state; false when the link is down.
+bool InputStage::feed_chunk(const hal::ReadResult& r, std::int64_t now_us, Inputs& in) noexcept {
+  if (r.status == hal::ReadStatus::kData) {
+    serial_down_ = false;
+    counters_.serial_bytes += r.bytes;
+    Collector collector(*this, in);
+    parser_.feed(serial_buffer_.data(), r.bytes, now_us, collector);
+    return true;
+  }
+  if (r.status == hal::ReadStatus::kDisconnected || r.status == hal::ReadStatus::kError ||
+      r.status == hal::ReadStatus::kEndOfStream) {
+    if (!serial_down_) {
+      ++counters_.serial_errors;
+      parser_.discard_partial();
+    }
+    serial_down_ = true;
+    return false;
+  }
+  return true;
+}
+
 void InputStage::read_serial(std::int64_t now_us, Inputs& in) noexcept {
   hal::ByteStream& serial = bridge_.serial();
-  Collector collector(*this, in);
   for (int i = 0; i < kMaxSerialReadsPerTick; ++i) {
     const hal::ReadResult r = serial.read(serial_buffer_.data(), serial_buffer_.size(), 0);
-    if (r.status == hal::ReadStatus::kData) {
-      serial_down_ = false;
-      counters_.serial_bytes += r.bytes;
-      parser_.feed(serial_buffer_.data(), r.bytes, now_us, collector);
-      if (r.bytes < serial_buffer_.size()) {
-        break;
-      }
-      continue;
+    if (!feed_chunk(r, now_us, in) || r.status != hal::ReadStatus::kData ||
+        r.bytes < serial_buffer_.size()) {
+      break;
     }
-    if (r.status == hal::ReadStatus::kDisconnected || r.status == hal::ReadStatus::kError ||
-        r.status == hal::ReadStatus::kEndOfStream) {
-      if (!serial_down_) {
-        ++counters_.serial_errors;
-        parser_.discard_partial();
-      }
-      serial_down_ = true;
-    }
-    break;
   }
+}
+
+bool InputStage::await_fix(std::int64_t after_us, std::int64_t deadline_ns, Inputs& in) noexcept {
+  if (!awaited_) {
+    in.sample_count = 0;
+  }
+  awaited_ = true;
+  MonotonicClock& clock = bridge_.clock();
+  std::size_t scanned = in.sample_count;
+  for (int i = 0; i < kMaxAwaitReads; ++i) {
+    const std::int64_t left_ns = deadline_ns - clock.now_ns();
+    if (left_ns <= 0) {
+      return false;
+    }
+    const int timeout_ms = static_cast<int>((left_ns + 999'999) / 1'000'000);
+    const hal::ReadResult r =
+        bridge_.serial().read(serial_buffer_.data(), serial_buffer_.size(), timeout_ms);
+    if (!feed_chunk(r, clock.now_ns() / 1000, in) || r.status != hal::ReadStatus::kData) {
+      return false;
+    }
+    for (; scanned < in.sample_count; ++scanned) {
+      const InputSample& s = in.samples[scanned];
+      if (s.kind == InputSample::Kind::kFix && s.fix.utime_us > after_us) {
+        return true;
+      }
+    }
+  }
+  return false;
 }
 
 void InputStage::merge_neighbours(const adpilot::neighbours_t& m) noexcept {

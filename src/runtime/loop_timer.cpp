@@ -1,6 +1,7 @@
 // Absolute-deadline periodic loop with overrun accounting and allocation-free statistics.
 #include "adpilot/runtime/loop_timer.hpp"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <ctime>
@@ -141,7 +142,7 @@ Tick LoopTimer::start() {
   return t;
 }
 
-Tick LoopTimer::wait_next() {
+Tick LoopTimer::wait_next(TickPlacer* placer) {
   if (!started_) {
     return start();
   }
@@ -171,13 +172,20 @@ Tick LoopTimer::wait_next() {
   } else {
     streak_ = 0;
   }
+  std::int64_t target = deadline;
+  if (sleep && placer != nullptr) {
+    const std::int64_t half = period_ns_ / 2;
+    const std::int64_t offset =
+        std::clamp(placer->offset_ns(deadline, period_ns_, end_of_compute), 1 - half, half - 1);
+    target = std::max(deadline + offset, end_of_compute);
+  }
   if (sleep) {
-    clock_.sleep_until_ns(deadline);
+    clock_.sleep_until_ns(target);
   }
   const std::int64_t wake = sleep ? clock_.now_ns() : end_of_compute;
-  t.deadline_ns = deadline;
+  t.deadline_ns = target;
   t.wake_ns = wake;
-  t.lateness_ns = wake - deadline;
+  t.lateness_ns = wake - target;
   jitter_.record(t.lateness_ns);
   t.overrun_streak = streak_;
   index_ = static_cast<std::uint64_t>((deadline - origin_ns_) / period_ns_);

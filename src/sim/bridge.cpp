@@ -389,6 +389,35 @@ void SimBridge::pace(std::int64_t deadline_ns) noexcept {
   }
 }
 
+std::int64_t SimBridge::next_event_ns(std::int64_t deadline_ns) const noexcept {
+  std::int64_t next = std::min(deadline_ns, physics_.next());
+  next = std::min(next, position_.next());
+  if (imu_.enabled) {
+    next = std::min(next, imu_.next());
+  }
+  if (neighbour_schedule_.enabled) {
+    next = std::min(next, neighbour_schedule_.next());
+  }
+  if (depth_schedule_.enabled) {
+    next = std::min(next, depth_schedule_.next());
+  }
+  if (pending_count_ > 0) {
+    next = std::min(next, pending_[pending_head_].emit_ns);
+  }
+  return next;
+}
+
+hal::ReadResult SimBridge::WaitingSerial::read(std::uint8_t* data, std::size_t capacity,
+                                               int timeout_ms) noexcept {
+  if (timeout_ms > 0) {
+    const std::int64_t deadline = bridge_.now_ns_ + std::int64_t{timeout_ms} * 1'000'000;
+    while (bridge_.now_ns_ < deadline && bridge_.pty_.readable() == 0) {
+      bridge_.advance_to(std::max(bridge_.next_event_ns(deadline), bridge_.now_ns_ + 1));
+    }
+  }
+  return bridge_.serial_->read(data, capacity, 0);
+}
+
 void SimBridge::advance_to(std::int64_t deadline_ns) {
   if (deadline_ns <= now_ns_) {
     return;
@@ -398,20 +427,7 @@ void SimBridge::advance_to(std::int64_t deadline_ns) {
   wrote_ = false;
   wait_target_ = pty_.readable();  // what the daemon left unread, plus what is written now
   while (now_ns_ < deadline_ns) {
-    std::int64_t next = std::min(deadline_ns, physics_.next());
-    next = std::min(next, position_.next());
-    if (imu_.enabled) {
-      next = std::min(next, imu_.next());
-    }
-    if (neighbour_schedule_.enabled) {
-      next = std::min(next, neighbour_schedule_.next());
-    }
-    if (depth_schedule_.enabled) {
-      next = std::min(next, depth_schedule_.next());
-    }
-    if (pending_count_ > 0) {
-      next = std::min(next, pending_[pending_head_].emit_ns);
-    }
+    const std::int64_t next = next_event_ns(deadline_ns);
     integrate(next);
     if (physics_.next() <= now_ns_) {
       ++physics_.k;

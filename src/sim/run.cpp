@@ -156,6 +156,18 @@ class RunRecorder {
 
  private:
   void record_manoeuvre(const control::ControllerOutput& o, const Eigen::Vector4d& truth) {
+    if (o.engaged && o.manoeuvre.phase == safety::Phase::kKeepLane) {
+      ++result_.keep_lane_ticks;
+      sum_x1_sq_ += truth(0) * truth(0);
+      result_.keep_lane_rms_x1_m =
+          std::sqrt(sum_x1_sq_ / static_cast<double>(result_.keep_lane_ticks));
+    }
+    if (!o.pose.fix_stale) {
+      const double age_ms = static_cast<double>(o.pose.fix_age_us) * 1e-3;
+      ++aged_ticks_;
+      result_.fix_age_mean_ms += (age_ms - result_.fix_age_mean_ms) / aged_ticks_;
+      result_.fix_age_max_ms = std::max(result_.fix_age_max_ms, age_ms);
+    }
     if (o.manoeuvre.phase == safety::Phase::kChangeLane) {
       ++result_.change_ticks;
       result_.j_change +=
@@ -221,6 +233,8 @@ class RunRecorder {
   std::ofstream* csv_;
   Eigen::Matrix4d q_;
   std::vector<double> learn_speed_;
+  double sum_x1_sq_ = 0.0;
+  double aged_ticks_ = 0.0;
 };
 
 // Bin b's gain beside the model-based optimum at the speed it learned at (or the bin's centre).
@@ -278,6 +292,7 @@ SimRunResult run_simulation(const runtime::DaemonConfig& config_in, const SimRun
   }
   SimRunResult result;
   result.start_lane = config.lane.start_lane;
+  result.tick_sync_fix = config.runtime.tick_sync == runtime::RuntimeConfig::TickSync::kFix;
   result.learning_source =
       config.sim->learning_state == runtime::SimConfig::LearningState::kTruth
           ? "the simulated car's true lateral state (sim.learning_state: truth)"
@@ -362,6 +377,10 @@ std::string format_summary(const SimRunResult& r) {
   os << "lane change: " << (r.change_completed ? "completed" : "not completed")
      << (r.aborted ? ", aborted at least once" : "") << "; " << r.change_ticks
      << " ticks changing, measured J over the change " << r.j_change << "\n";
+  os << "lane keeping: RMS x1 " << r.keep_lane_rms_x1_m << " m (true) over " << r.keep_lane_ticks
+     << " engaged keep-lane ticks; newest fix at the tick " << r.fix_age_mean_ms << " ms old on "
+     << "average, at most " << r.fix_age_max_ms
+     << " ms (runtime.tick_sync: " << (r.tick_sync_fix ? "fix" : "grid") << ")\n";
   if (r.platoon_ticks > 0) {
     os << "platoon: " << r.platoon_ticks << " ticks following the leader (" << r.platoon_fault_ticks
        << " with a fault), distance min " << r.platoon_min_distance_m << " m, final "

@@ -281,8 +281,10 @@ TEST_CASE("adpilot bench-daemon --json reports every configuration with consiste
   const bool fifo = top.at("sched_fifo_permitted").boolean;
   const Json& cases = top.at("cases");
   REQUIRE(cases.type == Json::Type::kArray);
-  // 12 / 100 Hz × without / with the hog, twice when SCHED_FIFO is permitted.
-  REQUIRE(cases.array.size() == (fifo ? 8u : 4u));
+  // 12 Hz on the grid and fix-synchronous, 100 Hz on the grid, × without / with the hog, twice
+  // when SCHED_FIFO is permitted.
+  REQUIRE(cases.array.size() == (fifo ? 12u : 6u));
+  int synchronous = 0;
   int hogged = 0;
   for (const Json& c : cases.array) {
     const double rate = c.num("rate_hz");
@@ -311,6 +313,17 @@ TEST_CASE("adpilot bench-daemon --json reports every configuration with consiste
     check_distribution(c, "fix_age_at_pca_write", -1.0);
     check_distribution(c, "frame_written_to_pca_write", -1.0);
     CHECK(c.at("fix_age_at_pca_write").num("samples") <= ticks);
+    if (c.at("tick_sync").string == "fix") {
+      ++synchronous;
+      CHECK(rate == 12.0);
+      // Every aged tick is a placed one or counted as not placed (start-up until the lock).
+      check_distribution(c, "frame_written_to_pca_write_placed", -1.0);
+      CHECK(c.at("frame_written_to_pca_write_placed").num("samples") + c.num("ticks_not_placed") ==
+            c.at("frame_written_to_pca_write").num("samples"));
+      CHECK(c.at("frame_written_to_pca_write_placed").num("samples") > 0.0);
+    } else {
+      CHECK(c.at("tick_sync").string == "grid");
+    }
     // Heap allocations per tick: reported and consistent.
     const double allocations = c.num("allocations");
     CHECK(allocations >= 0.0);
@@ -332,4 +345,5 @@ TEST_CASE("adpilot bench-daemon --json reports every configuration with consiste
     CHECK(c.num("vm_hwm_kb") >= c.num("vm_rss_kb"));
   }
   CHECK(hogged * 2 == static_cast<int>(cases.array.size()));
+  CHECK(synchronous * 3 == static_cast<int>(cases.array.size()));
 }

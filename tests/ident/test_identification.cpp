@@ -187,13 +187,47 @@ TEST_CASE("The gain from a window is within 1 % of K*, Algorithms 1 and 2 agree,
   CHECK(res.relative_disagreement < 1e-3);
   CHECK(relative_error(res.k, res.k_model) == Approx(res.relative_disagreement));
   CHECK(res.samples == 100);
-  CHECK(res.skipped_transitions == 0);
+  CHECK_FALSE(res.resampled);  // recorded on the grid: the u rows' own times
   CHECK(res.rho_closed_loop <= 0.995);
   CHECK(res.rho_closed_loop ==
         Approx(adpilot::math::spectral_radius(res.identified.a - res.identified.b * res.k)));
   // And it stabilises the true plant.
   const auto plant = adpilot::model::zoh_lateral_model(s.car);
   CHECK(adpilot::math::spectral_radius(plant.a - plant.b * res.k) < 0.995);
+}
+
+TEST_CASE("A fix-synchronous window (ticks 62.5 or 125 ms apart) is resampled and learns K*") {
+  WindowSim s;
+  s.seed = 4;
+  s.fix_synchronous = true;
+  s.samples = 300;  // one transition of t_s per 125 ms hold: about a third of the ticks
+  const auto w = adpilot::test::simulate_window(s);
+  // The intervals really are the fix period's multiples, not t_s.
+  std::size_t short_holds = 0, long_holds = 0;
+  for (std::size_t i = 0; i + 1 < w.u.size(); ++i) {
+    const double h = w.u[i + 1].t - w.u[i].t;
+    short_holds += std::abs(h - 0.0625) < 1e-9 ? 1 : 0;
+    long_holds += std::abs(h - 0.125) < 1e-9 ? 1 : 0;
+  }
+  REQUIRE(short_holds + long_holds == w.u.size() - 1);
+  REQUIRE(long_holds > 90);
+  const auto res = adpilot::ident::learn_from_window(w, learning_config(s, 10.0));
+  INFO(res.reason() << ": " << res.message);
+  REQUIRE(res.ok());
+  CHECK(res.resampled);
+  // One sample per hold of at least t_s, each exactly t_s long.
+  CHECK(res.samples == static_cast<int>(long_holds) + 1);  // the last u row holds t_s too
+  const Eigen::RowVector4d k_star = adpilot::test::true_optimal_gain(s);
+  INFO("K " << res.k << "  K* " << k_star << "  c " << res.ident.params.cornering_front_n_per_rad);
+  CHECK(relative_error(res.k, k_star) < 0.01);
+  CHECK(res.relative_disagreement < 1e-3);
+  // The grid window of the same car and seed, for comparison: both within 1 % of K*.
+  s.fix_synchronous = false;
+  const auto grid = adpilot::ident::learn_from_window(adpilot::test::simulate_window(s),
+                                                      learning_config(s, 10.0));
+  REQUIRE(grid.ok());
+  CHECK_FALSE(grid.resampled);
+  CHECK(relative_error(grid.k, k_star) < 0.01);
 }
 
 TEST_CASE("Window learning refuses a gain when the closed-loop margin is not met") {

@@ -39,6 +39,9 @@ struct WindowSim {
   // toward u and eq. (1) is driven by δ's mean over the step (an O(h²) scheme, independent of
   // the identification's 5-state matrix exponential).
   double servo_tau_s = 0.0;
+  // Fix-synchronous ticks (runtime.tick_sync: fix): tick k at the fix nearest to k·t_s (16 Hz
+  // fixes, a 12 Hz loop: ticks 62.5 or 125 ms apart), else on the grid k·t_s.
+  bool fix_synchronous = false;
   Eigen::RowVector4d k0{0.0047, -0.0447, 2.0002, 0.0002};  // the report's K0 (Table 2)
   Eigen::Vector4d x0{0.3, 0.0, 0.0, 0.0};
   std::uint64_t seed = 1;
@@ -70,18 +73,28 @@ inline ident::RawWindow simulate_window(const WindowSim& s,
   Eigen::Vector4d x = s.zero_input ? Eigen::Vector4d::Zero() : s.x0;
   double u = 0.0;
   double delta = 0.0;  // the road wheel, at rest
-  const int steps = s.samples * kStepsPerControl;
-  for (int i = 0; i <= steps; ++i) {
-    const double t = i * kStep;
-    if (states != nullptr && i % kStepsPerControl == 0) {
+  // The step of tick k (k = samples: the window's end).
+  const auto tick_step = [&s](long k) {
+    const long grid = k * kStepsPerControl;
+    return s.fix_synchronous ? std::lround(static_cast<double>(grid) / kStepsPerFix) * kStepsPerFix
+                             : grid;
+  };
+  const long steps = tick_step(s.samples);
+  long k = 0;
+  for (long i = 0; i <= steps; ++i) {
+    const double t = static_cast<double>(i) * kStep;
+    const bool tick = i == tick_step(k);
+    if (states != nullptr && tick) {
       states->push_back(x);
     }
-    if (i % kStepsPerControl == 0 && i < steps) {
-      const long k = i / kStepsPerControl;
+    if (tick && i < steps) {
       u = s.zero_input ? 0.0 : -(s.k0 * x)(0) + eta.value(0, k);
       u = std::clamp(u, -s.max_steering_rad, s.max_steering_rad);
       w.u.push_back({t, u});
       w.v.push_back({t, s.car.speed_mps});
+    }
+    if (tick) {
+      ++k;
     }
     if (i % kStepsPerFix == 0) {
       const double y = x(0) + s.sigma_fix_m * rng.normal();

@@ -5,7 +5,7 @@ adpilot_add_test(test_runtime LAYERS runtime
                          test_raw_window_file.cpp test_sim_effects_config.cpp)
 adpilot_add_test(test_daemon_parts LAYERS runtime
   SOURCES test_daemon_events.cpp test_loop_timer.cpp test_realtime.cpp test_gain_store.cpp test_gain_store_files.cpp
-          test_device_clock.cpp)
+          test_device_clock.cpp test_fix_sync.cpp)
 
 # systemd: the notifier, and the install tree of cmake/install.cmake (check_install.sh).
 adpilot_add_test(test_systemd_notify LAYERS runtime SOURCES test_systemd_notify.cpp)

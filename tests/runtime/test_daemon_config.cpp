@@ -134,6 +134,35 @@ TEST_CASE("The simulator's configuration and both scenarios load") {
   CHECK(a.sim->duration_s == 25.0);
 }
 
+TEST_CASE("runtime.tick_sync is fix on the car by default, grid in the simulator and with states") {
+  test::TempDir dir;
+  const std::string car = test::read_file(test::config_dir() + "/adpilot.yaml");
+  const auto shipped = runtime::load_daemon_config(test::config_dir() + "/adpilot.yaml");
+  CHECK(shipped.runtime.tick_sync == runtime::RuntimeConfig::TickSync::kFix);
+  CHECK(shipped.runtime.tick_margin_s == 0.002);
+  // Left out: the car's default is fix ...
+  const std::string no_key =
+      test::replace_once(test::replace_once(car, "  tick_sync: fix ", "  # tick_sync "),
+                         "  tick_margin_s: 0.002 ", "  # margin ");
+  CHECK(runtime::load_daemon_config(dir.write("car.yaml", no_key)).runtime.tick_sync ==
+        runtime::RuntimeConfig::TickSync::kFix);
+  // ... grid when the car learns from the estimator's states or feeds back outputs (both assume
+  // ticks t_s apart), and in the simulator.
+  const std::string states =
+      test::replace_once(no_key, "  learn_from: window ", "  learn_from: states ");
+  CHECK(runtime::load_daemon_config(dir.write("states.yaml", states)).runtime.tick_sync ==
+        runtime::RuntimeConfig::TickSync::kGrid);
+  const std::string output =
+      test::replace_once(no_key, "  feedback: state\n", "  feedback: output\n");
+  CHECK(runtime::load_daemon_config(dir.write("output.yaml", output)).runtime.tick_sync ==
+        runtime::RuntimeConfig::TickSync::kGrid);
+  const auto sim = runtime::load_daemon_config(test::config_dir() + "/sim.yaml");
+  CHECK(sim.runtime.tick_sync == runtime::RuntimeConfig::TickSync::kGrid);
+  // adpilotd --check-config says which.
+  CHECK_THAT(runtime::describe(shipped), Contains("ticks: fix-synchronous") && Contains("2 ms"));
+  CHECK_THAT(runtime::describe(sim), Contains("ticks: on the grid"));
+}
+
 TEST_CASE("Left-out optional sections and keys take the struct defaults") {
   const std::string text =
       "devices: {serial_device: /dev/ttyACM0, i2c_device: /dev/i2c-1}\n"
@@ -234,6 +263,13 @@ TEST_CASE("Broken configurations name file, line, key and allowed range") {
        "[0, 600]", nullptr},
       {"adpilot.yaml", "    wait_s: 10.0 ", "    wait_s: -1 ", "control.trial.wait_s", "[0, 600]",
        nullptr},
+      {"adpilot.yaml", "  tick_margin_s: 0.002 ", "  tick_margin_s: 0.06 ", "runtime.tick_margin_s",
+       "[0, 0.05]", nullptr},
+      {"adpilot.yaml", "  tick_sync: fix ", "  tick_sync: fixes ", "runtime.tick_sync", "grid, fix",
+       nullptr},
+      {"adpilot.yaml", "  learn_from: window ", "  learn_from: states ", "runtime.tick_sync",
+       "fix needs state feedback learning from raw windows, not control.learn_from: states",
+       "tick_sync: fix"},
       {"adpilot.yaml", "  identify: c ", "  identify: c,k ", "control.identify",
        "unknown parameter 'k' (allowed: c, cf, cr, iz, tau)", nullptr},
       {"adpilot.yaml", "  identify: c ", "  identify: c,tau ", "control.identify",
@@ -489,8 +525,9 @@ TEST_CASE("describe() with output feedback: K~0 = K0 Theta closes the same loop 
   // state loop's known answer at the bin's design speed (cruise 0.3 m/s in bin 0; SciPy value in
   // the test above).
   test::TempDir dir;
-  const auto edited =
-      test::replace_once(with_report_k0(), "  feedback: state", "  feedback: output");
+  const auto edited = test::replace_once(
+      test::replace_once(with_report_k0(), "  feedback: state", "  feedback: output"),
+      "  tick_sync: fix ", "  tick_sync: grid ");
   const auto c = runtime::load_daemon_config(dir.write("output.yaml", edited));
   REQUIRE(c.control.feedback == runtime::ControlConfig::Feedback::kOutput);
   REQUIRE_FALSE(c.control.output_feedback.has_k0);

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "../support/files.hpp"
+#include "adpilot/alloc/counter.hpp"
 #include "adpilot/hal/mock/mock_pca9685.hpp"
 #include "adpilot/math/constants.hpp"
 #include "adpilot/runtime/input_stage.hpp"
@@ -326,4 +327,108 @@ TEST_CASE("the input stage hands the joystick to the controller as a plain input
   bridge.joystick_connected = false;
   stage.read(bridge.clock().now_ns(), in);
   REQUIRE(in.controller.op.joystick == nullptr);
+}
+
+namespace {
+
+// A port whose bytes arrive at scripted times: a read with a timeout moves the clock to the next
+// arrival within it (or by the whole timeout), as poll(2) on the car's port does.
+class TimedBridge final : public runtime::Bridge {
+ public:
+  struct Arrival {
+    std::int64_t at_ns = 0;
+    std::vector<std::uint8_t> bytes;
+  };
+  class Clock final : public runtime::MonotonicClock {
+   public:
+    std::int64_t now_ns() const override { return now; }
+    void sleep_until_ns(std::int64_t deadline_ns) override { now = std::max(now, deadline_ns); }
+    std::int64_t now = 7'000'000'000;
+  };
+  class Stream final : public hal::ByteStream {
+   public:
+    explicit Stream(TimedBridge& b) : b_(b) {}
+    hal::ReadResult read(std::uint8_t* data, std::size_t capacity,
+                         int timeout_ms) noexcept override {
+      hal::ReadResult r;
+      if (b_.arrivals.empty()) {
+        b_.clock_.now += std::int64_t{timeout_ms} * 1'000'000;
+        return r;
+      }
+      Arrival& a = b_.arrivals.front();
+      if (a.at_ns > b_.clock_.now + std::int64_t{timeout_ms} * 1'000'000) {
+        b_.clock_.now += std::int64_t{timeout_ms} * 1'000'000;
+        return r;  // kTimeout
+      }
+      b_.clock_.now = std::max(b_.clock_.now, a.at_ns);
+      r.status = hal::ReadStatus::kData;
+      r.bytes = std::min(capacity, a.bytes.size());
+      std::memcpy(data, a.bytes.data(), r.bytes);
+      b_.arrivals.pop_front();
+      return r;
+    }
+
+   private:
+    TimedBridge& b_;
+  };
+  runtime::MonotonicClock& clock() override { return clock_; }
+  std::int64_t epoch_us(std::int64_t monotonic_ns) const override { return monotonic_ns / 1000; }
+  hal::ByteStream& serial() override { return stream_; }
+  bool serial_waits() const override { return true; }
+  hal::I2cBus& i2c() override { return chip_; }
+
+  std::deque<Arrival> arrivals;
+  Clock clock_;
+
+ private:
+  Stream stream_{*this};
+  hal::mock::MockPca9685 chip_;
+};
+
+}  // namespace
+
+TEST_CASE(
+    "await_fix reads until the awaited fix arrives, stamped with its arrival, and the next "
+    "read keeps it",
+    "[runtime][io]") {
+  const runtime::DaemonConfig c = car_config();
+  TimedBridge bridge;
+  runtime::InputStage stage(c, bridge, nullptr);
+  runtime::Inputs in;
+  const std::int64_t t0 = bridge.clock_.now;
+  // Left unread since the last tick: an older fix and a gyro sample; then a gyro sample at
+  // +1.5 ms and the awaited fix at +3 ms (device 62 ms after the older one).
+  std::vector<std::uint8_t> old_bytes = position_mm_frame(1000, 100, 200);
+  append(old_bytes, imu_raw_frame(1005, 10));
+  bridge.arrivals.push_back({t0, old_bytes});
+  bridge.arrivals.push_back({t0 + 1'500'000, imu_raw_frame(1060, 20)});
+  bridge.arrivals.push_back({t0 + 3'000'000, position_mm_frame(1062, 110, 210)});
+  std::size_t allocations = 0;
+  {
+    const adpilot::alloc::AllocationCounter counter;
+    const bool got = stage.await_fix(t0 / 1000 + 1, t0 + 5'000'000, in);
+    allocations = counter.count();
+    REQUIRE(got);
+  }
+  CHECK(allocations == 0);  // it runs on the loop thread, between the sleep and the tick
+  CHECK(bridge.clock_.now == t0 + 3'000'000);  // it returned when the fix came
+  REQUIRE(in.sample_count == 4);
+  CHECK(in.samples[0].fix.utime_us == t0 / 1000);  // the older fix, anchoring the device clock
+  REQUIRE(in.samples[3].kind == runtime::InputSample::Kind::kFix);
+  // Its receive time is its arrival: the device clock's map takes it as the smaller latency.
+  CHECK(in.samples[3].fix.utime_us == (t0 + 3'000'000) / 1000);
+  CHECK(in.samples[3].fix_latency_us == 0);
+  REQUIRE_FALSE(stage.read(bridge.clock_.now, in).serial_down);
+  CHECK(in.sample_count == 4);  // the awaited samples reach the tick's estimator
+  CHECK(stage.counters().fixes == 2);
+
+  // No fix before the deadline: false at the deadline, what came is kept for the read.
+  const std::int64_t t1 = bridge.clock_.now;
+  bridge.arrivals.push_back({t1 + 1'000'000, imu_raw_frame(1070, 30)});
+  CHECK_FALSE(stage.await_fix(t1 / 1000, t1 + 4'000'000, in));
+  CHECK(bridge.clock_.now >= t1 + 4'000'000);
+  CHECK(bridge.clock_.now <= t1 + 5'000'000);  // timeouts are whole milliseconds
+  REQUIRE_FALSE(stage.read(bridge.clock_.now, in).serial_down);
+  CHECK(in.sample_count == 1);
+  CHECK(in.samples[0].kind == runtime::InputSample::Kind::kImu);
 }

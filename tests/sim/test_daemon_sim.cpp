@@ -441,6 +441,16 @@ TEST_CASE("the loop makes no heap allocation per tick after start-up", "[daemon]
   // From the true states (Algorithm 2 / 4 in the loop), or from the window (the helper's result
   // handed back to the loop) with sensor noise, as on the car.
   const bool window = GENERATE(false, true);
+  // Fix-synchronous ticks (runtime.tick_sync: fix; state feedback from the window only). The
+  // wait for the fix is part of the sleep (outside the bracket); InputStage::await_fix is
+  // allocation-free by the input stage's own test.
+  const bool fix = GENERATE(false, true);
+  if (fix && (output || !window)) {
+    return;
+  }
+  if (fix) {
+    c.runtime.tick_sync = runtime::RuntimeConfig::TickSync::kFix;
+  }
   if (output) {
     c.control.feedback = runtime::ControlConfig::Feedback::kOutput;
     c.storage.output_gains_path = dir.path() + "/gains-output.txt";
@@ -448,7 +458,7 @@ TEST_CASE("the loop makes no heap allocation per tick after start-up", "[daemon]
   if (window) {
     on_car_sensors(c);
   }
-  INFO("output feedback: " << output << ", from the window: " << window);
+  INFO("output feedback: " << output << ", from the window: " << window << ", fix-sync: " << fix);
   // The counter sees allocations on the loop thread (proved on one tick below); the simulator's
   // own work (LCM publish, expm for a new speed) happens during the sleep, outside the bracket.
   std::unique_ptr<adpilot::alloc::AllocationCounter> counter;
@@ -1038,6 +1048,117 @@ TEST_CASE("from ±2 cm fixes the daemon learns K* of the car from its raw window
   for (int i = 0; i < 4; ++i) {
     CHECK(store.gain_for_bin(0)[static_cast<std::size_t>(i)] == learned.k(i));
   }
+}
+
+TEST_CASE("fix-synchronous ticks compute from a fresh fix, learn K* and keep the lane as well",
+          "[daemon][sim][learning][sync]") {
+  // The same run (±2 cm fixes, learning bin 0 from its raw window, its trial) on the grid and
+  // with runtime.tick_sync: fix. Independent truth: the simulated car's state and K* of its
+  // model (Algorithm 1), and the stream's own schedule (16 Hz) for the tick times.
+  struct Run {
+    SimRunResult r;
+    std::vector<double> wake_s;  // tick times (simulated)
+    std::size_t placed = 0, ticks_after_lock = 0;
+    double max_age_placed_ms = 0.0;
+    std::string window;
+  };
+  const auto run = [](bool fix) {
+    test::TempDir dir;
+    DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+    on_car_sensors(c);
+    c.runtime.tick_sync =
+        fix ? runtime::RuntimeConfig::TickSync::kFix : runtime::RuntimeConfig::TickSync::kGrid;
+    Run out;
+    SimRunOptions o;
+    o.max_ticks = 180;
+    o.on_tick = [&](const runtime::Daemon& d, sim::SimBridge& b) {
+      out.wake_s.push_back(b.sim_time_s());
+      if (d.fix_sync() != nullptr && d.fix_sync()->placed()) {
+        ++out.placed;
+        out.max_age_placed_ms =
+            std::max(out.max_age_placed_ms,
+                     static_cast<double>(d.controller().output().pose.fix_age_us) / 1e3);
+      }
+      out.ticks_after_lock += d.fix_sync() != nullptr && out.placed > 0 ? 1 : 0;
+    };
+    out.r = sim::run_simulation(c, o);
+    const std::vector<std::string> files = test::TempDir::list(dir.path() + "/windows");
+    REQUIRE(files.size() == 1);
+    out.window = test::read_file(dir.path() + "/windows/" + files[0]);
+    return out;
+  };
+  const Run grid = run(false);
+  const Run fix = run(true);
+  for (const Run* r : {&grid, &fix}) {
+    INFO(sim::format_summary(r->r));
+    REQUIRE(r->r.daemon.exit_code == 0);
+    REQUIRE(r->r.bins[0].learned);
+    const double error = r->r.bins[0].relative_error;  // |K - K*| / |K*| at the learned speed
+    CHECK(error < 0.02);
+  }
+  CHECK(grid.placed == 0);
+  // Placed from the second half-second on, every tick after that; each computes from a fix at
+  // most 2 ms old (the device's whole-millisecond stamps), against up to a fix period on the grid.
+  CHECK(fix.placed + 8 >= fix.wake_s.size());
+  CHECK(fix.placed == fix.ticks_after_lock);
+  CHECK(fix.max_age_placed_ms <= 2.0);
+  CHECK(grid.r.fix_age_mean_ms > 10.0 * fix.r.fix_age_mean_ms);
+  // The ticks are one or two fix periods apart and keep the loop's mean rate 1/t_s.
+  for (std::size_t i = 20; i + 1 < fix.wake_s.size(); ++i) {
+    const double dt = fix.wake_s[i + 1] - fix.wake_s[i];
+    INFO("tick " << i << ": " << dt << " s");
+    CHECK((std::abs(dt - 0.0625) < 2e-3 || std::abs(dt - 0.125) < 2e-3));
+  }
+  const double span = fix.wake_s.back() - fix.wake_s[20];
+  CHECK(span / static_cast<double>(fix.wake_s.size() - 21) == Approx(0.083).epsilon(0.03));
+  // The window holds the real tick times; its learning resampled it.
+  const ident::RawWindow w = ident::parse_raw_window(fix.window, "fix-window.csv");
+  DaemonConfig c = sim_config("unused", "learn_and_change.yaml");
+  on_car_sensors(c);
+  const ident::WindowLearningResult learned =
+      ident::learn_from_window(w, runtime::window_learning_config(c, &w));
+  REQUIRE(learned.ok());
+  CHECK(learned.resampled);
+  CHECK((learned.k - fix.r.bins[0].k).norm() == 0.0);  // what the daemon's helper computed
+}
+
+TEST_CASE("lane keeping with K* under +-2 cm fixes: fix-synchronous ticks against the grid",
+          "[daemon][sim][sync]") {
+  // No learning, no exploration: K* of the car drives from 5 cm off the centre line for 30 s,
+  // with the car's sensor noise (seeded). The truth is the simulated car's x1.
+  const auto rms = [](bool fix) {
+    test::TempDir dir;
+    DaemonConfig c = sim_config(dir.path() + "/gains.txt", "learn_and_change.yaml");
+    on_car_sensors(c);
+    c.control.learn = false;
+    c.schedule.clear();
+    c.sim->requests.clear();
+    c.control.k0 = k_star(c, c.control.cruise_speed_mps);
+    c.sim->initial_x1_m = 0.05;
+    c.runtime.tick_sync =
+        fix ? runtime::RuntimeConfig::TickSync::kFix : runtime::RuntimeConfig::TickSync::kGrid;
+    SimRunOptions o;
+    o.max_ticks = 360;
+    double sum = 0.0;
+    int n = 0;
+    o.on_tick = [&](const runtime::Daemon& d, sim::SimBridge& b) {
+      Eigen::Vector4d x;
+      b.true_lateral_state(d.controller().output().lane_centre_y_m, &x);
+      if (b.sim_time_s() > 5.0) {  // after the start and the first correction
+        sum += x(0) * x(0);
+        ++n;
+      }
+    };
+    const SimRunResult r = sim::run_simulation(c, o);
+    REQUIRE(r.daemon.exit_code == 0);
+    REQUIRE(n > 250);
+    return std::sqrt(sum / n);
+  };
+  const double grid = rms(false), fix = rms(true);
+  INFO("RMS x1 (true) grid " << grid << " m, fix-synchronous " << fix << " m");
+  CHECK(grid < 0.02);  // below the fixes' own σ: the filter and the loop average it
+  CHECK(fix < 0.02);
+  CHECK(fix < 1.25 * grid);
 }
 
 TEST_CASE("once bin 0 is identified its observer gives x2 and x4 closer to the car's truth",

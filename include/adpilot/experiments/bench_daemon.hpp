@@ -25,6 +25,8 @@ struct BenchCase {
   double rate_hz = 12.0;
   bool hog = false;   // one spinning thread per core beside the loop
   bool fifo = false;  // the loop thread under SCHED_FIFO 80 with mlockall
+  // runtime.tick_sync: fix (each tick just after a fix's expected arrival), else the grid.
+  bool fix_sync = false;
 };
 
 // Percentiles of a duration histogram, ns.
@@ -40,6 +42,10 @@ struct BenchCaseResult {
   double period_s = 0.0;
   std::uint64_t ticks = 0;
   BenchStats compute, jitter, fix_age, fix_age_true;
+  // runtime.tick_sync: fix: the ticks the sync placed (locked onto the stream) and the others
+  // (start-up until it locks: at least four fix intervals and the device clock's map).
+  BenchStats fix_age_placed;
+  std::uint64_t ticks_unplaced = 0;
   std::uint64_t overruns = 0, missed = 0;
   std::uint64_t allocations = 0, ticks_allocating = 0, max_allocations = 0;
   std::uint64_t learning_ticks = 0;
@@ -72,8 +78,9 @@ runtime::RealtimeRequest bench_fifo_request();
 // set-up's report.
 bool probe_sched_fifo(runtime::RealtimeReport* report);
 
-// Every configuration: 12 and 100 Hz, without and with the hog, SCHED_OTHER and (if `fifo`)
-// SCHED_FIFO.
+// Every configuration: 12 Hz on the grid and fix-synchronous, 100 Hz on the grid (a 16 Hz
+// stream is slower than that loop: nothing to synchronise), without and with the hog,
+// SCHED_OTHER and (if `fifo`) SCHED_FIFO.
 std::vector<BenchCase> bench_cases(bool fifo);
 
 // Runs one configuration: hog threads (if any), then the daemon on its own loop thread for

@@ -54,8 +54,9 @@ struct WindowLearningConfig {
   double smoother_initial_std = 1.0;   // prior σ on each state at the window start (diffuse)
   double agreement_tolerance = 1e-3;   // Algorithm 2 vs Algorithm 1, relative
   double max_closed_loop_rho = 0.995;  // stability margin of the accepted gain
-  // A control interval (between consecutive u rows) further than this fraction from t_s (a
-  // missed tick) does not give an Algorithm 2 sample: the learner assumes one fixed t_s.
+  // A window with a control interval (between consecutive u rows) further than this fraction
+  // from t_s — fix-synchronous ticks (runtime.tick_sync: fix) or a missed tick — is resampled
+  // for Algorithm 2, which assumes one fixed t_s (see `resampled`).
   double max_interval_deviation = 0.25;
   // With "tau" in the fit the parameters' own standard errors do not decide: the servo's lag and
   // the tyres' (m·V/(2(C_f + C_r)), 43 ms on the default car) are two first-order lags of about
@@ -94,10 +95,14 @@ struct WindowLearningResult {
   double relative_disagreement = 0.0;  // ‖K − K_model‖/‖K_model‖
   double rho_closed_loop = 0.0;        // ρ(A_id − B_id K)
   int samples = 0;                     // Algorithm 2 transitions
-  int skipped_transitions = 0;         // control intervals off t_s (max_interval_deviation)
+  // The window's intervals were not all t_s (max_interval_deviation): Algorithm 2 learned from
+  // one transition of exactly t_s from each u row held at least t_s (the smoothed states at the
+  // row's time and t_s later), none from the shorter holds.
+  bool resampled = false;
   int learner_iterations = 0;
   int model_iterations = 0;
-  std::vector<double> grid_times;                // u rows' times, then t_end
+  std::vector<double> grid_times;                // u rows' times then t_end, or (resampled) the
+                                                 // transitions' ends
   std::vector<Eigen::Vector4d> smoothed_states;  // RTS-smoothed x at grid_times
   // With the steering servo in the identified model (ident.has_servo(), fit "tau"): steps 2–4
   // on z = (x, δ), model::ServoLateralModel. Algorithm 2 (StateFeedbackLearner<5, 1>) on the

@@ -35,6 +35,11 @@ class Bridge {
   virtual std::int64_t wall_us(std::int64_t monotonic_ns) const { return epoch_us(monotonic_ns); }
   // Marvelmind bytes (read with timeout 0 from the loop). RT-safe.
   virtual hal::ByteStream& serial() = 0;
+  // Whether serial().read's timeout really waits for bytes on clock()'s time (the car's port,
+  // the bench's pseudo-terminal): a fix-synchronous tick then waits for its fix to arrive. False
+  // in the simulator, whose bytes appear only when its clock is advanced (the tick is placed
+  // after the fix's arrival instead).
+  virtual bool serial_waits() const { return false; }
   // The PCA9685's bus. RT-safe transfers.
   virtual hal::I2cBus& i2c() = 0;
   // I2C transfer attempts that failed and were retried inside the bus (health telemetry).

@@ -31,6 +31,7 @@
 #include "adpilot/ident/raw_window.hpp"
 #include "adpilot/runtime/bridge.hpp"
 #include "adpilot/runtime/daemon_config.hpp"
+#include "adpilot/runtime/fix_sync.hpp"
 #include "adpilot/runtime/gain_store.hpp"
 #include "adpilot/runtime/input_stage.hpp"
 #include "adpilot/runtime/loop_timer.hpp"
@@ -185,6 +186,8 @@ class Daemon {
   const TickProfile& tick_profile() const noexcept { return profile_; }
   const drivers::Pca9685& pca9685() const noexcept { return output_.chip(); }
   const LoopTimer& timer() const noexcept { return timer_; }
+  // runtime.tick_sync: fix: where the stream's fixes are expected (null on the grid).
+  const FixSync* fix_sync() const noexcept { return tick_sync_ ? &fix_sync_ : nullptr; }
   const GainLoadResult& gain_load_result() const noexcept { return gain_load_; }
   // The last telemetry frames filled (tests and the simulator's summary).
   const adpilot::vehicle_state_t& last_state() const noexcept { return state_msg_; }
@@ -207,6 +210,7 @@ class Daemon {
   void log_gain_load();
   bool bring_up_pwm(const DaemonOptions& options, DaemonResult& result);
   void feed_estimator(const Inputs& in) noexcept;
+  double tick_interval_s(std::int64_t now_us) noexcept;
   std::uint32_t shell_faults(const ReadStatus& read, const Tick& tick) const noexcept;
   void after_write(const control::ControllerOutput& o, const WriteStatus& written) noexcept;
   void shut_down(const DaemonOptions& options, int exit_code, const char* reason);
@@ -242,6 +246,9 @@ class Daemon {
   OutputStage output_;
   Inputs inputs_;  // this tick's, filled by input_.read (a member: it holds the sample buffer)
   LoopTimer timer_;
+  bool tick_sync_;    // runtime.tick_sync: fix
+  FixSync fix_sync_;  // fed with every position frame's time, places the next tick
+  std::int64_t previous_tick_us_ = -1;  // the tick interval (dt) with fix-synchronous ticks
   bool last_platooning_ = false;
   int last_platoon_fault_ = 0;
   bool last_emergency_ = false;

@@ -68,6 +68,12 @@ struct RuntimeConfig {
   double watchdog_margin = 0.5;  // WATCHDOG=1 every margin·WatchdogSec (systemd)
   // The least important priority the car's log writes (runtime/journal_log.hpp).
   LogPriority log_level = LogPriority::kInfo;
+  // runtime.tick_sync: each tick just after a position fix's expected arrival
+  // (runtime/fix_sync.hpp), or on the plain grid. Default: fix on the car (no sim section), grid
+  // in the simulator and when learning from the estimator's states (Algorithm 2 on them assumes
+  // ticks t_s apart; an explicit fix with them is refused).
+  enum class TickSync { kGrid, kFix } tick_sync = TickSync::kFix;
+  double tick_margin_s = 0.002;  // runtime.tick_margin_s: after the expected arrival; [0, 0.05]
 };
 
 // storage: persistent files.
@@ -181,6 +187,11 @@ std::string describe(const DaemonConfig& config);
 // schedule followed by the simulator's scenario requests, and where its learning samples come
 // from (sim.learning_state). Setup only.
 control::Config control_config(const DaemonConfig& config);
+
+// What needs every tick t_s apart (runtime.tick_sync: grid): Algorithm 2 on the estimator's
+// states (control.learn_from: states, or the simulator's truth) and Algorithm 4's output history
+// (control.feedback: output). nullptr when fix-synchronous ticks are allowed.
+const char* uniform_ticks_required_by(const DaemonConfig& config);
 
 // The design quantities of control/config.hpp on a whole configuration.
 double bin_design_speed(const DaemonConfig& config, int bin);

@@ -26,6 +26,7 @@ class HardwareBridge final : public Bridge {
   }
   std::int64_t wall_us(std::int64_t monotonic_ns) const override;
   hal::ByteStream& serial() override { return *serial_; }
+  bool serial_waits() const override { return true; }
   hal::I2cBus& i2c() override { return *i2c_; }
   std::uint64_t i2c_retries() const override { return i2c_->retries(); }
   const hal::JoystickState* poll_joystick() override;

@@ -37,18 +37,21 @@ namespace adpilot::runtime {
 struct InputSample {
   enum class Kind : std::uint8_t { kFix, kImu };
   Kind kind = Kind::kFix;
-  estimation::PositionFix fix;  // kFix
-  estimation::ImuSample imu;    // kImu
+  estimation::PositionFix fix;      // kFix
+  std::int64_t fix_latency_us = 0;  // kFix: measurement to frame, the device's latency field
+  estimation::ImuSample imu;        // kImu
 };
 
 // At most kMaxSerialReadsPerTick reads of kSerialReadBytes each per tick, and no frame the stage
 // delivers is shorter than the 23 bytes of a 0x0001 position frame (5 header + N = 16 payload + 2
 // CRC, docs/marvelmind.md §1.2, §2.2 and §2.10): the sample buffer can never overflow.
+// InputStage::await_fix reads at most kMaxAwaitReads more.
 constexpr int kMaxSerialReadsPerTick = 16;
+constexpr int kMaxAwaitReads = 8;
 constexpr std::size_t kSerialReadBytes = 512;
 constexpr std::size_t kMinDeliveredFrameBytes = 23;
 constexpr std::size_t kMaxSamplesPerTick =
-    kMaxSerialReadsPerTick * kSerialReadBytes / kMinDeliveredFrameBytes + 1;
+    (kMaxSerialReadsPerTick + kMaxAwaitReads) * kSerialReadBytes / kMinDeliveredFrameBytes + 1;
 
 struct Inputs {
   // Filled by read(): times, operator input, neighbours, command age, depth, leader. The shell
@@ -80,8 +83,15 @@ class InputStage {
   InputStage& operator=(const InputStage&) = delete;
 
   // Everything that arrived since the last call, at host monotonic time `now_ns`. `in` is
-  // overwritten (its sample list starts empty). RT-safe.
+  // overwritten (its sample list starts empty, or with what await_fix decoded). RT-safe.
   ReadStatus read(std::int64_t now_ns, Inputs& in) noexcept;
+
+  // The fix-synchronous tick on a bridge whose serial port waits (Bridge::serial_waits): reads
+  // the port, each chunk stamped with the clock's time when it came, until a position frame
+  // measured after `after_us` (host µs) is decoded or until deadline_ns (at most kMaxAwaitReads
+  // reads that return data). The samples stay in `in` for the read() that follows. True when
+  // that fix came. RT-safe (the port's poll).
+  bool await_fix(std::int64_t after_us, std::int64_t deadline_ns, Inputs& in) noexcept;
 
   const InputCounters& counters() const noexcept { return counters_; }
   const drivers::marvelmind::ParserCounters& parser_counters() const noexcept {
@@ -91,6 +101,8 @@ class InputStage {
  private:
   class Collector;  // parser sink → Inputs::samples
   void read_serial(std::int64_t now_us, Inputs& in) noexcept;
+  bool feed_chunk(const hal::ReadResult& r, std::int64_t now_us, Inputs& in) noexcept;
+  bool awaited_ = false;  // await_fix left samples for the next read()
   void drain_inbound(Inputs& in) noexcept;
   void merge_neighbours(const adpilot::neighbours_t& m) noexcept;
 

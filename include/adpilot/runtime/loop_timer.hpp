@@ -104,6 +104,17 @@ struct LoopHealth {
   DurationSummary compute;  // compute time per tick, same window
 };
 
+// Where within its period a tick runs: an offset from its grid point (runtime/fix_sync.hpp puts
+// it just after a position fix's expected arrival). RT-safe.
+class TickPlacer {
+ public:
+  virtual ~TickPlacer() = default;
+  // The offset [ns] for the tick of grid point grid_ns, |offset| < period_ns / 2; now_ns is the
+  // end of the previous tick's compute.
+  virtual std::int64_t offset_ns(std::int64_t grid_ns, std::int64_t period_ns,
+                                 std::int64_t now_ns) noexcept = 0;
+};
+
 // Periodic loop on an absolute time grid t_k = t_0 + k·period. Usage:
 //   timer.start();
 //   while (running) { do_work(); const Tick t = timer.wait_next(); ... }
@@ -120,7 +131,13 @@ class LoopTimer {
   // Ends the current tick (records its compute time), accounts an overrun if the deadline has
   // passed, sleeps until the next tick and records its lateness. RT-safe: one clock read before
   // and after the sleep, histogram updates, no allocation. Calling it before start() starts.
-  Tick wait_next();
+  // With a placer the tick runs at its grid point plus the placer's offset (clamped to less
+  // than half a period either way; at once if that time has passed); overruns, missed periods
+  // and the index stay the grid's, lateness is measured from the placed time.
+  Tick wait_next(TickPlacer* placer = nullptr);
+  // The current tick's compute starts now, not at its wake-up (after a wait for its input that
+  // belongs to the sleep: InputStage::await_fix). RT-safe.
+  void restart_compute() noexcept { tick_start_ns_ = clock_.now_ns(); }
 
   LoopHealth health() const;  // RT-safe (a copy of fixed-size counters)
   void reset_statistics();    // clears the histograms (per telemetry window); RT-safe

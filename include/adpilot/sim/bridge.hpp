@@ -116,7 +116,9 @@ class SimBridge final : public runtime::Bridge, public runtime::StateReference {
   // --- Bridge -------------------------------------------------------------------------------
   runtime::MonotonicClock& clock() override { return clock_; }
   std::int64_t epoch_us(std::int64_t monotonic_ns) const override;
-  hal::ByteStream& serial() override { return *serial_; }
+  hal::ByteStream& serial() override { return waiting_serial_; }
+  // A read with a timeout waits in simulated time (WaitingSerial), as the car's port does.
+  bool serial_waits() const override { return true; }
   hal::I2cBus& i2c() override { return pca_; }
   // --- StateReference: the simulated car's true lateral state (sim.learning_state: truth) -----
   bool lateral_state(double centre_y_m, Eigen::Vector4d* x) const override {
@@ -170,6 +172,23 @@ class SimBridge final : public runtime::Bridge, public runtime::StateReference {
     SimBridge& bridge_;
   };
 
+  // The port the daemon reads: the real SerialPort on the pty. A read with a timeout first
+  // advances the simulated world, event by event, until bytes are readable or the timeout has
+  // passed — what a real port's poll does while the device sends — so a fix-synchronous tick
+  // (runtime.tick_sync: fix) receives its fix at the simulated time the frame was written.
+  class WaitingSerial final : public hal::ByteStream {
+   public:
+    explicit WaitingSerial(SimBridge& bridge) : bridge_(bridge) {}
+    hal::ReadResult read(std::uint8_t* data, std::size_t capacity,
+                         int timeout_ms) noexcept override;
+
+   private:
+    SimBridge& bridge_;
+  };
+  // The next time anything happens in the world (physics step, sample, message), at most
+  // deadline_ns.
+  std::int64_t next_event_ns(std::int64_t deadline_ns) const noexcept;
+
   struct PendingFix {
     std::int64_t measured_ns = 0;
     std::int64_t emit_ns = 0;
@@ -221,6 +240,7 @@ class SimBridge final : public runtime::Bridge, public runtime::StateReference {
   hal::mock::MockPca9685 pca_;
   hal::linux_::PseudoTerminal pty_;
   std::unique_ptr<hal::linux_::SerialPort> serial_;
+  WaitingSerial waiting_serial_{*this};
   math::Random position_rng_;
   math::Random gyro_rng_;
   // The effects' processes (effects.hpp), each on its own stream seeded from sim.seed.

@@ -64,6 +64,12 @@ struct SimRunResult {
   std::uint64_t change_ticks = 0;    // ticks spent in change lane
   // Σ xᵀQx + uᵀRu over the change-lane ticks (the measured J of eq. (7), true states).
   double j_change = 0.0;
+  // Lane keeping: the true x1 over the engaged keep-lane ticks (learning included), and the age
+  // of the newest fix at each tick (pose.fix_age_us; runtime.tick_sync says how ticks are placed).
+  std::uint64_t keep_lane_ticks = 0;
+  double keep_lane_rms_x1_m = 0.0;
+  double fix_age_mean_ms = 0.0, fix_age_max_ms = 0.0;
+  bool tick_sync_fix = false;
   // Platoon mode: ticks following the leader, the smallest and the last distance to it (between
   // reference points, from the simulated truth) against the spacing d of eq. (39), and any fault.
   std::uint64_t platoon_ticks = 0;
