@@ -76,6 +76,13 @@ void simulate(const WindowData& d, const StateMatrix<N>& ac, const StateVector<N
   std::size_t m = 0;
   double cached_h = -1.0;
   detail::TransitionN<N> step{};
+  // exp([[Ac, Bc], [0, 0]]·t) as one Taylor series per simulation: a Horner sum for each
+  // substep length h, and only the measured row (x1 or x4) for each partial step δ.
+  using Aug = Eigen::Matrix<double, N + 1, N + 1>;
+  Aug aug = Aug::Zero();
+  aug.template topLeftCorner<N, N>() = ac;
+  aug.template topRightCorner<N, 1>() = bc;
+  const math::ExpmSeries<Aug> series(aug);
   for (std::size_t i = 0; i < d.u.size(); ++i) {
     const double t0 = d.u[i].t;
     const bool last_interval = i + 1 == d.u.size();
@@ -85,7 +92,8 @@ void simulate(const WindowData& d, const StateMatrix<N>& ac, const StateVector<N
     const int n = std::max(1, static_cast<int>(std::lround(duration * substeps / sample_time_s)));
     const double h = duration / n;
     if (h != cached_h) {
-      step = detail::zoh_transition_n<N>(ac, bc, h);
+      const Aug e = series.at(h);
+      step = {e.template topLeftCorner<N, N>(), e.template topRightCorner<N, 1>()};
       cached_h = h;
     }
     for (int j = 0; j < n; ++j) {
@@ -96,15 +104,16 @@ void simulate(const WindowData& d, const StateMatrix<N>& ac, const StateVector<N
              (d.measurements[m].t < tnext || (last && d.measurements[m].t <= tnext))) {
         const Measurement& meas = d.measurements[m];
         const double delta = meas.t - tg;
-        Sens sm = s;
-        if (delta > 0.0) {
-          const detail::TransitionN<N> partial = detail::zoh_transition_n<N>(ac, bc, delta);
-          sm = partial.phi * s;
-          sm.col(N) += partial.gamma * u;
-        }
         const int row = meas.kind == Measurement::Kind::kFix ? 0 : 3;  // y = x1, r = x4
-        g->row(static_cast<Eigen::Index>(m)) = sm.row(row).template head<N>();
-        (*f)(static_cast<Eigen::Index>(m)) = sm(row, N);
+        Eigen::Matrix<double, 1, N + 1> out = s.row(row);
+        if (delta > 0.0) {
+          // Only the measured row of the partial step: [Φ_row, Γ_row] applied to s (and u).
+          const Eigen::Matrix<double, 1, N + 1> w = series.row_at(row, delta);
+          out = w.template head<N>() * s;
+          out(N) += w(N) * u;
+        }
+        g->row(static_cast<Eigen::Index>(m)) = out.template head<N>();
+        (*f)(static_cast<Eigen::Index>(m)) = out(N);
         ++m;
       }
       Sens next = step.phi * s;
@@ -163,21 +172,22 @@ class Problem {
     return ev;
   }
 
-  // Central-difference Jacobian of the projected residual with respect to log θ.
-  bool jacobian(const ParamVector& log_theta, Eigen::MatrixXd* jac) const {
+  // Forward-difference Jacobian of the projected residual with respect to log θ, from the
+  // evaluation `at` of log_theta: one simulation per parameter (central differences took two;
+  // the 1e-6 relative step's O(step) error in J moves the optimum by ~1e-6 of its standard error
+  // — J only steers the steps, and the standard errors need it to a few digits).
+  bool jacobian(const ParamVector& log_theta, const Evaluation<N>& at, Eigen::MatrixXd* jac) const {
     const auto p = log_theta.size();
     jac->resize(static_cast<Eigen::Index>(d_.measurements.size()), p);
-    constexpr double kStep = 1e-5;  // relative change of θ
+    constexpr double kStep = 1e-6;  // relative change of θ
     for (Eigen::Index i = 0; i < p; ++i) {
-      ParamVector plus = log_theta, minus = log_theta;
+      ParamVector plus = log_theta;
       plus(i) += kStep;
-      minus(i) -= kStep;
       const Evaluation<N> ep = evaluate(plus);
-      const Evaluation<N> em = evaluate(minus);
-      if (!ep.finite || !em.finite) {
+      if (!ep.finite) {
         return false;
       }
-      jac->col(i) = (ep.e - em.e) / (2.0 * kStep);
+      jac->col(i) = (ep.e - at.e) / kStep;
     }
     return jac->allFinite();
   }
@@ -246,7 +256,7 @@ bool levenberg_marquardt(const Problem<N>& problem, const OutputErrorOptions& o,
   double lambda = 1e-3;
   it = 0;
   for (; it < o.max_iterations && !converged; ++it) {
-    if (!problem.jacobian(phi, &jac)) {
+    if (!problem.jacobian(phi, current, &jac)) {
       error = "non-finite Jacobian at iteration " + std::to_string(it + 1);
       return false;
     }
@@ -443,7 +453,7 @@ OutputErrorResult fit_n(const WindowData& d, const model::LateralParams& nominal
   residual_statistics(d, problem, current, p, r);
   // Standard errors from the Gauss–Newton Hessian at the optimum.
   Eigen::MatrixXd jac;
-  if (!problem.jacobian(phi, &jac)) {
+  if (!problem.jacobian(phi, current, &jac)) {
     return refuse(IdentStatus::kNotConverged, "non-finite Jacobian at the optimum");
   }
   const ParameterQuality q = standard_errors(jac, phi, lo, hi, nominal, o, r);

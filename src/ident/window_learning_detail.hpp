@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -113,6 +114,7 @@ template <int N>
 std::vector<SmootherNode<N>> smoother_nodes(const WindowData& d, const std::vector<double>& out) {
   constexpr double kNever = std::numeric_limits<double>::infinity();
   std::vector<SmootherNode<N>> nodes;
+  nodes.reserve(d.u.size() + out.size() + d.measurements.size());
   std::size_t iu = 0, io = 0, im = 0;
   while (iu < d.u.size() || io < out.size() || im < d.measurements.size()) {
     const double tu = iu < d.u.size() ? d.u[iu].t : kNever;
@@ -173,7 +175,15 @@ std::vector<StateVector<N>> rts_smooth_n(const WindowData& d, const StateMatrix<
   using Vec = StateVector<N>;
   std::vector<SmootherNode<N>> nodes = smoother_nodes<N>(d, out_times);
 
-  // Forward Kalman filter.
+  // Forward Kalman filter. The intervals between events repeat (a third are distinct in a
+  // 100-sample window): each one's exact ZOH transition is computed once, from one Taylor series
+  // of [[Ac, Bc], [0, 0]] (math::ExpmSeries).
+  using Aug = Eigen::Matrix<double, N + 1, N + 1>;
+  Aug aug = Aug::Zero();
+  aug.template topLeftCorner<N, N>() = ac;
+  aug.template topRightCorner<N, 1>() = bc;
+  const math::ExpmSeries<Aug> series(aug);
+  std::map<double, TransitionN<N>> transitions;
   double u = d.u.front().value;
   for (std::size_t k = 0; k < nodes.size(); ++k) {
     SmootherNode<N>& n = nodes[k];
@@ -183,7 +193,15 @@ std::vector<StateVector<N>> rts_smooth_n(const WindowData& d, const StateMatrix<
     } else {
       const SmootherNode<N>& prev = nodes[k - 1];
       const double dt = n.t - prev.t;
-      const TransitionN<N> tr = zoh_transition_n<N>(ac, bc, dt);
+      auto it = transitions.find(dt);
+      if (it == transitions.end()) {
+        const Aug e = series.at(dt);
+        it = transitions
+                 .emplace(dt, TransitionN<N>{e.template topLeftCorner<N, N>(),
+                                             e.template topRightCorner<N, 1>()})
+                 .first;
+      }
+      const TransitionN<N>& tr = it->second;
       n.phi = tr.phi;
       n.x_pred = tr.phi * prev.x_filt + tr.gamma * u;
       n.p_pred = tr.phi * prev.p_filt * tr.phi.transpose() + Mat::Identity() * (process_noise * dt);

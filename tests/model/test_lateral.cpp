@@ -86,6 +86,47 @@ TEST_CASE("expm agrees with Eigen's Pade-based MatrixExponential") {
   }
 }
 
+TEST_CASE("expm_row is the row of Eigen's Pade exponential, below and above its series bound") {
+  Eigen::Matrix<double, 5, 5> m;
+  m << 0.1, 2.0, -1.0, 0.0, 0.3,   //
+      -3.0, -40.0, 5.0, 0.2, 1.0,  //
+      0.0, 0.0, 0.0, 1.0, 0.0,     //
+      0.5, -2.0, 3.0, -9.0, 4.0,   //
+      0.0, 0.0, 0.0, 0.0, 0.0;
+  // ‖M·s‖₁ = 44·s: the row series for s <= 0.0227 (the fit's partial steps), the full
+  // exponential beyond.
+  for (double scale : {0.0, 1e-4, 0.005, 0.02, 0.083, 1.0}) {
+    const Eigen::Matrix<double, 5, 5> ms = m * scale;
+    const Eigen::MatrixXd pade = Eigen::MatrixXd(ms).exp();
+    for (int row = 0; row < 5; ++row) {
+      const Eigen::Matrix<double, 1, 5> r = adpilot::math::expm_row(ms, row);
+      INFO("scale " << scale << " row " << row << ": " << r << " vs " << pade.row(row));
+      const double bound = scale * 44.0 <= 1.0 ? 1e-14 : 1e-13;  // the series; the full expm
+      CHECK((r - pade.row(row)).norm() / pade.row(row).norm() <= bound);
+    }
+  }
+}
+
+TEST_CASE("ExpmSeries gives exp(M t) and its rows for every t from one set of coefficients") {
+  Eigen::Matrix<double, 5, 5> m;
+  m << 0.1, 2.0, -1.0, 0.0, 0.3,   //
+      -3.0, -40.0, 5.0, 0.2, 1.0,  //
+      0.0, 0.0, 0.0, 1.0, 0.0,     //
+      0.5, -2.0, 3.0, -9.0, 4.0,   //
+      0.0, 0.0, 0.0, 0.0, 0.0;
+  const adpilot::math::ExpmSeries<Eigen::Matrix<double, 5, 5>> series(m);
+  // ‖M‖₁ = 44: the Horner sums up to t = 1/44, the full exponential beyond.
+  for (double t : {0.0, 1e-5, 0.001, 0.005, 0.0227, 0.03, 0.5}) {
+    const Eigen::MatrixXd pade = Eigen::MatrixXd(m * t).exp();
+    INFO("t " << t);
+    const double bound = t * 44.0 <= 1.0 ? 1e-14 : 1e-13;
+    CHECK((series.at(t) - pade).norm() / pade.norm() <= bound);
+    for (int row = 0; row < 5; ++row) {
+      CHECK((series.row_at(row, t) - pade.row(row)).norm() / pade.row(row).norm() <= bound);
+    }
+  }
+}
+
 TEST_CASE("ZOH and Euler agree to first order as t_s shrinks") {
   LateralParams p = default_car();
   double previous = 0.0;
