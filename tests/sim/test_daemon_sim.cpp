@@ -164,6 +164,7 @@ class CuttableBridge final : public runtime::Bridge {
   runtime::MonotonicClock& clock() override { return sim_.clock(); }
   std::int64_t epoch_us(std::int64_t ns) const override { return sim_.epoch_us(ns); }
   hal::ByteStream& serial() override { return stream_; }
+  bool serial_waits() const override { return sim_.serial_waits(); }
   hal::I2cBus& i2c() override { return sim_.i2c(); }
   bool cut = false;
 
@@ -195,6 +196,14 @@ TEST_CASE("outputs go neutral within the stale limit after position data stops",
   const bool exit_on_fault = GENERATE(false, true);
   c.safety.on_fault =
       exit_on_fault ? runtime::SafetyConfig::OnFault::kExit : runtime::SafetyConfig::OnFault::kHold;
+  // Also with fix-synchronous ticks: the wait for a fix that never comes ends at its margin,
+  // and the ticks go back to the grid once the stream is silent.
+  const bool fix = GENERATE(false, true);
+  if (fix) {
+    c.sim->learning_state = runtime::SimConfig::LearningState::kEstimate;
+    c.runtime.tick_sync = runtime::RuntimeConfig::TickSync::kFix;
+  }
+  INFO("on_fault exit " << exit_on_fault << ", fix-synchronous " << fix);
   lcm::LCM lcm("memq://");
   REQUIRE(lcm.good());
   telemetry::Telemetry telemetry(c.telemetry, lcm);
@@ -206,20 +215,24 @@ TEST_CASE("outputs go neutral within the stale limit after position data stops",
   const auto stale_ticks = static_cast<std::uint64_t>(
       std::ceil(static_cast<double>(c.safety.position_stale_us) / 1e6 / c.control.sample_time_s));
   std::uint64_t neutral_tick = 0;
-  bool driving_before_cut = false;
+  double cut_s = 0.0, neutral_s = 0.0;
+  bool driving_before_cut = false, placed_before_cut = false;
   daemon.set_tick_observer([&](const runtime::Daemon& d) {
     const std::uint64_t t = d.counters().ticks;
     const double throttle = sim.pca().pulse_us(c.devices.throttle_channel);
     if (t == kCutTick) {
       driving_before_cut =
           d.controller().output().engaged && throttle > c.pwm.actuation.esc.neutral_pulse_us + 20.0;
+      placed_before_cut = d.fix_sync() != nullptr && d.fix_sync()->placed();
       bridge.cut = true;
+      cut_s = sim.sim_time_s();
     }
     if (t > kCutTick && neutral_tick == 0 &&
         std::abs(throttle - c.pwm.actuation.esc.neutral_pulse_us) < 5.0 &&
         std::abs(sim.pca().pulse_us(c.devices.steering_channel) -
                  c.pwm.actuation.steering.centre_pulse_us) < 5.0) {
       neutral_tick = t;
+      neutral_s = sim.sim_time_s();
     }
   });
   runtime::DaemonOptions o;
@@ -231,10 +244,16 @@ TEST_CASE("outputs go neutral within the stale limit after position data stops",
   const runtime::DaemonResult r = daemon.run(o);
   telemetry.stop();
   REQUIRE(driving_before_cut);
+  REQUIRE(placed_before_cut == fix);
   REQUIRE(neutral_tick > kCutTick);
   // Stated bound: neutral on the first tick whose fix is older than safety.position_stale_us
-  // (300 ms = 4 ticks at 83 ms), counted from the last fix read before the cut.
-  REQUIRE(neutral_tick - kCutTick <= stale_ticks + 1);
+  // (300 ms = 4 ticks at 83 ms), counted from the last fix read before the cut — in time for
+  // both (fix-synchronous ticks may be 62.5 ms apart), in ticks on the grid.
+  CHECK(neutral_s - cut_s <=
+        static_cast<double>(c.safety.position_stale_us) / 1e6 + c.control.sample_time_s + 1e-9);
+  if (!fix) {
+    REQUIRE(neutral_tick - kCutTick <= stale_ticks + 1);
+  }
   bool fault_logged = false;
   for (const std::string& line : log) {
     fault_logged = fault_logged || line.find("FAULT position stale") != std::string::npos;

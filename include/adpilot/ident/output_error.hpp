@@ -6,12 +6,16 @@
 // and the steering servo's time constant τ on request) the continuous model (Ac(θ), Bc(θ)) of eq.
 // (1) is simulated from u with a zero-order hold between u rows, on a substep grid (`substeps` per
 // t_s, each step the exact ZOH exp([[Ac, Bc], [0, 0]]·h)), and each measurement is predicted at its
-// own time by an exact partial step from the grid point before it. The prediction is affine in the
+// own time by an exact partial step from the grid point before it (only the measured row of it);
+// both from one Taylor series of [[Ac, Bc], [0, 0]] per candidate (math::ExpmSeries: Horner sums,
+// to double precision while ‖[[Ac, Bc], [0, 0]]‖₁·h ≤ 1, else the full exponential). The
+// prediction is affine in the
 // initial state x0, ŷ = G(θ)·x0 + f(θ), so x0 is solved by weighted linear least squares for every
 // θ (variable projection, Golub & Pereyra), leaving a cost in θ alone:
 //     J(θ) = min_x0 Σ_fixes ((y − ŷ)/σ_fix)² + Σ_gyro ((r − r̂)/σ_gyro)².
 // J is minimised over log θ by Levenberg–Marquardt with box bounds (steps projected onto
-// [θ_init/bound_factor, θ_init·bound_factor]), the Jacobian by central differences.
+// [θ_init/bound_factor, θ_init·bound_factor]), the Jacobian by forward differences (relative step
+// 1e-6: one simulation per parameter).
 //
 // Standard errors come from the Gauss–Newton Hessian at the optimum scaled by the residual
 // variance s² = J/(N − p − 4): Cov(log θ) = s²(JᵀJ)⁻¹, so stderr(θ_i)/θ_i = √Cov_ii.
@@ -59,7 +63,11 @@ struct OutputErrorOptions {
   // tyres' (m·V/(2(C_f + C_r))) are two first-order lags the data cannot tell apart — on a car
   // without a servo lag the fit of c and τ swaps them (c → its bound, τ → the tyres' 43 ms).
   double servo_time_constant_s = 0.0;
-  int substeps = 16;                  // simulation substeps per t_s; [1, 1000]
+  // Simulation substeps per t_s; [1, 1000]. The steps are exact whatever their length: this only
+  // keeps each step and partial step (≤ t_s/16 = 5 ms) where the series is used — ‖M‖₁·h ≤ 1 for
+  // the default car down to ≈ 0.04 m/s (‖M‖₁ ≈ 24 /s at 0.29 m/s, growing as 1/V); 8 measured
+  // the same time.
+  int substeps = 16;
   int max_iterations = 50;            // Levenberg–Marquardt iterations; [1, 10000]
   double bound_factor = 20.0;         // θ ∈ [θ_init/f, θ_init·f]; (1, 1e6]
   double step_tolerance = 1e-8;       // converged when no |Δ log θ_i| exceeds this
