@@ -68,13 +68,23 @@ TEST_CASE("ZOH form matches SciPy's expm of [[Ac, Bc], [0, 0]]·t_s for the defa
   }
 }
 
-TEST_CASE("expm agrees with Eigen's Pade-based MatrixExponential") {
-  Eigen::MatrixXd m(5, 5);
+namespace {
+
+// An augmented [[A, B], [0, 0]]-shaped test matrix: fast and slow modes, couplings, ‖M‖₁ = 44.
+Eigen::Matrix<double, 5, 5> augmented_test_matrix() {
+  Eigen::Matrix<double, 5, 5> m;
   m << 0.1, 2.0, -1.0, 0.0, 0.3,   //
       -3.0, -40.0, 5.0, 0.2, 1.0,  //
       0.0, 0.0, 0.0, 1.0, 0.0,     //
       0.5, -2.0, 3.0, -9.0, 4.0,   //
       0.0, 0.0, 0.0, 0.0, 0.0;
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("expm agrees with Eigen's Pade-based MatrixExponential") {
+  const Eigen::MatrixXd m = augmented_test_matrix();
   for (double scale : {0.01, 0.083, 1.0}) {
     const Eigen::MatrixXd ours = adpilot::math::expm(m * scale);
     const Eigen::MatrixXd pade = (m * scale).exp();
@@ -87,12 +97,7 @@ TEST_CASE("expm agrees with Eigen's Pade-based MatrixExponential") {
 }
 
 TEST_CASE("expm_row is the row of Eigen's Pade exponential, below and above its series bound") {
-  Eigen::Matrix<double, 5, 5> m;
-  m << 0.1, 2.0, -1.0, 0.0, 0.3,   //
-      -3.0, -40.0, 5.0, 0.2, 1.0,  //
-      0.0, 0.0, 0.0, 1.0, 0.0,     //
-      0.5, -2.0, 3.0, -9.0, 4.0,   //
-      0.0, 0.0, 0.0, 0.0, 0.0;
+  const Eigen::Matrix<double, 5, 5> m = augmented_test_matrix();
   // ‖M·s‖₁ = 44·s: the row series for s <= 0.0227 (the fit's partial steps), the full
   // exponential beyond.
   for (double scale : {0.0, 1e-4, 0.005, 0.02, 0.083, 1.0}) {
@@ -108,12 +113,7 @@ TEST_CASE("expm_row is the row of Eigen's Pade exponential, below and above its 
 }
 
 TEST_CASE("ExpmSeries gives exp(M t) and its rows for every t from one set of coefficients") {
-  Eigen::Matrix<double, 5, 5> m;
-  m << 0.1, 2.0, -1.0, 0.0, 0.3,   //
-      -3.0, -40.0, 5.0, 0.2, 1.0,  //
-      0.0, 0.0, 0.0, 1.0, 0.0,     //
-      0.5, -2.0, 3.0, -9.0, 4.0,   //
-      0.0, 0.0, 0.0, 0.0, 0.0;
+  const Eigen::Matrix<double, 5, 5> m = augmented_test_matrix();
   const adpilot::math::ExpmSeries<Eigen::Matrix<double, 5, 5>> series(m);
   // ‖M‖₁ = 44: the Horner sums up to t = 1/44, the full exponential beyond.
   for (double t : {0.0, 1e-5, 0.001, 0.005, 0.0227, 0.03, 0.5}) {
