@@ -52,13 +52,26 @@ struct TransitionN {
 };
 
 template <int N>
-TransitionN<N> zoh_transition_n(const StateMatrix<N>& ac, const StateVector<N>& bc, double dt) {
-  using Aug = Eigen::Matrix<double, N + 1, N + 1>;
-  Aug m = Aug::Zero();
-  m.template topLeftCorner<N, N>() = ac * dt;
-  m.template topRightCorner<N, 1>() = bc * dt;
-  const Aug e = math::expm(m);
+using AugmentedMatrix = Eigen::Matrix<double, N + 1, N + 1>;
+
+// [[Ac, Bc], [0, 0]], whose exponential over dt is the ZOH transition.
+template <int N>
+AugmentedMatrix<N> augmented(const StateMatrix<N>& ac, const StateVector<N>& bc) {
+  AugmentedMatrix<N> m = AugmentedMatrix<N>::Zero();
+  m.template topLeftCorner<N, N>() = ac;
+  m.template topRightCorner<N, 1>() = bc;
+  return m;
+}
+
+// Φ and Γ out of exp([[Ac, Bc], [0, 0]]·dt).
+template <int N>
+TransitionN<N> transition_of(const AugmentedMatrix<N>& e) {
   return {e.template topLeftCorner<N, N>(), e.template topRightCorner<N, 1>()};
+}
+
+template <int N>
+TransitionN<N> zoh_transition_n(const StateMatrix<N>& ac, const StateVector<N>& bc, double dt) {
+  return transition_of<N>(math::expm(AugmentedMatrix<N>(augmented<N>(ac, bc) * dt)));
 }
 
 // Whether `fit` holds parameter p.

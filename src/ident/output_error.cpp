@@ -78,11 +78,7 @@ void simulate(const WindowData& d, const StateMatrix<N>& ac, const StateVector<N
   detail::TransitionN<N> step{};
   // exp([[Ac, Bc], [0, 0]]·t) as one Taylor series per simulation: a Horner sum for each
   // substep length h, and only the measured row (x1 or x4) for each partial step δ.
-  using Aug = Eigen::Matrix<double, N + 1, N + 1>;
-  Aug aug = Aug::Zero();
-  aug.template topLeftCorner<N, N>() = ac;
-  aug.template topRightCorner<N, 1>() = bc;
-  const math::ExpmSeries<Aug> series(aug);
+  const math::ExpmSeries<detail::AugmentedMatrix<N>> series(detail::augmented<N>(ac, bc));
   for (std::size_t i = 0; i < d.u.size(); ++i) {
     const double t0 = d.u[i].t;
     const bool last_interval = i + 1 == d.u.size();
@@ -92,8 +88,7 @@ void simulate(const WindowData& d, const StateMatrix<N>& ac, const StateVector<N
     const int n = std::max(1, static_cast<int>(std::lround(duration * substeps / sample_time_s)));
     const double h = duration / n;
     if (h != cached_h) {
-      const Aug e = series.at(h);
-      step = {e.template topLeftCorner<N, N>(), e.template topRightCorner<N, 1>()};
+      step = detail::transition_of<N>(series.at(h));
       cached_h = h;
     }
     for (int j = 0; j < n; ++j) {

@@ -67,10 +67,13 @@ struct LearningGrid {
 
 inline LearningGrid learning_grid(const WindowData& d, double ts, double max_deviation) {
   LearningGrid g;
+  // How long u row i is held: to the next row, the last one to t_end.
+  const auto hold = [&d](std::size_t i) {
+    return (i + 1 < d.u.size() ? d.u[i + 1].t : d.t_end) - d.u[i].t;
+  };
   bool regular = true;
   for (std::size_t i = 0; i < d.u.size(); ++i) {
-    const double next = i + 1 < d.u.size() ? d.u[i + 1].t : d.t_end;
-    regular = regular && std::abs(next - d.u[i].t - ts) <= max_deviation * ts;
+    regular = regular && std::abs(hold(i) - ts) <= max_deviation * ts;
   }
   if (regular) {
     for (std::size_t i = 0; i < d.u.size(); ++i) {
@@ -82,8 +85,7 @@ inline LearningGrid learning_grid(const WindowData& d, double ts, double max_dev
   }
   g.resampled = true;
   for (std::size_t i = 0; i < d.u.size(); ++i) {
-    const double next = i + 1 < d.u.size() ? d.u[i + 1].t : d.t_end;
-    if (next - d.u[i].t >= ts * (1.0 - 1e-9)) {
+    if (hold(i) >= ts * (1.0 - 1e-9)) {
       g.times.push_back(d.u[i].t);
       g.times.push_back(d.u[i].t + ts);
       g.transitions.push_back({g.times.size() - 2, g.times.size() - 1, d.u[i].value});
@@ -178,11 +180,7 @@ std::vector<StateVector<N>> rts_smooth_n(const WindowData& d, const StateMatrix<
   // Forward Kalman filter. The intervals between events repeat (a third are distinct in a
   // 100-sample window): each one's exact ZOH transition is computed once, from one Taylor series
   // of [[Ac, Bc], [0, 0]] (math::ExpmSeries).
-  using Aug = Eigen::Matrix<double, N + 1, N + 1>;
-  Aug aug = Aug::Zero();
-  aug.template topLeftCorner<N, N>() = ac;
-  aug.template topRightCorner<N, 1>() = bc;
-  const math::ExpmSeries<Aug> series(aug);
+  const math::ExpmSeries<AugmentedMatrix<N>> series(augmented<N>(ac, bc));
   std::map<double, TransitionN<N>> transitions;
   double u = d.u.front().value;
   for (std::size_t k = 0; k < nodes.size(); ++k) {
@@ -195,11 +193,7 @@ std::vector<StateVector<N>> rts_smooth_n(const WindowData& d, const StateMatrix<
       const double dt = n.t - prev.t;
       auto it = transitions.find(dt);
       if (it == transitions.end()) {
-        const Aug e = series.at(dt);
-        it = transitions
-                 .emplace(dt, TransitionN<N>{e.template topLeftCorner<N, N>(),
-                                             e.template topRightCorner<N, 1>()})
-                 .first;
+        it = transitions.emplace(dt, transition_of<N>(series.at(dt))).first;
       }
       const TransitionN<N>& tr = it->second;
       n.phi = tr.phi;

@@ -96,22 +96,6 @@ TEST_CASE("expm agrees with Eigen's Pade-based MatrixExponential") {
   }
 }
 
-TEST_CASE("expm_row is the row of Eigen's Pade exponential, below and above its series bound") {
-  const Eigen::Matrix<double, 5, 5> m = augmented_test_matrix();
-  // ‖M·s‖₁ = 44·s: the row series for s <= 0.0227 (the fit's partial steps), the full
-  // exponential beyond.
-  for (double scale : {0.0, 1e-4, 0.005, 0.02, 0.083, 1.0}) {
-    const Eigen::Matrix<double, 5, 5> ms = m * scale;
-    const Eigen::MatrixXd pade = Eigen::MatrixXd(ms).exp();
-    for (int row = 0; row < 5; ++row) {
-      const Eigen::Matrix<double, 1, 5> r = adpilot::math::expm_row(ms, row);
-      INFO("scale " << scale << " row " << row << ": " << r << " vs " << pade.row(row));
-      const double bound = scale * 44.0 <= 1.0 ? 1e-14 : 1e-13;  // the series; the full expm
-      CHECK((r - pade.row(row)).norm() / pade.row(row).norm() <= bound);
-    }
-  }
-}
-
 TEST_CASE("ExpmSeries gives exp(M t) and its rows for every t from one set of coefficients") {
   const Eigen::Matrix<double, 5, 5> m = augmented_test_matrix();
   const adpilot::math::ExpmSeries<Eigen::Matrix<double, 5, 5>> series(m);

@@ -35,37 +35,13 @@ typename Derived::PlainObject expm(const Eigen::MatrixBase<Derived>& m_in) {
   return sum;
 }
 
-// Row `row` of exp(M), e_rowᵀ·exp(M), for what needs one output of a transition (the
-// identification's prediction of each measurement). While ‖M‖₁ ≤ 1 the Taylor series runs on the
-// row vector alone, v_k = v_{k−1}·M / k, until a term is below 1e-17 of the sum (at most 40
-// terms; each term is at most 1/k! there, so nothing cancels): n² multiplications per term
-// against the full exponential's n³. Beyond that, the full exponential's row.
-template <typename Derived>
-Eigen::Matrix<typename Derived::Scalar, 1, Derived::ColsAtCompileTime> expm_row(
-    const Eigen::MatrixBase<Derived>& m, int row) {
-  using Row = Eigen::Matrix<typename Derived::Scalar, 1, Derived::ColsAtCompileTime>;
-  if (m.cwiseAbs().colwise().sum().maxCoeff() > 1.0) {
-    return expm(m).row(row);
-  }
-  Row term = Row::Zero(1, m.cols());
-  term(row) = 1.0;
-  Row sum = term;
-  for (int k = 1; k <= 40; ++k) {
-    term = (term * m) / static_cast<double>(k);
-    sum += term;
-    if (term.cwiseAbs().sum() <= 1e-17 * sum.cwiseAbs().sum()) {
-      break;
-    }
-  }
-  return sum;
-}
-
 // exp(M·t), or one row of it, for many t with one M: the Taylor coefficients M^k / k!
 // (k = 0..kTerms−1) are computed once, and each t is a Horner sum Σ (M^k/k!)·t^k — of n×n
 // matrices for at(), of one row's n-vectors for row_at() — over the terms that matter: up to
 // the first k with ‖M·t‖₁^k / k! below 1e-18 (at most kTerms; at ‖M·t‖₁ = 1 the first term
 // left out is below 1/kTerms! ≈ 9e-22). Used while ‖M·t‖₁ ≤ 1 (no term exceeds 1/k!: nothing
-// cancels); beyond that, expm / expm_row of M·t. For fixed-size M (no heap allocation).
+// cancels); beyond that, expm of M·t (its row for row_at()). For fixed-size M (no heap
+// allocation).
 template <typename Matrix>
 class ExpmSeries {
  public:
@@ -96,7 +72,7 @@ class ExpmSeries {
 
   Row row_at(int row, double t) const {
     if (!(norm_ * std::abs(t) <= 1.0)) {
-      return expm_row(Matrix(m_ * t), row);
+      return expm(Matrix(m_ * t)).row(row);
     }
     const int terms = terms_for(t);
     Row sum = coefficients_[static_cast<std::size_t>(terms - 1)].row(row);

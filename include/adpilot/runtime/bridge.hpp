@@ -36,9 +36,9 @@ class Bridge {
   // Marvelmind bytes (read with timeout 0 from the loop). RT-safe.
   virtual hal::ByteStream& serial() = 0;
   // Whether serial().read's timeout really waits for bytes on clock()'s time (the car's port,
-  // the bench's pseudo-terminal): a fix-synchronous tick then waits for its fix to arrive. False
-  // in the simulator, whose bytes appear only when its clock is advanced (the tick is placed
-  // after the fix's arrival instead).
+  // the bench's pseudo-terminal, the simulator's in simulated time): a fix-synchronous tick then
+  // waits for its fix to arrive. False by default (a test's scripted stream): the tick is placed
+  // after the fix's expected arrival instead.
   virtual bool serial_waits() const { return false; }
   // The PCA9685's bus. RT-safe transfers.
   virtual hal::I2cBus& i2c() = 0;

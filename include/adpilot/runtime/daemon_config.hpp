@@ -70,8 +70,8 @@ struct RuntimeConfig {
   LogPriority log_level = LogPriority::kInfo;
   // runtime.tick_sync: each tick just after a position fix's expected arrival
   // (runtime/fix_sync.hpp), or on the plain grid. Default: fix on the car (no sim section), grid
-  // in the simulator and when learning from the estimator's states (Algorithm 2 on them assumes
-  // ticks t_s apart; an explicit fix with them is refused).
+  // in the simulator and with what needs ticks t_s apart (uniform_ticks_required_by; an explicit
+  // fix with it is refused).
   enum class TickSync { kGrid, kFix } tick_sync = TickSync::kFix;
   double tick_margin_s = 0.002;  // runtime.tick_margin_s: after the expected arrival; [0, 0.05]
 };

@@ -1,4 +1,4 @@
-// Fix-synchronous ticks (control.tick_sync: fix).
+// Fix-synchronous ticks (runtime.tick_sync: fix).
 //
 // The Marvelmind stream (16 Hz) and the loop's grid (12 Hz) run on unrelated clocks: on the
 // grid the newest fix is anywhere from 0 to a whole fix period old when the PCA9685 is written
@@ -6,18 +6,19 @@
 // phase from the fixes' host times and places each tick at the expected arrival of the fix
 // nearest to its grid point: the grid keeps the loop's mean rate and its overrun accounting, and
 // each tick moves by less than half a loop period. On a port that can wait (the car's, the
-// bench's: Bridge::serial_waits) the tick wakes kLeadUs before the expected arrival and reads
+// bench's, the simulator's in simulated time: Bridge::serial_waits) the tick wakes kLeadUs before
+// the expected arrival and reads
 // the port until the fix's frame comes (InputStage::await_fix), at most `margin` after the
 // expected arrival: it starts when the fix arrives, and the fix's receive time is the real one
 // (the device-clock map takes the least receive − device latency; a tick placed only by the
-// expectation would keep whatever bias that map had). In the simulator, whose bytes appear only
-// when its clock advances, the tick is placed `margin` after the expected arrival.
+// expectation would keep whatever bias that map had). On a port that cannot wait (a test's) the
+// tick is placed `margin` after the expected arrival.
 //
 // With a 16 Hz stream and a 12 Hz loop the ticks are then 62.5 or 125 ms apart (P or 2P, the
 // fix period P): the controller is given each tick's real interval (dt), the pose filter
 // predicts to the tick's time as always, and the raw learning window holds the steering with its
-// real times, which the identification uses exactly; Algorithm 2 learns on the window resampled
-// onto the control grid (ident/window_learning.hpp, `resampled`).
+// real times, which the identification uses exactly; Algorithm 2 learns from its transitions of
+// exactly t_s (ident/window_learning.hpp, `resampled`).
 //
 // Not locked — fewer than kLockIntervals consistent fix intervals, no fix for
 // kLostPeriods periods, or a stream slower than the loop — the tick stays on its grid point.
