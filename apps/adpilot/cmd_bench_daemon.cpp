@@ -177,7 +177,9 @@ void print_table(const std::vector<BenchCaseResult>& results, const BenchContext
   }
   std::cout
       << "\ncompute: tick start to end of its work (serial read + parse, estimate, decide,\n"
-         "control and learning, PCA9685 write, fill telemetry); jitter: wake-up lateness of\n"
+         "control and learning, PCA9685 write, fill telemetry; fix-sync: from the read that\n"
+         "returned the awaited fix, the gyro samples before it already filtered in the wait);\n"
+         "jitter: wake-up lateness of\n"
          "every loop sleep; fix age: the daemon's age of the newest fix at the tick plus tick\n"
          "start to PCA9685 write (in brackets: from the frame's write into the pty to the\n"
          "PCA9685 write; fix-sync: the same over the ticks the sync placed, and how many ticks\n"

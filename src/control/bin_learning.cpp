@@ -13,6 +13,7 @@ namespace adpilot::control {
 BinLearning::BinLearning(const Config& config, int bin, bool learned)
     : bin_(bin),
       output_mode_(config.control.feedback == ControlConfig::Feedback::kOutput),
+      counts_only_(!output_mode_ && config.control.learn_from == ControlConfig::LearnFrom::kWindow),
       gain_size_(output_mode_ ? OutputFeedbackConfig::kGainSize : 4),
       learning_samples_(config.control.learning_samples),
       learns_(config.control.learn && !learned),
@@ -33,8 +34,12 @@ BinLearning::BinLearning(const Config& config, int bin, bool learned)
     status_.k = ScheduleGain::Zero(1, gain_size_);
     status_.p = ValueMatrix::Zero(gain_size_, gain_size_);
   } else {
-    const Eigen::Matrix4d q = config.control.q_diag.asDiagonal();
-    learner_ = std::make_unique<Learner>(q, r, config.control.learner);
+    // With control.learn_from: window the helper learns from the raw window; the loop only
+    // counts the bin's transitions (no Givens sweep of Algorithm 2's data on the tick).
+    if (!counts_only_) {
+      const Eigen::Matrix4d q = config.control.q_diag.asDiagonal();
+      learner_ = std::make_unique<Learner>(q, r, config.control.learner);
+    }
     initial_k_ = config.control.k0;
   }
   const double v = bin_design_speed(config.control, bin);
@@ -62,6 +67,16 @@ void BinLearning::count(int samples, int rejected) noexcept {
 
 bool BinLearning::add_transition(const Eigen::Vector4d& x, double u_rad,
                                  const Eigen::Vector4d& x_next) noexcept {
+  if (counts_only_) {
+    // The learner's own rule for a transition it takes (StateFeedbackLearner::add_sample).
+    if (x.allFinite() && std::isfinite(u_rad) && x_next.allFinite()) {
+      ++counted_samples_;
+    } else {
+      ++counted_rejected_;
+    }
+    count(counted_samples_, counted_rejected_);
+    return counted_samples_ >= learning_samples_;
+  }
   if (!learner_) {
     return false;
   }
@@ -107,6 +122,9 @@ BinLearning::Outcome BinLearning::learn(const ScheduleGain& k_init, GainSchedule
   if (output_mode_) {
     const OutputLearner::Gain k = k_init;
     return learn_with(*output_learner_, k, gains);
+  }
+  if (!learner_) {  // control.learn_from: window: the helper learns (finish_window)
+    return conclude(false, k_init, "no in-loop learner with control.learn_from: window", gains);
   }
   const Learner::Gain k = k_init;
   return learn_with(*learner_, k, gains);
@@ -247,13 +265,18 @@ bool BinLearning::observe_trial(double x1_m, double x3_rad, double stage_cost, G
 void BinLearning::reset_learner() noexcept {
   if (learner_) {
     learner_->reset();
-  } else {
+  } else if (output_learner_) {
     output_learner_->reset();
   }
+  counted_samples_ = 0;
+  counted_rejected_ = 0;
   status_.samples = sample_count();
 }
 
 int BinLearning::sample_count() const noexcept {
+  if (counts_only_) {
+    return counted_samples_;
+  }
   return learner_ ? learner_->sample_count() : output_learner_->sample_count();
 }
 

@@ -182,17 +182,22 @@ bool Daemon::bring_up_pwm(const DaemonOptions& options, DaemonResult& result) {
   return true;
 }
 
-// The fixes and gyro samples decoded this tick reach the filter in the order they arrived; every
-// position frame's time goes to the tick placement.
+// The fixes and gyro samples decoded this tick reach the filter in the order they arrived; those
+// decoded while the fix-synchronous tick waited for its fix went in then (EarlySink), so the tick
+// itself applies the fix and what came with it.
 void Daemon::feed_estimator(const Inputs& in) noexcept {
-  for (std::size_t i = 0; i < in.sample_count; ++i) {
-    const InputSample& sample = in.samples[i];
-    if (sample.kind == InputSample::Kind::kFix) {
-      fix_sync_.add_fix(sample.fix.utime_us, sample.fix_latency_us);
-      controller_->add_fix(sample.fix);
-    } else {
-      controller_->add_imu(sample.imu);
-    }
+  for (std::size_t i = in.early_count; i < in.sample_count; ++i) {
+    feed(in.samples[i]);
+  }
+}
+
+// Every position frame's time goes to the tick placement.
+void Daemon::feed(const InputSample& sample) noexcept {
+  if (sample.kind == InputSample::Kind::kFix) {
+    fix_sync_.add_fix(sample.fix.utime_us, sample.fix_latency_us);
+    controller_->add_fix(sample.fix);
+  } else {
+    controller_->add_imu(sample.imu);
   }
 }
 
@@ -380,9 +385,11 @@ DaemonResult Daemon::run(const DaemonOptions& options) {
     }
     tick = timer_.wait_next(tick_sync_ ? &fix_sync_ : nullptr);
     if (tick_sync_ && fix_sync_.await_until_ns() > 0) {
-      // Part of the sleep: the tick starts when its fix has come (or the margin has passed).
-      input_.await_fix(fix_sync_.awaited_fix_after_us(), fix_sync_.await_until_ns(), inputs_);
-      timer_.restart_compute();
+      // Part of the sleep: the tick's work starts when its fix has come (or the margin has
+      // passed). The gyro samples decoded meanwhile go into the filter as they come.
+      const AwaitResult awaited = input_.await_fix(fix_sync_.awaited_fix_after_us(),
+                                                   fix_sync_.await_until_ns(), inputs_, this);
+      timer_.restart_compute(awaited.work_start_ns);
     }
   }
   shut_down(options, exit_code, reason);

@@ -89,10 +89,13 @@ ReadStatus InputStage::read(std::int64_t now_ns, Inputs& in) noexcept {
   in.wall_us = bridge_.wall_us(now_ns);
   if (!awaited_) {
     in.sample_count = 0;
+    in.early_count = 0;
+  }
+  if (!(awaited_ && awaited_fix_)) {
+    read_serial(c.now_us, in);
   }
   awaited_ = false;
-
-  read_serial(c.now_us, in);
+  awaited_fix_ = false;
   drain_inbound(in);
   if (const hal::JoystickState* js = bridge_.poll_joystick()) {
     in.joystick = joystick_input(*js);
@@ -153,32 +156,46 @@ void InputStage::read_serial(std::int64_t now_us, Inputs& in) noexcept {
   }
 }
 
-bool InputStage::await_fix(std::int64_t after_us, std::int64_t deadline_ns, Inputs& in) noexcept {
+AwaitResult InputStage::await_fix(std::int64_t after_us, std::int64_t deadline_ns, Inputs& in,
+                                  EarlySink* early) noexcept {
   if (!awaited_) {
     in.sample_count = 0;
+    in.early_count = 0;
   }
   awaited_ = true;
+  awaited_fix_ = false;
   MonotonicClock& clock = bridge_.clock();
-  std::size_t scanned = in.sample_count;
+  AwaitResult result;
   for (int i = 0; i < kMaxAwaitReads; ++i) {
     const std::int64_t left_ns = deadline_ns - clock.now_ns();
     if (left_ns <= 0) {
-      return false;
+      break;
     }
     const int timeout_ms = static_cast<int>((left_ns + 999'999) / 1'000'000);
     const hal::ReadResult r =
         bridge_.serial().read(serial_buffer_.data(), serial_buffer_.size(), timeout_ms);
-    if (!feed_chunk(r, clock.now_ns() / 1000, in) || r.status != hal::ReadStatus::kData) {
-      return false;
+    const std::int64_t came_ns = clock.now_ns();
+    const std::size_t first = in.sample_count;
+    if (!feed_chunk(r, came_ns / 1000, in) || r.status != hal::ReadStatus::kData) {
+      break;
     }
-    for (; scanned < in.sample_count; ++scanned) {
-      const InputSample& s = in.samples[scanned];
+    for (std::size_t j = first; j < in.sample_count; ++j) {
+      const InputSample& s = in.samples[j];
       if (s.kind == InputSample::Kind::kFix && s.fix.utime_us > after_us) {
-        return true;
+        awaited_fix_ = true;
+        result.fix = true;
+        result.work_start_ns = came_ns;
+        return result;
+      }
+    }
+    if (early != nullptr) {
+      for (; in.early_count < in.sample_count; ++in.early_count) {
+        early->feed(in.samples[in.early_count]);
       }
     }
   }
-  return false;
+  result.work_start_ns = clock.now_ns();
+  return result;
 }
 
 void InputStage::merge_neighbours(const adpilot::neighbours_t& m) noexcept {

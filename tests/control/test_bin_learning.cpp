@@ -106,6 +106,39 @@ TEST_CASE("a bin learns K* from exact transitions of its nominal model and insta
   CHECK_FALSE(gains.is_learned(1));
 }
 
+TEST_CASE("learning from the window, a bin counts its transitions as the in-loop learner would") {
+  control::Config states = shipped_config();
+  REQUIRE(states.control.learn_from == runtime::ControlConfig::LearnFrom::kStates);
+  control::Config window = states;
+  window.control.learn_from = runtime::ControlConfig::LearnFrom::kWindow;
+  BinLearning storing(states, 0, false);  // Algorithm 2's learner in the loop: the truth
+  BinLearning counting(window, 0, false);
+  const model::LateralModel m = nominal_model(states, 0);
+  Eigen::Vector4d x(0.05, 0.0, 0.02, 0.0);
+  const double nan = std::nan("");
+  for (int k = 0; k < states.control.learning_samples + 5; ++k) {
+    const double u = -(states.control.k0 * x)(0, 0);
+    Eigen::Vector4d next = m.a * x + m.b * u;
+    const bool rejected = k % 17 == 3;  // a non-finite entry now and then
+    const double u_seen = rejected && k % 2 == 0 ? nan : u;
+    if (rejected && k % 2 != 0) {
+      next(1) = nan;
+    }
+    INFO("transition " << k);
+    CHECK(counting.add_transition(x, u_seen, next) == storing.add_transition(x, u_seen, next));
+    CHECK(counting.status().samples == storing.status().samples);
+    CHECK(counting.status().rejected_samples == storing.status().rejected_samples);
+    x = m.a * x + m.b * u;
+  }
+  CHECK(counting.status().rejected_samples > 0);
+  // It has no learner of its own: the helper's window result decides (finish_window).
+  control::GainSchedule gains(window.control.speed_bin_edges_mps, k0_of(window));
+  const BinLearning::Outcome out = counting.learn(counting.initial_gain(), gains);
+  CHECK_FALSE(out.accepted);
+  CHECK(std::string(counting.status().message).find("learn_from: window") != std::string::npos);
+  CHECK_FALSE(gains.is_learned(0));
+}
+
 TEST_CASE("data that cannot give a gain are refused, and after kMaxAttempts the bin gives up") {
   const control::Config c = shipped_config();
   control::GainSchedule gains(c.control.speed_bin_edges_mps, k0_of(c));

@@ -385,6 +385,25 @@ class TimedBridge final : public runtime::Bridge {
   hal::mock::MockPca9685 chip_;
 };
 
+// Records what await_fix hands over early, and the clock's time when it did (no allocation).
+class RecordingSink final : public runtime::EarlySink {
+ public:
+  explicit RecordingSink(const TimedBridge& bridge) : bridge_(bridge) {}
+  void feed(const runtime::InputSample& sample) noexcept override {
+    if (count < samples.size()) {
+      samples[count] = sample;
+      fed_at_ns[count] = bridge_.clock_.now;
+    }
+    ++count;
+  }
+  std::array<runtime::InputSample, 8> samples{};
+  std::array<std::int64_t, 8> fed_at_ns{};
+  std::size_t count = 0;
+
+ private:
+  const TimedBridge& bridge_;
+};
+
 }  // namespace
 
 TEST_CASE(
@@ -403,32 +422,58 @@ TEST_CASE(
   bridge.arrivals.push_back({t0, old_bytes});
   bridge.arrivals.push_back({t0 + 1'500'000, imu_raw_frame(1060, 20)});
   bridge.arrivals.push_back({t0 + 3'000'000, position_mm_frame(1062, 110, 210)});
+  RecordingSink early(bridge);
   std::size_t allocations = 0;
+  runtime::AwaitResult got;
   {
     const adpilot::alloc::AllocationCounter counter;
-    const bool got = stage.await_fix(t0 / 1000 + 1, t0 + 5'000'000, in);
+    got = stage.await_fix(t0 / 1000 + 1, t0 + 5'000'000, in, &early);
     allocations = counter.count();
-    REQUIRE(got);
+    REQUIRE(got.fix);
   }
   CHECK(allocations == 0);  // it runs on the loop thread, between the sleep and the tick
   CHECK(bridge.clock_.now == t0 + 3'000'000);  // it returned when the fix came
+  CHECK(got.work_start_ns == t0 + 3'000'000);  // the tick's work starts with the fix's chunk
   REQUIRE(in.sample_count == 4);
   CHECK(in.samples[0].fix.utime_us == t0 / 1000);  // the older fix, anchoring the device clock
   REQUIRE(in.samples[3].kind == runtime::InputSample::Kind::kFix);
   // Its receive time is its arrival: the device clock's map takes it as the smaller latency.
   CHECK(in.samples[3].fix.utime_us == (t0 + 3'000'000) / 1000);
   CHECK(in.samples[3].fix_latency_us == 0);
+  // The chunks before the fix's went to the sink as they came, in order; the fix did not.
+  REQUIRE(early.count == 3);
+  CHECK(in.early_count == 3);
+  CHECK(early.samples[0].kind == runtime::InputSample::Kind::kFix);
+  CHECK(early.samples[0].fix.utime_us == in.samples[0].fix.utime_us);
+  CHECK(early.fed_at_ns[1] == t0);
+  CHECK(early.samples[2].kind == runtime::InputSample::Kind::kImu);
+  CHECK(early.samples[2].imu.utime_us == in.samples[2].imu.utime_us);
+  CHECK(early.fed_at_ns[2] == t0 + 1'500'000);
+  // The read after a found fix keeps the samples and leaves the port to the next tick.
+  bridge.arrivals.push_back({bridge.clock_.now, imu_raw_frame(1065, 40)});
   REQUIRE_FALSE(stage.read(bridge.clock_.now, in).serial_down);
   CHECK(in.sample_count == 4);  // the awaited samples reach the tick's estimator
+  CHECK(in.early_count == 3);   // … from the fix on
   CHECK(stage.counters().fixes == 2);
+  CHECK(bridge.arrivals.size() == 1);
+  REQUIRE_FALSE(stage.read(bridge.clock_.now, in).serial_down);
+  CHECK(in.sample_count == 1);  // the next tick reads it
+  CHECK(in.early_count == 0);
+  CHECK(bridge.arrivals.empty());
 
-  // No fix before the deadline: false at the deadline, what came is kept for the read.
+  // No fix before the deadline: no fix at the deadline, what came is kept for the read (and went
+  // to the sink), the work starts at the deadline.
   const std::int64_t t1 = bridge.clock_.now;
   bridge.arrivals.push_back({t1 + 1'000'000, imu_raw_frame(1070, 30)});
-  CHECK_FALSE(stage.await_fix(t1 / 1000, t1 + 4'000'000, in));
+  early.count = 0;
+  got = stage.await_fix(t1 / 1000, t1 + 4'000'000, in, &early);
+  CHECK_FALSE(got.fix);
   CHECK(bridge.clock_.now >= t1 + 4'000'000);
   CHECK(bridge.clock_.now <= t1 + 5'000'000);  // timeouts are whole milliseconds
+  CHECK(got.work_start_ns == bridge.clock_.now);
+  CHECK(early.count == 1);
   REQUIRE_FALSE(stage.read(bridge.clock_.now, in).serial_down);
   CHECK(in.sample_count == 1);
+  CHECK(in.early_count == 1);
   CHECK(in.samples[0].kind == runtime::InputSample::Kind::kImu);
 }

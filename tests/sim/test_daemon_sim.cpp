@@ -461,8 +461,10 @@ TEST_CASE("the loop makes no heap allocation per tick after start-up", "[daemon]
   // handed back to the loop) with sensor noise, as on the car.
   const bool window = GENERATE(false, true);
   // Fix-synchronous ticks (runtime.tick_sync: fix; state feedback from the window only). The
-  // wait for the fix is part of the sleep (outside the bracket); InputStage::await_fix is
-  // allocation-free by the input stage's own test.
+  // wait for the fix is part of the sleep (outside the bracket: the simulator advances its world
+  // in it); InputStage::await_fix is allocation-free by the input stage's own test, and the
+  // samples it hands over early go through Daemon::feed, which the grid cases bracket (there
+  // every sample is fed in the tick).
   const bool fix = GENERATE(false, true);
   if (fix && (output || !window)) {
     return;

@@ -173,6 +173,8 @@ class BinLearning {
 
   int bin_ = 0;
   bool output_mode_ = false;
+  bool counts_only_ = false;  // state feedback from the window: transitions counted, not stored
+  int counted_samples_ = 0, counted_rejected_ = 0;
   int gain_size_ = 4;
   int learning_samples_ = 100;
   bool learns_ = false;

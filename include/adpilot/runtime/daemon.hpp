@@ -150,7 +150,7 @@ struct DaemonResult {
   std::uint64_t ticks = 0;
 };
 
-class Daemon {
+class Daemon : private EarlySink {
  public:
   // Setup: loads the gain file (a corrupt or foreign file is reported and ignored), builds the
   // controller and the PCA9685 driver. Throws std::invalid_argument / std::runtime_error with a
@@ -210,6 +210,7 @@ class Daemon {
   void log_gain_load();
   bool bring_up_pwm(const DaemonOptions& options, DaemonResult& result);
   void feed_estimator(const Inputs& in) noexcept;
+  void feed(const InputSample& sample) noexcept override;  // one sample; also EarlySink's
   double tick_interval_s(std::int64_t now_us) noexcept;
   std::uint32_t shell_faults(const ReadStatus& read, const Tick& tick) const noexcept;
   void after_write(const control::ControllerOutput& o, const WriteStatus& written) noexcept;

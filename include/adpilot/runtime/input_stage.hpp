@@ -61,7 +61,31 @@ struct Inputs {
   std::int64_t wall_us = 0;  // the host's wall clock now (inbound freshness is judged on it)
   std::array<InputSample, kMaxSamplesPerTick> samples{};
   std::size_t sample_count = 0;
+  // samples[0, early_count) already went to an EarlySink while await_fix waited: the tick feeds
+  // the estimator from early_count on.
+  std::size_t early_count = 0;
   control::JoystickInput joystick;  // controller.op.joystick points here when one is connected
+};
+
+// Takes the samples await_fix decodes before the chunk that holds the awaited fix, while it
+// still waits: the daemon runs the estimator on them then, so that the tick after the fix has only
+// the fix to apply. RT-safe implementations only.
+class EarlySink {
+ public:
+  virtual void feed(const InputSample& sample) noexcept = 0;
+
+ protected:
+  EarlySink() = default;
+  ~EarlySink() = default;
+  EarlySink(const EarlySink&) = default;
+  EarlySink& operator=(const EarlySink&) = default;
+};
+
+// What await_fix found, and when the tick's work starts: when the chunk with the awaited fix was
+// in hand (its parse counts as the tick's), else at the deadline.
+struct AwaitResult {
+  bool fix = false;
+  std::int64_t work_start_ns = 0;
 };
 
 struct ReadStatus {
@@ -89,9 +113,12 @@ class InputStage {
   // The fix-synchronous tick on a bridge whose serial port waits (Bridge::serial_waits): reads
   // the port, each chunk stamped with the clock's time when it came, until a position frame
   // measured after `after_us` (host µs) is decoded or until deadline_ns (at most kMaxAwaitReads
-  // reads that return data). The samples stay in `in` for the read() that follows. True when
-  // that fix came. RT-safe (the port's poll).
-  bool await_fix(std::int64_t after_us, std::int64_t deadline_ns, Inputs& in) noexcept;
+  // reads that return data). The samples stay in `in` for the read() that follows; those of the
+  // chunks before the one with the awaited fix also go to `early` (when not null) as they come,
+  // and in.early_count counts them. When the fix came, the read() that follows does not read the
+  // port again (what arrived since is the next tick's). RT-safe (the port's poll).
+  AwaitResult await_fix(std::int64_t after_us, std::int64_t deadline_ns, Inputs& in,
+                        EarlySink* early = nullptr) noexcept;
 
   const InputCounters& counters() const noexcept { return counters_; }
   const drivers::marvelmind::ParserCounters& parser_counters() const noexcept {
@@ -102,7 +129,8 @@ class InputStage {
   class Collector;  // parser sink → Inputs::samples
   void read_serial(std::int64_t now_us, Inputs& in) noexcept;
   bool feed_chunk(const hal::ReadResult& r, std::int64_t now_us, Inputs& in) noexcept;
-  bool awaited_ = false;  // await_fix left samples for the next read()
+  bool awaited_ = false;      // await_fix left samples for the next read()
+  bool awaited_fix_ = false;  // … and the awaited fix among them
   void drain_inbound(Inputs& in) noexcept;
   void merge_neighbours(const adpilot::neighbours_t& m) noexcept;
 

@@ -135,9 +135,9 @@ class LoopTimer {
   // than half a period either way; at once if that time has passed); overruns, missed periods
   // and the index stay the grid's, lateness is measured from the placed time.
   Tick wait_next(TickPlacer* placer = nullptr);
-  // The current tick's compute starts now, not at its wake-up (after a wait for its input that
-  // belongs to the sleep: InputStage::await_fix). RT-safe.
-  void restart_compute() noexcept { tick_start_ns_ = clock_.now_ns(); }
+  // The current tick's compute starts at start_ns (on this clock), not at its wake-up: after a
+  // wait for its input that belongs to the sleep (InputStage::await_fix). RT-safe.
+  void restart_compute(std::int64_t start_ns) noexcept { tick_start_ns_ = start_ns; }
 
   LoopHealth health() const;  // RT-safe (a copy of fixed-size counters)
   void reset_statistics();    // clears the histograms (per telemetry window); RT-safe
