@@ -3,6 +3,7 @@
 // A benchmark, never a test: the numbers depend on the machine and its load.
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -210,7 +211,8 @@ void print_table(const std::vector<BenchCaseResult>& results, const BenchContext
 }
 
 int run_bench_daemon(const std::vector<std::string>& args) {
-  ArgParser p("adpilot bench-daemon", "[--config FILE] [--seconds S] [--json] [--verbose]",
+  ArgParser p("adpilot bench-daemon",
+              "[--config FILE] [--seconds S] [--quick] [--no-fifo] [--json] [--verbose]",
               "Runs the unchanged daemon loop in real time against a bench bridge (real\n"
               "CLOCK_MONOTONIC, a pty fed with Marvelmind frames at wall-clock times, the mock\n"
               "PCA9685) at 12 Hz and 100 Hz, without and with a CPU hog (one spinning thread per\n"
@@ -223,6 +225,9 @@ int run_bench_daemon(const std::vector<std::string>& args) {
                "wall-clock seconds per configuration (default 13: the 12 Hz learning tick comes "
                "after ~11 s)");
   p.add_flag("--no-fifo", "skip the SCHED_FIFO configurations even if permitted");
+  p.add_flag("--quick",
+             "smoke run: 12 Hz on the grid and fix-synchronous only, without the hog, 3 s each "
+             "unless --seconds (no learning tick: not a measurement)");
   p.add_flag("--json", "print one JSON object");
   p.add_flag("--verbose", "print the daemon's event log to stderr");
   if (!p.parse(args)) {
@@ -231,8 +236,9 @@ int run_bench_daemon(const std::vector<std::string>& args) {
   if (!p.positionals().empty()) {
     throw UsageError("unexpected argument '" + p.positionals()[0] + "'");
   }
-  const double seconds =
-      p.value("--seconds") ? parse_double("--seconds", *p.value("--seconds")) : 13.0;
+  const bool quick = p.has("--quick");
+  const double seconds = p.value("--seconds") ? parse_double("--seconds", *p.value("--seconds"))
+                                              : (quick ? 3.0 : 13.0);
   if (!(seconds >= 0.2 && seconds <= 3600.0)) {
     throw UsageError("--seconds must be in [0.2, 3600]");
   }
@@ -261,7 +267,12 @@ int run_bench_daemon(const std::vector<std::string>& args) {
   const std::string load_before = loadavg();
 
   std::vector<BenchCaseResult> results;
-  for (const BenchCase& c : experiments::bench_cases(fifo_ok && !p.has("--no-fifo"))) {
+  std::vector<BenchCase> cases = experiments::bench_cases(fifo_ok && !p.has("--no-fifo"));
+  if (quick) {
+    const auto drop = [](const BenchCase& c) { return c.hog || c.rate_hz != 12.0; };
+    cases.erase(std::remove_if(cases.begin(), cases.end(), drop), cases.end());
+  }
+  for (const BenchCase& c : cases) {
     if (!p.has("--json")) {
       std::cerr << "running " << case_name(c) << " for " << seconds << " s...\n";
     }

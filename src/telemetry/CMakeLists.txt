@@ -30,9 +30,15 @@ else()
       "lcm.pc needs glib-2.0), or point CMAKE_PREFIX_PATH at an LCM >= 1.4 install "
       "with lcmConfig.cmake.")
   endif()
-  pkg_get_variable(adpilot_lcm_prefix lcm prefix)
-  # Prefer the lcm-gen of the same installation over others on PATH (e.g. a pip wheel's).
-  find_program(ADPILOT_LCM_GEN_EXECUTABLE lcm-gen HINTS "${adpilot_lcm_prefix}/bin")
+  if(CMAKE_CROSSCOMPILING)
+    # lcm-gen runs on the build machine: the host's (liblcm-bin), not the target tree's, whose
+    # prefix pkg-config reports inside the sysroot (cmake/aarch64-linux-gnu.cmake).
+    find_program(ADPILOT_LCM_GEN_EXECUTABLE lcm-gen NO_CMAKE_FIND_ROOT_PATH)
+  else()
+    pkg_get_variable(adpilot_lcm_prefix lcm prefix)
+    # Prefer the lcm-gen of the same installation over others on PATH (e.g. a pip wheel's).
+    find_program(ADPILOT_LCM_GEN_EXECUTABLE lcm-gen HINTS "${adpilot_lcm_prefix}/bin")
+  endif()
   if(NOT ADPILOT_LCM_GEN_EXECUTABLE)  # CMake 3.16 ignores REQUIRED on find_program
     message(FATAL_ERROR "lcm-gen not found: install liblcm-bin (tools/deps/lcm.txt)")
   endif()

@@ -347,3 +347,25 @@ TEST_CASE("adpilot bench-daemon --json reports every configuration with consiste
   CHECK(hogged * 2 == static_cast<int>(cases.array.size()));
   CHECK(synchronous * 3 == static_cast<int>(cases.array.size()));
 }
+
+TEST_CASE("adpilot bench-daemon --quick runs the 12 Hz configurations without the hog only") {
+  const Output o = run("bench-daemon --config " + kConfig + " --quick --seconds 0.5 --json");
+  INFO(o.out);
+  REQUIRE(o.status == 0);
+  Json top;
+  REQUIRE(Reader(o.out).parse(&top));
+  CHECK(top.num("seconds_per_case") == 0.5);
+  const bool fifo = top.at("sched_fifo_permitted").boolean;
+  const Json& cases = top.at("cases");
+  REQUIRE(cases.type == Json::Type::kArray);
+  REQUIRE(cases.array.size() == (fifo ? 4u : 2u));  // grid and fix-sync, per policy
+  int synchronous = 0;
+  for (const Json& c : cases.array) {
+    CHECK(c.num("rate_hz") == 12.0);
+    CHECK_FALSE(c.at("cpu_hog").boolean);
+    CHECK(c.num("exit_code") == 0);
+    CHECK(c.num("ticks") > 0.0);
+    synchronous += c.at("tick_sync").string == "fix" ? 1 : 0;
+  }
+  CHECK(synchronous * 2 == static_cast<int>(cases.array.size()));
+}
