@@ -33,7 +33,7 @@ struct ContinuousModel {
 
 // The candidate's continuous model: eq. (1) for N = 4 (tau unused), with the servo for N = 5.
 template <int N>
-ContinuousModel<N> continuous_model(const model::LateralParams& p, double tau_s) {
+ContinuousModel<N> continuous_model(const model::LateralParams& p, [[maybe_unused]] double tau_s) {
   static_assert(N == 4 || N == 5, "4 states, or 5 with the servo");
   if constexpr (N == 4) {
     const model::LateralModel m = model::continuous_lateral_model(p);
